@@ -1,0 +1,120 @@
+"""The fixed camera (Sec II-F, III-C): projection, in-view test, inverse map, sensor model.
+
+Pixels ``(eps_x, eps_y)`` are measured from the image centre, ``eps_x`` right and
+``eps_y`` down (ERRATA conventions). The camera frame is x right, y down, z along the
+optical axis; ``p^c = lambda (eps_x, eps_y, f)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .frames import R_v1_c, transpose
+
+
+def focal_length(M, fov):
+    """Sec III-C: f = M / (2 tan(nu / 2)) [px], ``fov`` = nu in radians."""
+    return M / (2.0 * np.tan(0.5 * np.asarray(fov)))
+
+
+def camera_from_v1(d_v1, gamma, phi, az=0.0, el=0.0):
+    """Coordinates in the camera frame of a vehicle-1 vector ``d_v1`` (..., 3).
+
+    ``p^c = R_g^c R_b^g(az, el) R_v2^b(phi) R_v1^v2(theta = gamma) p^v1`` (Sec II).
+    """
+    R = R_v1_c(gamma, phi, az, el)
+    return np.einsum("...ij,...j->...i", R, d_v1)
+
+
+def project(d_v1, gamma, phi, f, az=0.0, el=0.0):
+    """Pinhole projection of the target into pixels (Sec III-C, forward map).
+
+    Parameters
+    ----------
+    d_v1 : array (..., 3)
+        Target relative to the UAV in the vehicle-1 frame [m].
+    gamma, phi : array (...)
+        Flight-path angle (= pitch) and roll [rad].
+    f : float
+        Focal length [px].
+
+    Returns
+    -------
+    eps_x, eps_y : array (...)
+        Pixel coordinates from the image centre (right, down). Meaningful only where
+        ``z_c > 0``.
+    z_c : array (...)
+        Depth along the optical axis [m]; positive in front of the camera.
+    """
+    p = camera_from_v1(d_v1, gamma, phi, az, el)
+    z = p[..., 2]
+    safe = np.where(np.abs(z) > 1e-12, z, 1e-12)
+    return f * p[..., 0] / safe, f * p[..., 1] / safe, z
+
+
+def in_view(eps_x, eps_y, z_c, M):
+    """The target is inside the M x M image and in front of the camera."""
+    half = 0.5 * M
+    return (z_c > 0.0) & (np.abs(eps_x) <= half) & (np.abs(eps_y) <= half)
+
+
+def pixels_to_angles(eps_x, eps_y, phi, gamma, f, az=0.0, el=0.0):
+    """Inverse map of Sec III-C: pixels and attitude -> (eta, xi).
+
+    .. math::
+        p^{v1} = R_{v2}^{v1}(\\theta) R_b^{v2}(\\phi) R_g^b R_c^g (\\epsilon_x, \\epsilon_y, f)^T,
+        \\quad \\eta = \\mathrm{atan2}(p_2, p_1),
+        \\quad \\xi = -\\tan^{-1}\\frac{p_3}{\\sqrt{p_1^2 + p_2^2}}
+
+    with theta = gamma. The unknown scale lambda cancels.
+    """
+    eps_x = np.asarray(eps_x, dtype=float)
+    pc = np.stack(np.broadcast_arrays(eps_x, np.asarray(eps_y, dtype=float), np.full_like(eps_x, f)), axis=-1)
+    R = transpose(R_v1_c(gamma, phi, az, el))
+    p = np.einsum("...ij,...j->...i", R, pc)
+    rh = np.hypot(p[..., 0], p[..., 1])
+    return np.arctan2(p[..., 1], p[..., 0]), -np.arctan2(p[..., 2], rh)
+
+
+def angles_to_pixels(eta, xi, phi, gamma, f, az=0.0, el=0.0):
+    """Forward map from bearing angles: pixels of a unit vector at (eta, xi).
+
+    The inverse of :func:`pixels_to_angles`; returns (eps_x, eps_y, z_c).
+    """
+    eta, xi = np.asarray(eta, dtype=float), np.asarray(xi, dtype=float)
+    d = np.stack(np.broadcast_arrays(np.cos(xi) * np.cos(eta), np.cos(xi) * np.sin(eta), -np.sin(xi)), axis=-1)
+    return project(d, gamma, phi, f, az, el)
+
+
+def measure(eps_x, eps_y, visible, normal_draws, uniform_draw, sigma_px, p_miss):
+    """Sensor model: Gaussian pixel noise and missed detections.
+
+    The random draws come from the caller's noise stream (always drawn, whether or not
+    the target is in view, so the sequence depends on the seed alone).
+
+    Parameters
+    ----------
+    eps_x, eps_y : array (...)
+        Noise-free pixels.
+    visible : bool array (...)
+    normal_draws : array (..., 2)
+        Standard normal draws.
+    uniform_draw : array (...)
+        Uniform [0, 1) draw; the frame is a missed detection when it is below ``p_miss``.
+
+    Returns
+    -------
+    z_x, z_y : array (...)
+        Measured pixels.
+    detected : bool array (...)
+    """
+    z_x = eps_x + sigma_px * normal_draws[..., 0]
+    z_y = eps_y + sigma_px * normal_draws[..., 1]
+    return z_x, z_y, visible & (uniform_draw >= p_miss)
+
+
+def half_fov_diag(M, f):
+    """Half-angle of the image diagonal [rad] (for quick bounds)."""
+    return math.atan(math.sqrt(2.0) * 0.5 * M / f)

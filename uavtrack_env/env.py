@@ -1,0 +1,223 @@
+"""UAVTrackEnv: a fixed-wing UAV with a fixed forward camera tracking a ground target."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from . import task
+from .core import BatchCore
+from .params import EnvConfig, make_config
+from .presets import preset_config
+
+
+def observation_space(config: EnvConfig) -> spaces.Box:
+    """The observation Box (index table in :class:`UAVTrackEnv`)."""
+    ac, b = config.aircraft, task.OBS_PIXEL_BOUND
+    low = np.array([-b, -b, 0.0, 0.0, -ac.phi_max, -ac.gamma_max, 0.0, -np.inf], dtype=np.float32)
+    high = np.array([b, b, 1.0, np.inf, ac.phi_max, ac.gamma_max, ac.V_g, np.inf], dtype=np.float32)
+    return spaces.Box(low, high, dtype=np.float32)
+
+
+def action_space(config: EnvConfig) -> spaces.Box:
+    """The action Box: (phi_c [rad], gamma_dot [rad/s]) within the aircraft's limits."""
+    ac = config.aircraft
+    high = np.array([ac.phi_max, ac.gamma_dot_max], dtype=np.float32)
+    return spaces.Box(-high, high, dtype=np.float32)
+
+
+def build_config(preset: str | None, config: EnvConfig | None, overrides: dict) -> EnvConfig:
+    """Resolve the constructor arguments shared by the single and the vector env."""
+    if config is not None and not isinstance(config, EnvConfig):
+        raise ValueError(f"config must be an EnvConfig, got {type(config).__name__}")
+    base = config if config is not None else preset_config(preset or "random")
+    return make_config(base, **overrides)
+
+
+class UAVTrackEnv(gym.Env):
+    """
+    ## Description
+
+    A fixed-wing UAV flies at constant ground speed with a camera bolted to its nose
+    (no gimbal) and must keep a moving ground target in the image (Sun & Pack, Sec II-III).
+    The truth is simulated in the inertial NED frame: UAV kinematics eqs (3)-(9)
+    (ERRATA 3-5), a constant-velocity or manoeuvring target, RK4 over each camera
+    frame (20 Hz by default) with the command held. The camera turns the geometry
+    into the target's pixel coordinates (Sec III-C), with Gaussian noise, missed
+    detections and a frame delay as options.
+
+    ## Action Space
+
+    ``Box(-high, high, (2,), float32)``, physical units:
+
+    | Num | Action                         | Min            | Max           |
+    |-----|--------------------------------|----------------|---------------|
+    | 0   | roll command phi^c [rad]       | -phi_max       | phi_max       |
+    | 1   | flight-path-angle rate [rad/s] | -gamma_dot_max | gamma_dot_max |
+
+    Roll follows the command at rate ``alpha_phi`` (eq 9); gamma integrates the rate
+    and stops at ``+-gamma_max``. Finite values outside the bounds are clipped to
+    them (Gymnasium's Box convention); NaN/inf or a shape other than (2,) raises
+    ``ValueError``. Defaults: phi_max = 45 deg, gamma_dot_max = 0.5 rad/s.
+
+    ## Observation Space
+
+    ``Box((8,), float32)``: only what the UAV senses onboard.
+
+    | Num | Observation                                            | Min   | Max   |
+    |-----|--------------------------------------------------------|-------|-------|
+    | 0   | eps_x / (M/2) of the latest detection (right +)        | -2    | 2     |
+    | 1   | eps_y / (M/2) of the latest detection (down +)         | -2    | 2     |
+    | 2   | detection flag: 1 if this observation has a fresh one  | 0     | 1     |
+    | 3   | time since that detection (or episode start) [s]       | 0     | inf   |
+    | 4   | roll phi [rad]                                         | -phi_max   | phi_max   |
+    | 5   | flight-path angle gamma = pitch [rad]                  | -gamma_max | gamma_max |
+    | 6   | ground speed V_g [m/s]                                 | 0     | inf   |
+    | 7   | altitude above the ground plane [m]                    | -inf  | inf   |
+
+    Pixels are measured from the image centre, noisy, and delayed by ``delay_frames``;
+    after a missed detection entries 0-1 hold the last detection. With the documented
+    constants ``camera_f`` [px], ``camera_M`` [px], ``frame_dt`` [s],
+    ``camera_az``/``camera_el`` [rad] the paper's laws recover (eta, xi) from entries
+    0, 1, 4, 5 (Sec III-C).
+
+    ## Rewards
+
+    Per frame, with ``e`` the true distance of the target pixel from the centre over M/2:
+
+    | term     | value                                                          |
+    |----------|----------------------------------------------------------------|
+    | track    | ``w_view * visible * (1 - w_center_frac * min(e, 1))`` (1, 0.5)|
+    | effort   | ``-w_effort/2 * ((phi_c/phi_max)^2 + (gamma_dot/gamma_dot_max)^2)`` (0.05) |
+    | end      | ``-penalty_lost`` (10), ``-penalty_crash`` (20), ``-penalty_overflight`` (0) on the last step |
+
+    Each term is in ``info["reward_terms"]``. A step's reward lies in
+    ``[-max penalty - w_effort, w_view]``; an episode's return is about the number of
+    frames with the target in view, weighted by how central it is.
+
+    ## Starting State
+
+    ``UAVTrack-Paper-v0``: the paper's start (ERRATA). Otherwise: horizontal range
+    U[300, 700] m, altitude U[60, 150] m, course U[-pi, pi), target bearing
+    eta0 U[-20, 20] deg (in view), target heading U[-pi, pi), speed U[0, 12] m/s;
+    gamma0 = phi0 = 0, V_g = 15 m/s.
+
+    ## Episode End
+
+    Terminated (``info["end_reason"]``): ``"target_lost"`` (out of the image or behind
+    the camera for ``lost_frames`` frames), ``"crashed"`` (altitude below
+    ``altitude_floor``, 0 m), ``"overflight"`` (range below ``min_range``, 20 m).
+    Truncated: ``"time_limit"`` at ``time_limit_s`` (120 s).
+
+    ## Arguments
+
+    ```python
+    gymnasium.make("UAVTrack-v0", render_mode=None, config=None, **overrides)
+    ```
+
+    ``preset`` ("paper", "random", "maneuver") picks the base configuration,
+    ``config`` an :class:`~uavtrack_env.params.EnvConfig`, and keyword overrides change
+    single fields (``sigma_px=2.0``, ``camera={"fov_deg": 90}``). Bad values raise
+    ``ValueError`` naming the field and its range.
+
+    ## Info
+
+    Every step: ``uav_ned`` (3,), ``uav_attitude`` (phi, gamma, chi), ``target_ned``
+    (3,), ``range``, ``rho``, ``eta``, ``xi``, ``pixel_true`` (eps_x, eps_y) [px],
+    ``visible``, ``time`` [s], ``detected``, ``reward_terms``; on the last step
+    ``end_reason``.
+
+    ## Version History
+
+    * v0: initial version.
+    """
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
+
+    def __init__(
+        self, render_mode: str | None = None, config: EnvConfig | None = None, preset: str | None = None, **overrides
+    ):
+        self.config = build_config(preset, config, overrides)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode = {render_mode!r} must be one of {self.metadata['render_modes']} or None")
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": int(round(self.config.camera.frame_rate))}
+        self.observation_space = observation_space(self.config)
+        self.action_space = action_space(self.config)
+        self.core = BatchCore(self.config, 1)
+        cam = self.config.camera
+        self.camera_f = cam.f
+        self.camera_M = cam.M
+        self.camera_az, self.camera_el = cam.az, cam.el
+        self.frame_dt = cam.dt
+        self._history = None
+        self._renderer = None
+        self._needs_reset = True
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        episode_seed = int(self.np_random.integers(0, 2**63 - 1))
+        self.core.reset_envs([0], [episode_seed])
+        self._needs_reset = False
+        if self.render_mode is not None:
+            self._history = [self.core.s[0].copy()]
+        info = self._info(None)
+        if self.render_mode == "human":
+            self.render()
+        return self.core.obs[0].copy(), info
+
+    def step(self, action):
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step() (and after an episode ends)")
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (2,):
+            raise ValueError(f"action must have shape (2,), got {a.shape}")
+        obs, reward, terminated, truncated, code, terms = self.core.step(a[None, :])
+        info = self._info(terms)
+        done = bool(terminated[0] or truncated[0])
+        if done:
+            info["end_reason"] = task.END_REASONS[code[0]]
+            self._needs_reset = True
+        if self._history is not None:
+            self._history.append(self.core.s[0].copy())
+        if self.render_mode == "human":
+            self.render()
+        return obs[0].copy(), float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
+
+    def _info(self, terms):
+        info = self.core.truth(0)
+        info["detected"] = bool(self.core.obs[0, 2] > 0.5)
+        if terms is not None:
+            info["reward_terms"] = {
+                "track": float(terms[0][0]),
+                "effort": float(terms[1][0]),
+                "end": float(terms[2][0]),
+            }
+        return info
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        from . import render as _render
+
+        if self._renderer is None:
+            self._renderer = _render.Renderer(self.config)
+        frame = self._renderer.draw(self)
+        if self.render_mode == "human":
+            self._renderer.show(frame)
+            return None
+        return frame
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        return state

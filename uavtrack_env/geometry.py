@@ -1,0 +1,99 @@
+"""Target-relative geometry in the vehicle-1 frame (Sec III-B) and its model rates.
+
+``r`` is the 3-D range, ``eta`` the azimuth of the target from the course and ``xi``
+its elevation, POSITIVE UP (ERRATA conventions: a target below has ``xi < 0``),
+``rho = V_g / r``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .dynamics import CHI, PD, PE, PN, TD, TE, TH, TN, TV, VG
+
+
+def relative_v1(s):
+    """Target position relative to the UAV in the vehicle-1 frame, (..., 3).
+
+    ``d^v1 = R_v^v1(chi) (t - p)`` (Sec II-C, psi = chi with no wind).
+    """
+    dn = s[..., TN] - s[..., PN]
+    de = s[..., TE] - s[..., PE]
+    dd = s[..., TD] - s[..., PD]
+    c, sn = np.cos(s[..., CHI]), np.sin(s[..., CHI])
+    out = np.empty(s.shape[:-1] + (3,))
+    out[..., 0] = c * dn + sn * de
+    out[..., 1] = -sn * dn + c * de
+    out[..., 2] = dd
+    return out
+
+
+def spherical(d):
+    """(r, eta, xi) of a vehicle-1 vector ``d`` (..., 3) (Sec III-C).
+
+    ``eta = atan2(d2, d1)``, ``xi = -atan(d3 / sqrt(d1^2 + d2^2))``.
+    """
+    d1, d2, d3 = d[..., 0], d[..., 1], d[..., 2]
+    rh = np.hypot(d1, d2)
+    r = np.sqrt(rh * rh + d3 * d3)
+    return r, np.arctan2(d2, d1), -np.arctan2(d3, rh)
+
+
+def relative_geometry(s):
+    """(r, eta, xi, rho) from the joint inertial state ``s`` (..., 12) (Sec III-B)."""
+    r, eta, xi = spherical(relative_v1(s))
+    return r, eta, xi, s[..., VG] / r
+
+
+def target_velocity_v1(s):
+    """Target's horizontal velocity (v1, v2) in the vehicle-1 frame (ERRATA 13)."""
+    vn = s[..., TV] * np.cos(s[..., TH])
+    ve = s[..., TV] * np.sin(s[..., TH])
+    c, sn = np.cos(s[..., CHI]), np.sin(s[..., CHI])
+    return c * vn + sn * ve, -sn * vn + c * ve
+
+
+def range_model_rates(r, eta, xi, gamma, chi_dot, V_g):
+    """Eqs (10)-(12): (r_dot, eta_dot, xi_dot) for a STATIONARY target.
+
+    .. math::
+        \\dot r = -V_g (c_\\gamma c_\\eta c_\\xi + s_\\gamma s_\\xi),\\quad
+        \\dot\\eta = \\frac{V_g c_\\gamma s_\\eta}{r c_\\xi} - \\dot\\chi,\\quad
+        \\dot\\xi = \\frac{V_g}{r}(c_\\gamma c_\\eta s_\\xi - s_\\gamma c_\\xi)
+    """
+    rho = V_g / r
+    eta_dot, xi_dot = bearing_model_rates(rho, eta, xi, gamma, chi_dot)
+    r_dot = -V_g * (np.cos(gamma) * np.cos(eta) * np.cos(xi) + np.sin(gamma) * np.sin(xi))
+    return r_dot, eta_dot, xi_dot
+
+
+def bearing_model_rates(rho, eta, xi, gamma, chi_dot):
+    """Eqs (14)-(15): (eta_dot, xi_dot) in terms of rho = V_g / r (stationary target).
+
+    .. math::
+        \\dot\\eta = \\rho \\frac{c_\\gamma s_\\eta}{c_\\xi} - \\dot\\chi,\\quad
+        \\dot\\xi = \\rho (c_\\gamma c_\\eta s_\\xi - s_\\gamma c_\\xi)
+    """
+    cg, sg = np.cos(gamma), np.sin(gamma)
+    ce, se = np.cos(eta), np.sin(eta)
+    cx, sx = np.cos(xi), np.sin(xi)
+    return rho * cg * se / cx - chi_dot, rho * (cg * ce * sx - sg * cx)
+
+
+def rho_model_rate(rho, eta, xi, gamma):
+    """Eq (13): rho_dot = rho^2 (c_gamma c_eta c_xi + s_gamma s_xi) (stationary target)."""
+    return rho * rho * (np.cos(gamma) * np.cos(eta) * np.cos(xi) + np.sin(gamma) * np.sin(xi))
+
+
+def moving_target_rates(r, eta, xi, gamma, chi_dot, V_g, v1, v2):
+    """ERRATA 13: (r_dot, eta_dot, xi_dot) for a target moving at (v1, v2) in the v1 frame.
+
+    .. math::
+        \\dot r = (10) + c_\\xi (c_\\eta v_1 + s_\\eta v_2),\\quad
+        \\dot\\eta = (11) + \\frac{c_\\eta v_2 - s_\\eta v_1}{r c_\\xi},\\quad
+        \\dot\\xi = (12) - \\frac{s_\\xi (c_\\eta v_1 + s_\\eta v_2)}{r}
+    """
+    r_dot, eta_dot, xi_dot = range_model_rates(r, eta, xi, gamma, chi_dot, V_g)
+    ce, se, cx, sx = np.cos(eta), np.sin(eta), np.cos(xi), np.sin(xi)
+    along = ce * v1 + se * v2
+    return r_dot + cx * along, eta_dot + (ce * v2 - se * v1) / (r * cx), xi_dot - sx * along / r

@@ -1,0 +1,375 @@
+"""Parameters of the simulation, as frozen dataclasses with validation.
+
+User-facing angles are given in degrees in fields named ``*_deg``; everything the
+physics uses is SI and radians, exposed through read-only properties (``phi_max``,
+``fov`` ...). Every default comes from ``shared/paper/ERRATA.md`` ("Parameters the
+paper does not give") unless it says otherwise.
+
+An invalid value raises :class:`ValueError` at construction, naming the field and the
+allowed range.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, replace
+from typing import Any
+
+G = 9.80665
+"""Standard gravity [m/s^2] (the paper's g)."""
+
+
+def _check(cls_name: str, name: str, value: Any, lo: float, hi: float, *, lo_open=False, hi_open=False):
+    """Raise ValueError unless ``lo (<|<=) value (<|<=) hi`` and value is finite."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{cls_name}.{name} must be a number, got {value!r}") from None
+    ok = math.isfinite(v) or (math.isinf(hi) and v == math.inf and not hi_open)
+    ok = ok and (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
+    if not ok:
+        lb = "(" if lo_open else "["
+        rb = ")" if hi_open else "]"
+        raise ValueError(f"{cls_name}.{name} = {value!r} is outside the allowed range {lb}{lo}, {hi}{rb}")
+
+
+class _Validated:
+    """Mixin: ``_ranges`` maps field name -> (lo, hi, lo_open, hi_open)."""
+
+    _ranges: dict[str, tuple] = {}
+
+    def __post_init__(self):
+        for f in fields(self):
+            if f.name in self._ranges:
+                lo, hi, lo_open, hi_open = self._ranges[f.name]
+                _check(type(self).__name__, f.name, getattr(self, f.name), lo, hi, lo_open=lo_open, hi_open=hi_open)
+        self._validate_more()
+
+    def _validate_more(self):
+        pass
+
+    def replace(self, **changes):
+        """A copy with ``changes`` applied (validated again)."""
+        return replace(self, **changes)
+
+
+INF = math.inf
+
+
+@dataclass(frozen=True)
+class AircraftParams(_Validated):
+    """UAV kinematics, eqs (3)-(9), and its physical limits.
+
+    ``V_g`` is constant (ERRATA 4). ``alpha_phi`` is the roll response rate of eq (9).
+    """
+
+    V_g: float = 15.0
+    alpha_phi: float = 3.0
+    phi_max_deg: float = 45.0
+    gamma_max_deg: float = 45.0
+    gamma_dot_max: float = 0.5
+    g: float = G
+
+    _ranges = {
+        "V_g": (0.0, 200.0, True, False),
+        "alpha_phi": (0.0, 100.0, True, False),
+        "phi_max_deg": (0.0, 80.0, True, False),
+        "gamma_max_deg": (0.0, 80.0, True, False),
+        "gamma_dot_max": (0.0, 10.0, True, False),
+        "g": (0.0, 100.0, True, False),
+    }
+
+    @property
+    def phi_max(self) -> float:
+        return math.radians(self.phi_max_deg)
+
+    @property
+    def gamma_max(self) -> float:
+        return math.radians(self.gamma_max_deg)
+
+
+@dataclass(frozen=True)
+class CameraParams(_Validated):
+    """The fixed camera of Sec II-F and III-C.
+
+    ``M`` is the width of the square image [px], ``fov_deg`` its field of view,
+    ``az_deg``/``el_deg`` the mount angles of eq (1) (0, 0: forward-facing) and
+    ``frame_rate`` [Hz] the camera, guidance and EKF rate (commands are held between
+    frames).
+    """
+
+    M: int = 640
+    fov_deg: float = 60.0
+    az_deg: float = 0.0
+    el_deg: float = 0.0
+    frame_rate: float = 20.0
+
+    _ranges = {
+        "M": (2, 100000, False, False),
+        "fov_deg": (0.0, 170.0, True, False),
+        "az_deg": (-180.0, 180.0, False, False),
+        "el_deg": (-90.0, 90.0, False, False),
+        "frame_rate": (0.0, 1000.0, True, False),
+    }
+
+    def _validate_more(self):
+        if int(self.M) != self.M:
+            raise ValueError(f"CameraParams.M = {self.M!r} must be an integer number of pixels in [2, 100000]")
+
+    @property
+    def f(self) -> float:
+        """Focal length [px]: f = M / (2 tan(nu / 2)) (Sec III-C)."""
+        return self.M / (2.0 * math.tan(math.radians(self.fov_deg) / 2.0))
+
+    @property
+    def half_width(self) -> float:
+        """M / 2 [px]: the normaliser of the observed pixel coordinates."""
+        return self.M / 2.0
+
+    @property
+    def az(self) -> float:
+        return math.radians(self.az_deg)
+
+    @property
+    def el(self) -> float:
+        return math.radians(self.el_deg)
+
+    @property
+    def dt(self) -> float:
+        """Frame period [s]."""
+        return 1.0 / self.frame_rate
+
+
+@dataclass(frozen=True)
+class SensorParams(_Validated):
+    """Detector model: Gaussian pixel noise, missed detections, frame delay.
+
+    ``sigma_px`` is the standard deviation of the pixel noise on each axis,
+    ``p_miss`` the probability that a frame with the target in view gives no
+    detection, ``delay_frames`` the number of frames between the image and the
+    observation that reports it.
+    """
+
+    sigma_px: float = 1.0
+    p_miss: float = 0.0
+    delay_frames: int = 0
+
+    _ranges = {
+        "sigma_px": (0.0, 100.0, False, False),
+        "p_miss": (0.0, 1.0, False, True),
+        "delay_frames": (0, 100, False, False),
+    }
+
+    def _validate_more(self):
+        if int(self.delay_frames) != self.delay_frames:
+            raise ValueError(f"SensorParams.delay_frames = {self.delay_frames!r} must be an integer in [0, 100]")
+
+
+TARGET_MODELS = ("constant_velocity", "maneuvering")
+
+
+@dataclass(frozen=True)
+class TargetParams(_Validated):
+    """Ground-target motion.
+
+    ``constant_velocity`` (the paper): heading and speed fixed for the episode.
+    ``maneuvering``: piecewise-constant turn rate, drawn uniformly in
+    ``[-turn_rate_max, turn_rate_max]`` for segments lasting ``segment_s`` seconds
+    (uniform in the range), and a commanded speed uniform in ``[speed_min, speed_max]``
+    that the speed follows with time constant ``tau_speed``.
+    """
+
+    model: str = "constant_velocity"
+    speed_min: float = 0.0
+    speed_max: float = 12.0
+    turn_rate_max: float = 0.2
+    segment_min_s: float = 3.0
+    segment_max_s: float = 10.0
+    tau_speed: float = 2.0
+
+    _ranges = {
+        "speed_min": (0.0, 100.0, False, False),
+        "speed_max": (0.0, 100.0, False, False),
+        "turn_rate_max": (0.0, 2.0, False, False),
+        "segment_min_s": (0.0, 1e6, True, False),
+        "segment_max_s": (0.0, 1e6, True, False),
+        "tau_speed": (0.0, 1e6, True, False),
+    }
+
+    def _validate_more(self):
+        if self.model not in TARGET_MODELS:
+            raise ValueError(f"TargetParams.model = {self.model!r} must be one of {TARGET_MODELS}")
+        if self.speed_max < self.speed_min:
+            raise ValueError(
+                f"TargetParams.speed_max = {self.speed_max} must be in [speed_min={self.speed_min}, 100.0]"
+            )
+        if self.segment_max_s < self.segment_min_s:
+            raise ValueError(
+                f"TargetParams.segment_max_s = {self.segment_max_s} must be >= segment_min_s={self.segment_min_s}"
+            )
+
+
+@dataclass(frozen=True)
+class ScenarioParams(_Validated):
+    """Initial geometry.
+
+    ``kind="paper"``: the paper's start (Sec VI, ERRATA defaults): UAV at
+    (0, 500) m, altitude 100 m, course -90 deg; target at (100, 0) m heading North at
+    10 m/s.  ``kind="random"``: horizontal range, altitude, relative bearing of the
+    target (``eta0``, so it starts in view), UAV course, target heading and speed drawn
+    uniformly in the given ranges.
+    """
+
+    kind: str = "random"
+    range_min: float = 300.0
+    range_max: float = 700.0
+    altitude_min: float = 60.0
+    altitude_max: float = 150.0
+    eta0_max_deg: float = 20.0
+    paper_uav_ne: tuple[float, float] = (0.0, 500.0)
+    paper_altitude: float = 100.0
+    paper_chi0_deg: float = -90.0
+    paper_target_ne: tuple[float, float] = (100.0, 0.0)
+    paper_target_heading_deg: float = 0.0
+    paper_target_speed: float = 10.0
+
+    _ranges = {
+        "range_min": (0.0, 1e5, True, False),
+        "range_max": (0.0, 1e5, True, False),
+        "altitude_min": (0.0, 1e4, True, False),
+        "altitude_max": (0.0, 1e4, True, False),
+        "eta0_max_deg": (0.0, 90.0, False, True),
+        "paper_altitude": (0.0, 1e4, True, False),
+        "paper_chi0_deg": (-360.0, 360.0, False, False),
+        "paper_target_heading_deg": (-360.0, 360.0, False, False),
+        "paper_target_speed": (0.0, 100.0, False, False),
+    }
+
+    def _validate_more(self):
+        if self.kind not in ("paper", "random"):
+            raise ValueError(f"ScenarioParams.kind = {self.kind!r} must be one of ('paper', 'random')")
+        if self.range_max < self.range_min:
+            raise ValueError(f"ScenarioParams.range_max = {self.range_max} must be >= range_min={self.range_min}")
+        if self.altitude_max < self.altitude_min:
+            raise ValueError(
+                f"ScenarioParams.altitude_max = {self.altitude_max} must be >= altitude_min={self.altitude_min}"
+            )
+
+
+@dataclass(frozen=True)
+class TaskParams(_Validated):
+    """Episode end, reward and integration.
+
+    Episode end: ``target_lost`` after ``lost_frames`` consecutive frames with the
+    target out of view, ``crashed`` below ``altitude_floor`` [m], ``overflight`` below
+    ``min_range`` [m], ``time_limit`` at ``time_limit_s``.
+
+    Reward per frame (see :func:`uavtrack_env.task.reward_terms`)::
+
+        r = w_view * visible * (1 - w_center_frac * min(e, 1))
+            - w_effort * ((phi_c / phi_max)^2 + (gamma_dot / gamma_dot_max)^2) / 2
+            - penalty_lost * [target_lost] - penalty_crash * [crashed]
+            - penalty_overflight * [overflight]
+
+    with ``e`` the distance of the (true) target pixel from the image centre divided
+    by M/2.  ``rk4_substeps`` RK4 steps integrate each frame.
+    """
+
+    time_limit_s: float = 120.0
+    altitude_floor: float = 0.0
+    min_range: float = 20.0
+    lost_frames: int = 1
+    w_view: float = 1.0
+    w_center_frac: float = 0.5
+    w_effort: float = 0.05
+    penalty_lost: float = 10.0
+    penalty_crash: float = 20.0
+    penalty_overflight: float = 0.0
+    rk4_substeps: int = 1
+
+    _ranges = {
+        "time_limit_s": (0.0, 1e6, True, False),
+        "altitude_floor": (-1e4, 1e4, False, False),
+        "min_range": (0.0, 1e5, False, False),
+        "lost_frames": (1, 1000000, False, False),
+        "w_view": (0.0, 1e3, False, False),
+        "w_center_frac": (0.0, 1.0, False, False),
+        "w_effort": (0.0, 1e3, False, False),
+        "penalty_lost": (0.0, 1e6, False, False),
+        "penalty_crash": (0.0, 1e6, False, False),
+        "penalty_overflight": (0.0, 1e6, False, False),
+        "rk4_substeps": (1, 10000, False, False),
+    }
+
+    def _validate_more(self):
+        for name in ("lost_frames", "rk4_substeps"):
+            v = getattr(self, name)
+            if int(v) != v:
+                raise ValueError(f"TaskParams.{name} = {v!r} must be an integer")
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Everything that defines an environment: one frozen dataclass per concern."""
+
+    aircraft: AircraftParams = field(default_factory=AircraftParams)
+    camera: CameraParams = field(default_factory=CameraParams)
+    sensor: SensorParams = field(default_factory=SensorParams)
+    target: TargetParams = field(default_factory=TargetParams)
+    scenario: ScenarioParams = field(default_factory=ScenarioParams)
+    task: TaskParams = field(default_factory=TaskParams)
+
+    def __post_init__(self):
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if not isinstance(v, _FIELD_TYPES[f.name]):
+                raise ValueError(f"EnvConfig.{f.name} must be a {_FIELD_TYPES[f.name].__name__}, got {v!r}")
+
+    @property
+    def frame_steps(self) -> int:
+        """Number of frames in the time limit."""
+        return int(round(self.task.time_limit_s * self.camera.frame_rate))
+
+    def replace(self, **changes) -> EnvConfig:
+        return replace(self, **changes)
+
+
+_FIELD_TYPES = {
+    "aircraft": AircraftParams,
+    "camera": CameraParams,
+    "sensor": SensorParams,
+    "target": TargetParams,
+    "scenario": ScenarioParams,
+    "task": TaskParams,
+}
+
+
+def make_config(config: EnvConfig | None = None, **overrides) -> EnvConfig:
+    """Build an :class:`EnvConfig` from ``config`` and keyword overrides.
+
+    Overrides are either whole sub-configs (``camera=CameraParams(...)``), dicts of
+    fields for a sub-config (``camera={"fov_deg": 90}``), or dotted-free flat field
+    names that exist in exactly one sub-config (``sigma_px=2.0``).
+    """
+    config = config if config is not None else EnvConfig()
+    groups: dict[str, dict] = {}
+    for key, value in overrides.items():
+        if key in _FIELD_TYPES:
+            if isinstance(value, dict):
+                groups.setdefault(key, {}).update(value)
+            elif isinstance(value, _FIELD_TYPES[key]):
+                config = replace(config, **{key: value})
+            else:
+                raise ValueError(f"{key} must be a {_FIELD_TYPES[key].__name__} or a dict, got {value!r}")
+            continue
+        owners = [g for g, cls in _FIELD_TYPES.items() if key in {f.name for f in fields(cls)}]
+        if len(owners) != 1:
+            raise ValueError(f"unknown environment parameter {key!r}")
+        groups.setdefault(owners[0], {})[key] = value
+    for g, changes in groups.items():
+        try:
+            sub = replace(getattr(config, g), **changes)
+        except TypeError as e:
+            raise ValueError(f"bad field for {_FIELD_TYPES[g].__name__}: {e}") from None
+        config = replace(config, **{g: sub})
+    return config
