@@ -86,7 +86,7 @@ class BatchCore:
     # ------------------------------------------------------------------ reset
     def reset_envs(self, idx, episode_seeds):
         """Start new episodes in envs ``idx`` (sequence of ints) from ``episode_seeds``."""
-        for i, seed in zip(idx, episode_seeds):
+        for i, seed in zip(idx, episode_seeds, strict=True):
             geom, tgt, noise = (np.random.Generator(np.random.PCG64(c)) for c in np.random.SeedSequence(seed).spawn(3))
             self.geom_rng[i], self.target_rng[i], self.noise_rng[i] = geom, tgt, noise
             for _ in range(_MAX_RESAMPLE):
