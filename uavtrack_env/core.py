@@ -111,6 +111,7 @@ class BatchCore:
         self.frame[idx] = 0
         self.lost_count[idx] = 0
         self.since_det[idx] = 0.0
+        self.last_px[idx] = 0.0
         self.last_action[idx] = 0.0
         self._sense(idx, reset=True)
 
