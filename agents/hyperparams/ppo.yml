@@ -1,0 +1,31 @@
+# PPO hyper-parameters per env id, in rl-zoo3's format:
+#   python -m rl_zoo3.train --algo ppo --env UAVTrack-v0 --gym-packages uavtrack_env \
+#       --conf-file agents/hyperparams/ppo.yml
+# train.py reads the same file (agents/training.py: load_hyperparams).
+# The learner acts in [-1, 1] (env_wrapper maps it to phi^c [rad], gamma_dot [rad/s]);
+# observations and rewards are normalised by VecNormalize (gamma taken from `gamma`).
+# An episode is up to 120 s = 2400 frames, so gamma = 0.995 (a 10 s horizon).
+UAVTrack-v0: &uavtrack
+  n_envs: 8
+  n_timesteps: !!float 6e5
+  policy: 'MlpPolicy'
+  env_wrapper:
+    - agents.wrappers.UnitActionWrapper
+  normalize: "{'norm_obs': True, 'norm_reward': True}"
+  n_steps: 1024
+  batch_size: 256
+  n_epochs: 10
+  gamma: 0.995
+  gae_lambda: 0.95
+  learning_rate: !!float 3e-4
+  ent_coef: 0.0
+  clip_range: 0.2
+  max_grad_norm: 0.5
+  vf_coef: 0.5
+  policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-0.5)"
+
+UAVTrack-Maneuver-v0:
+  <<: *uavtrack
+
+UAVTrack-Paper-v0:
+  <<: *uavtrack

@@ -1,0 +1,421 @@
+"""Training loop for the learned agents: PPO (or SAC) from stable-baselines3.
+
+A run folder holds::
+
+    run.json                 options, hyper-parameters, env config, seed, git commit, package versions, wall time
+    tb/                      TensorBoard logs
+    checkpoints/step_<n>/    model.zip + vecnormalize.pkl + agent.json, every ``checkpoint_freq`` steps
+    best/                    the best model by periodic evaluation (same three files)
+    final/                   the model at the end of training (same three files)
+    benchmark/               the benchmark against the baselines run at the end
+
+Every saved agent is a folder readable by :func:`agents.loading.load_agent`.
+
+Seeds: training envs use ``seed .. seed + n_envs - 1``, the evaluation env
+``EVAL_SEED_BASE + seed * 100 + i``; the benchmark's held-out episodes start at
+:data:`agents.benchmark.HELDOUT_SEED_BASE`, which training seeds must stay below.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from importlib import metadata
+from typing import Any
+
+import numpy as np
+import yaml
+
+from .wrappers import VECNORMALIZE_FILE, UnitActionVecWrapper, UnitActionWrapper
+
+HYPERPARAMS_DIR = os.path.join(os.path.dirname(__file__), "hyperparams")
+ALGOS = ("ppo", "sac")
+EVAL_SEED_BASE = 500_000
+"""First seed of the periodic-evaluation episodes (disjoint from training and held-out seeds)."""
+AGENT_FILE = "agent.json"
+MODEL_FILE = "model.zip"
+_REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+@dataclass
+class TrainOptions:
+    """Options of ``python train.py`` (every field is a command-line flag).
+
+    ``timesteps`` is the total budget of the run: a resumed run trains until the
+    model's timestep count reaches it. ``None`` takes ``n_timesteps`` from the yaml.
+    """
+
+    env_id: str = "UAVTrack-v0"
+    algo: str = "ppo"
+    timesteps: int | None = None
+    n_envs: int | None = None
+    seed: int = 0
+    out: str | None = None
+    resume: str | None = None
+    eval_episodes: int = 8
+    eval_freq: int = 50_000
+    checkpoint_freq: int = 100_000
+    bench_episodes: int = 20
+    vec_env: str = "auto"
+    progress_bar: bool = True
+    hyperparams: str | None = None
+    verbose: int = 0
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+
+    def validate(self):
+        from .benchmark import HELDOUT_SEED_BASE
+
+        if self.algo not in ALGOS:
+            raise ValueError(f"algo = {self.algo!r} must be one of {ALGOS}")
+        if self.timesteps is not None and self.timesteps < 1:
+            raise ValueError(f"timesteps = {self.timesteps} must be >= 1")
+        if self.n_envs is not None and self.n_envs < 1:
+            raise ValueError(f"n_envs = {self.n_envs} must be >= 1")
+        if not 0 <= self.seed < 1000:
+            raise ValueError(
+                f"seed = {self.seed} must be in [0, 1000) (keeps training and evaluation seeds below "
+                f"the held-out benchmark seeds starting at {HELDOUT_SEED_BASE})"
+            )
+        if self.eval_episodes < 0 or self.bench_episodes < 0:
+            raise ValueError("eval_episodes and bench_episodes must be >= 0")
+        if self.vec_env not in ("auto", "fast", "dummy", "subproc"):
+            raise ValueError(f"vec_env = {self.vec_env!r} must be one of auto, fast, dummy, subproc")
+
+
+# --------------------------------------------------------------------------- hyper-parameters
+def load_hyperparams(env_id: str, algo: str = "ppo", path: str | None = None) -> dict[str, Any]:
+    """The rl-zoo style hyper-parameters of ``env_id`` from ``agents/hyperparams/<algo>.yml``."""
+    path = path or os.path.join(HYPERPARAMS_DIR, f"{algo}.yml")
+    if not os.path.exists(path):
+        raise FileNotFoundError(f"no hyper-parameter file {path}")
+    with open(path) as f:
+        table = yaml.safe_load(f)
+    if env_id not in table:
+        raise ValueError(f"no hyper-parameters for env id {env_id!r} in {path} (has {sorted(table)})")
+    return dict(table[env_id])
+
+
+def split_hyperparams(hp: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Split a zoo entry into (algorithm kwargs, setup) the way rl-zoo3 does."""
+    hp = dict(hp)
+    setup = {k: hp.pop(k) for k in ("n_envs", "n_timesteps", "env_wrapper", "normalize", "policy") if k in hp}
+    norm = setup.get("normalize", False)
+    if isinstance(norm, str):
+        norm = eval(norm)  # rl-zoo3's own convention: a dict literal
+    if norm is True:
+        norm = {}
+    setup["normalize"] = norm
+    if isinstance(hp.get("policy_kwargs"), str):
+        hp["policy_kwargs"] = eval(hp["policy_kwargs"], {"dict": dict})
+    for key in ("learning_rate", "clip_range"):
+        if isinstance(hp.get(key), str):
+            raise ValueError(f"{key} = {hp[key]!r}: schedules are not supported by train.py, give a number")
+    return hp, setup
+
+
+# --------------------------------------------------------------------------- envs
+def fast_vec_env_available() -> bool:
+    try:
+        from uavtrack_env import sb3  # noqa: F401
+    except ImportError:
+        return False
+    return hasattr(sb3, "make_sb3_vec_env")
+
+
+def make_train_vec_env(env_id: str, n_envs: int, seed: int, kind: str = "auto", env_kwargs: dict | None = None):
+    """An SB3 VecEnv of ``n_envs`` envs with unit actions (not yet normalised).
+
+    ``kind``: ``"fast"`` the batched vector env of :mod:`uavtrack_env.sb3`, ``"dummy"``/
+    ``"subproc"`` SB3's wrappers of single envs, ``"auto"`` the fast one when it exists.
+    """
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
+
+    import uavtrack_env  # noqa: F401  (registers the ids)
+
+    env_kwargs = dict(env_kwargs or {})
+    if kind == "auto":
+        kind = "fast" if fast_vec_env_available() else "dummy"
+    if kind == "fast":
+        from uavtrack_env.sb3 import make_sb3_vec_env
+
+        venv = make_sb3_vec_env(env_id, n_envs, seed, **env_kwargs)
+        return UnitActionVecWrapper(VecMonitor(venv))
+    cls = SubprocVecEnv if kind == "subproc" else DummyVecEnv
+    return make_vec_env(
+        env_id, n_envs=n_envs, seed=seed, wrapper_class=UnitActionWrapper, vec_env_cls=cls, env_kwargs=env_kwargs
+    )
+
+
+# --------------------------------------------------------------------------- saving
+def agent_metadata(model, env_id: str, algo: str, vec_normalize) -> dict[str, Any]:
+    """What :func:`agents.loading.load_agent` needs beside the zip (agent.json)."""
+    import gymnasium as gym
+
+    import uavtrack_env  # noqa: F401
+
+    env = gym.make(env_id)
+    box = env.action_space
+    env.close()
+    return {
+        "algo": algo,
+        "env_id": env_id,
+        "num_timesteps": int(model.num_timesteps),
+        "action_space": "unit",
+        "action_low": [float(v) for v in box.low],
+        "action_high": [float(v) for v in box.high],
+        "vecnormalize": vec_normalize is not None,
+    }
+
+
+def save_agent(folder: str, model, env_id: str, algo: str, vec_normalize=None, extra: dict | None = None) -> str:
+    """Save ``model.zip``, ``vecnormalize.pkl`` (if any) and ``agent.json`` into ``folder``."""
+    os.makedirs(folder, exist_ok=True)
+    model.save(os.path.join(folder, MODEL_FILE))
+    if vec_normalize is not None:
+        vec_normalize.save(os.path.join(folder, VECNORMALIZE_FILE))
+    meta = agent_metadata(model, env_id, algo, vec_normalize)
+    meta.update(extra or {})
+    with open(os.path.join(folder, AGENT_FILE), "w") as f:
+        json.dump(meta, f, indent=2)
+    return folder
+
+
+def git_commit() -> str | None:
+    try:
+        out = subprocess.run(
+            ["git", "-C", _REPO, "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10, check=True
+        )
+        dirty = subprocess.run(
+            ["git", "-C", _REPO, "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
+        return out.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def package_versions() -> dict[str, str]:
+    names = ("uavtrack", "numpy", "gymnasium", "stable_baselines3", "torch", "rl_zoo3", "sb3_contrib", "pyyaml")
+    out = {"python": sys.version.split()[0], "platform": platform.platform()}
+    for n in names:
+        try:
+            out[n] = metadata.version(n)
+        except metadata.PackageNotFoundError:
+            pass
+    return out
+
+
+def _jsonable(x):
+    if dataclasses.is_dataclass(x) and not isinstance(x, type):
+        return {f.name: _jsonable(getattr(x, f.name)) for f in dataclasses.fields(x)}
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, float | int | str | bool) or x is None:
+        return x
+    return repr(x)
+
+
+# --------------------------------------------------------------------------- callbacks
+def _callbacks(opts: TrainOptions, run_dir: str, env_id: str, n_envs: int, norm_kwargs, train_env):
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    class SaveAgentCallback(BaseCallback):
+        """Save model + statistics + agent.json into ``folder`` (``{step}`` is formatted)."""
+
+        def __init__(self, folder: str, every: int = 0):
+            super().__init__()
+            self.folder, self.every, self._last = folder, every, 0
+
+        def _save(self):
+            folder = self.folder.format(step=f"{self.model.num_timesteps:09d}")
+            save_agent(folder, self.model, env_id, opts.algo, self.model.get_vec_normalize_env())
+
+        def _on_step(self) -> bool:
+            if self.every == 0:  # called by EvalCallback on a new best
+                self._save()
+            elif self.model.num_timesteps - self._last >= self.every:
+                self._last = self.model.num_timesteps
+                self._save()
+            return True
+
+    cbs = []
+    if opts.checkpoint_freq > 0:
+        cbs.append(SaveAgentCallback(os.path.join(run_dir, "checkpoints", "step_{step}"), opts.checkpoint_freq))
+    if opts.eval_episodes > 0 and opts.eval_freq > 0:
+        n_eval = min(opts.eval_episodes, 8)
+        eval_env = make_train_vec_env(env_id, n_eval, EVAL_SEED_BASE + 100 * opts.seed, "dummy", opts.env_kwargs)
+        if isinstance(train_env, VecNormalize):
+            # frozen statistics: EvalCallback copies the training env's into it before every evaluation
+            eval_env = VecNormalize(eval_env, training=False, norm_reward=False, **_eval_norm(norm_kwargs))
+        cbs.append(
+            EvalCallback(
+                eval_env,
+                n_eval_episodes=opts.eval_episodes,
+                eval_freq=max(opts.eval_freq // n_envs, 1),
+                callback_on_new_best=SaveAgentCallback(os.path.join(run_dir, "best")),
+                log_path=os.path.join(run_dir, "eval"),
+                deterministic=True,
+                verbose=opts.verbose,
+            )
+        )
+    return CallbackList(cbs)
+
+
+def _eval_norm(norm_kwargs):
+    return {k: v for k, v in norm_kwargs.items() if k not in ("training", "norm_reward")}
+
+
+# --------------------------------------------------------------------------- main entry
+def default_run_dir(opts: TrainOptions) -> str:
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    return os.path.join("runs", f"{opts.env_id}-{opts.algo}-s{opts.seed}-{stamp}")
+
+
+def train(opts: TrainOptions) -> dict[str, Any]:
+    """Train an agent as ``opts`` says; return a summary (run folder, timesteps, fps, benchmark).
+
+    Raises ValueError on bad options, FileNotFoundError on a missing resume path.
+    """
+    import torch
+
+    torch.set_num_threads(1)
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from .loading import resolve_agent_files
+
+    opts.validate()
+    algo_cls = {"ppo": PPO, "sac": SAC}[opts.algo]
+    hp = load_hyperparams(opts.env_id, opts.algo, opts.hyperparams)
+    algo_kwargs, setup = split_hyperparams(hp)
+    n_envs = int(opts.n_envs or setup.get("n_envs", 1))
+    total = int(opts.timesteps if opts.timesteps is not None else setup.get("n_timesteps", 100_000))
+    run_dir = opts.out or default_run_dir(opts)
+    os.makedirs(run_dir, exist_ok=True)
+
+    venv = make_train_vec_env(opts.env_id, n_envs, opts.seed, opts.vec_env, opts.env_kwargs)
+    norm = setup["normalize"]
+    norm_kwargs = dict(norm) if norm is not False else None
+    if norm_kwargs is not None and "gamma" in algo_kwargs:
+        norm_kwargs.setdefault("gamma", algo_kwargs["gamma"])
+
+    resumed_from = None
+    if opts.resume:
+        model_zip, stats, _meta = resolve_agent_files(opts.resume)
+        if norm_kwargs is not None:
+            if stats is None:
+                raise FileNotFoundError(f"resume: no {VECNORMALIZE_FILE} beside {model_zip}")
+            venv = VecNormalize.load(stats, venv)
+            venv.training, venv.norm_reward = True, norm_kwargs.get("norm_reward", True)
+        model = algo_cls.load(model_zip, env=venv, device="cpu", tensorboard_log=os.path.join(run_dir, "tb"))
+        model.set_random_seed(opts.seed + 1 + model.num_timesteps)
+        resumed_from = os.path.abspath(model_zip)
+    else:
+        if norm_kwargs is not None:
+            venv = VecNormalize(venv, **norm_kwargs)
+        model = algo_cls(
+            setup.get("policy", "MlpPolicy"),
+            venv,
+            seed=opts.seed,
+            device="cpu",
+            verbose=opts.verbose,
+            tensorboard_log=os.path.join(run_dir, "tb"),
+            **algo_kwargs,
+        )
+
+    start_steps = int(model.num_timesteps)
+    record = {
+        "options": _jsonable(opts),
+        "hyperparams": _jsonable(hp),
+        "n_envs": n_envs,
+        "total_timesteps": total,
+        "seed": opts.seed,
+        "resumed_from": resumed_from,
+        "start_timesteps": start_steps,
+        "git_commit": git_commit(),
+        "packages": package_versions(),
+        "env_config": _jsonable(_env_config(opts.env_id, opts.env_kwargs)),
+        "vec_env": opts.vec_env if opts.vec_env != "auto" else ("fast" if fast_vec_env_available() else "dummy"),
+        "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+    _write_json(os.path.join(run_dir, "run.json"), record)
+
+    callback = _callbacks(opts, run_dir, opts.env_id, n_envs, norm_kwargs or {}, venv)
+    t0 = time.perf_counter()
+    remaining = total - start_steps
+    if remaining > 0:
+        model.learn(
+            remaining,
+            callback=callback,
+            progress_bar=opts.progress_bar,
+            reset_num_timesteps=opts.resume is None,
+            tb_log_name=opts.algo,
+        )
+    wall = time.perf_counter() - t0
+    final_dir = save_agent(os.path.join(run_dir, "final"), model, opts.env_id, opts.algo, model.get_vec_normalize_env())
+    trained = int(model.num_timesteps) - start_steps
+    record.update(
+        wall_time_s=wall,
+        fps=trained / wall if wall > 0 else None,
+        final_timesteps=int(model.num_timesteps),
+        finished=time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    )
+    _write_json(os.path.join(run_dir, "run.json"), record)
+    venv.close()
+
+    summary = {"run_dir": run_dir, "final": final_dir, "timesteps": int(model.num_timesteps), "fps": record["fps"]}
+    if opts.bench_episodes > 0:
+        summary["benchmark"] = _final_benchmark(opts, run_dir, final_dir)
+    return summary
+
+
+def _final_benchmark(opts: TrainOptions, run_dir: str, final_dir: str):
+    from . import benchmark
+
+    agents = {"ppo_final" if opts.algo == "ppo" else f"{opts.algo}_final": final_dir}
+    best = os.path.join(run_dir, "best")
+    if os.path.exists(os.path.join(best, MODEL_FILE)):
+        agents[f"{opts.algo}_best"] = best
+    specs = [f"{k}={v}" for k, v in agents.items()] + benchmark.available_baselines()
+    cfg = benchmark.BenchmarkOptions(
+        policies=specs,
+        env_ids=[opts.env_id],
+        episodes=opts.bench_episodes,
+        out=os.path.join(run_dir, "benchmark"),
+        plots=False,
+        progress_bar=opts.progress_bar,
+        env_kwargs=opts.env_kwargs,
+    )
+    result = benchmark.run_benchmark(cfg)
+    print(result["table"])
+    return result["summary"]
+
+
+def _env_config(env_id: str, env_kwargs: dict):
+    import gymnasium as gym
+
+    import uavtrack_env  # noqa: F401
+
+    env = gym.make(env_id, **env_kwargs)
+    cfg = env.unwrapped.config
+    env.close()
+    return cfg
+
+
+def _write_json(path: str, obj):
+    with open(path, "w") as f:
+        json.dump(_jsonable(obj), f, indent=2)

@@ -1,0 +1,92 @@
+"""Wrappers a learned agent needs: actions in [-1, 1] and normalised observations.
+
+The learner sees a symmetric unit action box (the scale PPO's Gaussian policy and
+SAC's tanh squashing expect); the wrapper maps it affinely to the env's physical
+action box (phi^c [rad], gamma_dot [rad/s]). Observations are normalised by SB3's
+:class:`~stable_baselines3.common.vec_env.VecNormalize`; its running statistics are
+saved beside the model (``vecnormalize.pkl``) and frozen at evaluation.
+"""
+
+from __future__ import annotations
+
+import os
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from stable_baselines3.common.vec_env import VecEnvWrapper
+
+VECNORMALIZE_FILE = "vecnormalize.pkl"
+"""Name of the normalisation statistics saved beside every model zip."""
+
+
+def unit_to_physical(u, low, high):
+    """Map unit actions ``u`` in [-1, 1] (batch axis first) to the box [low, high].
+
+    .. math:: a = \\ell + \\tfrac{1}{2}(u + 1)(h - \\ell)
+
+    ``u`` is clipped to [-1, 1] first, so the result always lies in the box.
+    """
+    u = np.clip(np.asarray(u, dtype=np.float64), -1.0, 1.0)
+    low, high = np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
+    return low + 0.5 * (u + 1.0) * (high - low)
+
+
+def physical_to_unit(a, low, high):
+    """Inverse of :func:`unit_to_physical` (no clipping): ``u = 2 (a - l) / (h - l) - 1``."""
+    a = np.asarray(a, dtype=np.float64)
+    low, high = np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
+    return 2.0 * (a - low) / (high - low) - 1.0
+
+
+class UnitActionWrapper(gym.ActionWrapper):
+    """Expose a ``Box(-1, 1)`` action space; forward physical-unit actions to the env.
+
+    Used for training (``env_wrapper`` in the rl-zoo yaml). Finite unit actions outside
+    [-1, 1] are clipped; NaN/inf still reach the env, which raises ``ValueError``.
+    """
+
+    def __init__(self, env: gym.Env):
+        super().__init__(env)
+        box = env.action_space
+        if not isinstance(box, spaces.Box) or not np.all(np.isfinite(box.low)) or not np.all(np.isfinite(box.high)):
+            raise ValueError(f"UnitActionWrapper needs a bounded Box action space, got {box}")
+        self.phys_low = box.low.astype(np.float64)
+        self.phys_high = box.high.astype(np.float64)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=box.shape, dtype=np.float32)
+
+    def action(self, action):
+        a = np.asarray(action, dtype=np.float64)
+        if not np.all(np.isfinite(a)):
+            return a  # let the env raise its clear error
+        return unit_to_physical(a, self.phys_low, self.phys_high).astype(self.env.action_space.dtype)
+
+
+def vecnormalize_path(model_path: str) -> str:
+    """The statistics file beside ``model_path`` (a ``.zip`` or its folder)."""
+    folder = model_path if os.path.isdir(model_path) else os.path.dirname(os.path.abspath(model_path))
+    return os.path.join(folder, VECNORMALIZE_FILE)
+
+
+class UnitActionVecWrapper(VecEnvWrapper):
+    """The SB3 ``VecEnv`` counterpart of :class:`UnitActionWrapper` (for batched envs)."""
+
+    def __init__(self, venv):
+        box = venv.action_space
+        if not isinstance(box, spaces.Box) or not np.all(np.isfinite(box.low)) or not np.all(np.isfinite(box.high)):
+            raise ValueError(f"UnitActionVecWrapper needs a bounded Box action space, got {box}")
+        self.phys_low = box.low.astype(np.float64)
+        self.phys_high = box.high.astype(np.float64)
+        super().__init__(venv, action_space=spaces.Box(-1.0, 1.0, shape=box.shape, dtype=np.float32))
+
+    def step_async(self, actions):
+        a = np.asarray(actions, dtype=np.float64)
+        if np.all(np.isfinite(a)):  # NaN/inf reach the env, which raises
+            a = unit_to_physical(a, self.phys_low, self.phys_high).astype(np.float32)
+        self.venv.step_async(a)
+
+    def step_wait(self):
+        return self.venv.step_wait()
+
+    def reset(self):
+        return self.venv.reset()

@@ -1,0 +1,28 @@
+"""Train a learned agent (PPO by default) on a uavtrack env, then benchmark it against the baselines.
+
+    python train.py                                   # PPO on UAVTrack-v0, default budget (< 15 min on 2 cores)
+    python train.py --env-id UAVTrack-Maneuver-v0 --timesteps 1000000 --seed 1
+    python train.py --resume runs/<run>/checkpoints/step_000200000 --timesteps 600000
+
+Options: see ``python train.py --help`` (the dataclass :class:`agents.training.TrainOptions`).
+"""
+
+from __future__ import annotations
+
+import sys
+
+
+def main(argv=None) -> int:
+    from agents.cli import parse_options
+    from agents.training import TrainOptions, train
+
+    opts = parse_options(TrainOptions, __doc__.splitlines()[0], argv)
+    summary = train(opts)
+    fps = summary["fps"]
+    print(f"run folder: {summary['run_dir']}")
+    print(f"final agent: {summary['final']} ({summary['timesteps']} timesteps, {fps:.0f} fps)" if fps else "")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
