@@ -1,0 +1,25 @@
+"""Analytic baselines of Sun & Pack: GL_range (backstepping + range EKF) and GL_sliding.
+
+Both are policies with stable-baselines3's ``predict`` protocol, built from an env
+(``BacksteppingPolicy(env)``), so one harness runs them and learned agents alike.
+"""
+
+from __future__ import annotations
+
+from .backstepping import BacksteppingPolicy, backstepping_command
+from .ekf import RangeEKF
+from .policy import GuidancePolicy
+from .sliding_mode import SlidingModePolicy, sliding_mode_command
+
+POLICIES = {"gl_range": BacksteppingPolicy, "gl_sliding": SlidingModePolicy}
+"""Baseline name -> policy class (constructed as ``POLICIES[name](env)``)."""
+
+__all__ = [
+    "POLICIES",
+    "BacksteppingPolicy",
+    "GuidancePolicy",
+    "RangeEKF",
+    "SlidingModePolicy",
+    "backstepping_command",
+    "sliding_mode_command",
+]

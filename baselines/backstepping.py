@@ -1,0 +1,168 @@
+"""GL_range: the backstepping guidance law of Theorem 1 (eqs 16-17) with the range from a RangeEKF."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from uavtrack_env.geometry import bearing_model_rates
+
+from .ekf import RANGE_GUESS, VAR_RHO_MAX, RangeEKF
+from .policy import OBS_DETECTED, OBS_GAMMA, OBS_PHI, GuidancePolicy, observation_angles, roll_for_course_rate
+
+
+def backstepping_command(eta, xi, gamma, rho, V_g, g, k1=1.0, k2=1.0):
+    """Eqs (16)-(17) (Theorem 1), used as commands (ERRATA 5: ``phi_c := (16)``).
+
+    .. math::
+        \\phi^c = \\tan^{-1}\\left(\\frac{V_g}{g}\\left(\\rho \\frac{c_\\gamma s_\\eta}{c_\\xi}
+                  + k_1 \\eta\\right)\\right), \\qquad
+        \\dot\\gamma = \\rho (c_\\gamma c_\\eta s_\\xi - s_\\gamma c_\\xi) + k_2 (\\xi - \\gamma)
+
+    With ``phi = phi_c`` and the stationary-target model (eqs 13-15) this gives
+    ``eta_dot = -k1 eta`` and ``d(xi - gamma)/dt = -k2 (xi - gamma)``, so
+    ``V = eta^2 / 2 + (xi - gamma)^2 / 2`` decreases at
+    ``V_dot = -k1 eta^2 - k2 (xi - gamma)^2`` (ERRATA 6). The bearing terms are
+    :func:`uavtrack_env.geometry.bearing_model_rates` at ``chi_dot = 0``.
+
+    Parameters
+    ----------
+    eta, xi, gamma : array (...)
+        Azimuth, elevation (positive up) and flight-path angle [rad].
+    rho : array (...)
+        ``V_g / r`` [1/s] (estimated or true).
+    V_g, g : float
+        Ground speed [m/s], gravity [m/s^2].
+    k1, k2 : float
+        Positive gains [1/s].
+
+    Returns
+    -------
+    phi_c, gamma_dot : array (...)
+        Unclipped roll command [rad] and flight-path-angle rate [rad/s].
+    """
+    eta_drift, xi_rate = bearing_model_rates(rho, eta, xi, gamma, 0.0)  # rho c_g s_e / c_x, rho (c_g c_e s_x - s_g c_x)
+    phi_c = roll_for_course_rate(eta_drift + k1 * eta, V_g, g)  # (16)
+    gamma_dot = xi_rate + k2 * (np.asarray(xi) - gamma)  # (17)
+    return phi_c, gamma_dot
+
+
+class BacksteppingPolicy(GuidancePolicy):
+    """GL_range (Sec IV): eqs (16)-(17) with ``rho_hat`` from a :class:`~baselines.ekf.RangeEKF`.
+
+    At each frame, for each batch row: the EKF is integrated over the last frame with
+    the observed attitude ``u = (phi, gamma)`` (linear between the last two
+    observations), updated with the measured ``(eta, xi)`` when the observation carries
+    a fresh detection (``obs[2] == 1``), and the law is evaluated with ``rho_hat``. The
+    angles in the law are the measured ones after a detection and the EKF's predicted
+    ``(eta_hat, xi_hat)`` after a missed one. At an episode start the EKF restarts at
+    ``rho_hat0 = V_g / range_guess`` with the angles of that observation.
+
+    .. math::
+        \\phi^c = \\tan^{-1}\\left(\\frac{V_g}{g}\\left(\\hat\\rho \\frac{c_\\gamma s_\\eta}{c_\\xi}
+                  + k_1 \\eta\\right)\\right), \\qquad
+        \\dot\\gamma = \\hat\\rho (c_\\gamma c_\\eta s_\\xi - s_\\gamma c_\\xi) + k_2 (\\xi - \\gamma)
+
+    Parameters
+    ----------
+    env : gymnasium Env, VectorEnv, SB3 VecEnv or EnvConfig
+        Source of the camera, timing and aircraft constants.
+    k1, k2 : float
+        Gains of eqs (16)-(17) [1/s] (ERRATA default 1).
+    P0, Q, R, range_guess, rho_bounds, var_rho_max, ekf_substeps
+        :class:`~baselines.ekf.RangeEKF` options (ERRATA defaults).
+
+    Attributes
+    ----------
+    ekf : RangeEKF
+        One filter per batch row: ``ekf.x`` (n, 3), ``ekf.P`` (n, 3, 3).
+    rho_hat : array (n,)
+        The EKF's ``rho_hat`` after the last call [1/s] (what the law used, unless the
+        diagnostic ``rho=`` of :meth:`predict` overrode it).
+    range_hat : array (n,)
+        ``V_g / rho_hat`` [m].
+    eta, xi : array (n,)
+        Angles used by the law at the last call [rad].
+    last_command : array (n, 2)
+        Unclipped (phi_c, gamma_dot) of the last call.
+    """
+
+    name = "gl_range"
+
+    def __init__(
+        self,
+        env,
+        k1=1.0,
+        k2=1.0,
+        P0=None,
+        Q=None,
+        R=None,
+        range_guess=RANGE_GUESS,
+        rho_bounds=None,
+        var_rho_max=VAR_RHO_MAX,
+        ekf_substeps=2,
+    ):
+        super().__init__(env)
+        for name, v in (("k1", k1), ("k2", k2)):
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"BacksteppingPolicy.{name} = {v!r} must be finite and > 0")
+        self.k1, self.k2 = float(k1), float(k2)
+        self._ekf_kwargs = dict(
+            V_g=self.k.V_g,
+            f=self.k.f,
+            frame_dt=self.k.frame_dt,
+            g=self.k.g,
+            P0=P0,
+            Q=Q,
+            R=R,
+            range_guess=range_guess,
+            rho_bounds=rho_bounds,
+            var_rho_max=var_rho_max,
+            substeps=ekf_substeps,
+        )
+        self.ekf = RangeEKF(1, **self._ekf_kwargs)  # validates the options now
+        self._u_prev = None
+        self._rho_oracle = None
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True, *, rho=None):
+        """SB3 protocol (see :meth:`GuidancePolicy.predict`).
+
+        ``rho`` (diagnostic only, keyword): if given, the law uses this ``rho`` (scalar or
+        (n,)), e.g. the true ``info["rho"]``, instead of the EKF's; the EKF still runs.
+        """
+        self._rho_oracle = None if rho is None else np.asarray(rho, dtype=float)
+        try:
+            return super().predict(observation, state, episode_start, deterministic)
+        finally:
+            self._rho_oracle = None
+
+    @property
+    def rho_hat(self):
+        return self.ekf.x[:, 0].copy()
+
+    @property
+    def range_hat(self):
+        return self.ekf.range
+
+    def _command(self, obs, starts):
+        n = obs.shape[0]
+        if self.ekf.n != n or self._u_prev is None:
+            self.ekf = RangeEKF(n, **self._ekf_kwargs)
+            self._u_prev = np.zeros((n, 2))
+            starts = np.ones(n, dtype=bool)
+        u = obs[:, [OBS_PHI, OBS_GAMMA]]
+        eta_m, xi_m = observation_angles(obs, self.k)
+        z = np.stack([eta_m, xi_m], axis=-1)
+        detected = obs[:, OBS_DETECTED] > 0.5
+        run = ~starts
+        if run.any():
+            self.ekf.predict(self._u_prev, u)  # continuous: x_hat, P over the last frame
+            self.ekf.update(z, detected & run)  # discrete: only with a fresh detection
+        if starts.any():
+            self.ekf.reset(z[starts], np.flatnonzero(starts))
+        self._u_prev = u.copy()
+        eta = np.where(detected, eta_m, self.ekf.x[:, 1])
+        xi = np.where(detected, xi_m, self.ekf.x[:, 2])
+        rho = self.ekf.x[:, 0] if self._rho_oracle is None else np.broadcast_to(self._rho_oracle, (n,))
+        self.eta, self.xi = eta, xi
+        phi_c, gamma_dot = backstepping_command(eta, xi, u[:, 1], rho, self.k.V_g, self.k.g, self.k1, self.k2)
+        return np.stack([phi_c, gamma_dot], axis=-1)

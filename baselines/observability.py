@@ -1,0 +1,169 @@
+"""Observability of the range from bearings (Sec IV-B2): Lemma 1 and numeric local measures.
+
+Lemma 1 (with ERRATA 12) is a SUFFICIENT condition: ``(rho, eta, xi)`` of eqs (19)-(20) is
+observable at ``t`` if ``eta != 0`` or ``xi != theta (= gamma)`` or ``phi != 0``; with
+``gamma_dot != 0`` it is observable even at ``eta = 0, xi = gamma, phi = 0``.
+
+Two numeric measures along a trajectory (both on the EKF's stationary-target model,
+:func:`baselines.ekf.model_rates`, so they say what the filter can learn, not what the
+moving-target truth allows):
+
+* :func:`lie_observability_matrix` / :func:`lie_observability` -- the local
+  observability matrix of the output and its first two time derivatives along the model
+  with the current input rates, ``O = d(y, y_dot, y_ddot)/dx`` (central finite
+  differences), scaled to relative ``rho``; its smallest singular value is zero exactly
+  on the unobservable set.
+* :func:`windowed_gramian` / :func:`range_crlb` -- the observability Gramian of the
+  model linearised along a logged trajectory over a sliding window,
+  ``W = sum_k Phi_k^T C^T R^-1 C Phi_k``, and the Cramer-Rao bound it implies on the
+  relative error of ``rho`` (hence of the range) from that window's measurements alone.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .ekf import C, jacobian, model_rates
+
+
+def lemma1_condition(eta, xi, gamma, phi, atol=1e-3):
+    """Lemma 1 (sufficient, ERRATA 12): ``|eta| > atol or |xi - gamma| > atol or |phi| > atol``.
+
+    Parameters
+    ----------
+    eta, xi, gamma, phi : array (...)
+        [rad]; ``theta = gamma`` (zero angle of attack).
+    atol : float
+        What counts as "not zero" [rad].
+
+    Returns
+    -------
+    bool array (...)
+        True where Lemma 1 guarantees observability.
+    """
+    return lemma1_margin(eta, xi, gamma, phi) > atol
+
+
+def lemma1_margin(eta, xi, gamma, phi):
+    """Distance from Lemma 1's unobservable set: ``max(|eta|, |xi - gamma|, |phi|)`` [rad]."""
+    return np.maximum(np.maximum(np.abs(eta), np.abs(np.asarray(xi) - gamma)), np.abs(phi))
+
+
+def _output_derivatives(x, u, u_dot, V_g, g, h_u=1e-6):
+    """``(y, y_dot, y_ddot)`` (..., 6) of ``y = C x`` along the model ``x_dot = f(x, u)``.
+
+    ``y_dot = C f``, ``y_ddot = C (A f + (df/du) u_dot)``, the input term by a central
+    difference along ``u_dot``.
+    """
+    f = model_rates(x, u, V_g, g)
+    A = jacobian(x, u)
+    du = h_u * u_dot
+    f_u = (model_rates(x, u + du, V_g, g) - model_rates(x, u - du, V_g, g)) / (2.0 * h_u)  # (df/du) u_dot
+    xdd = np.einsum("...ij,...j->...i", A, f) + f_u
+    return np.concatenate([x[..., 1:], f[..., 1:], xdd[..., 1:]], axis=-1)
+
+
+def lie_observability_matrix(x, u, u_dot, V_g, g, T=1.0, rel_step=1e-5):
+    """Scaled local observability matrix ``O S`` (..., 6, 3) of eqs (19)-(20).
+
+    ``O = d(y, T y_dot, T^2 y_ddot)/dx`` by central differences of
+    :func:`_output_derivatives`, with ``S = diag(rho, 1, 1)`` so the first column is the
+    sensitivity to a RELATIVE change of ``rho`` (range). ``T`` [s] weights the derivative
+    rows.
+
+    Parameters
+    ----------
+    x : array (..., 3)
+        (rho, eta, xi).
+    u, u_dot : array (..., 2)
+        (phi, gamma) and their rates (phi_dot, gamma_dot).
+    V_g, g : float
+    """
+    x = np.asarray(x, dtype=float)
+    u = np.broadcast_to(np.asarray(u, dtype=float), x.shape[:-1] + (2,))
+    u_dot = np.broadcast_to(np.asarray(u_dot, dtype=float), x.shape[:-1] + (2,))
+    scale = np.stack([x[..., 0], np.ones(x.shape[:-1]), np.ones(x.shape[:-1])], axis=-1)  # S = diag(rho, 1, 1)
+    w = np.array([1.0, 1.0, T, T, T * T, T * T])
+    cols = []
+    for j in range(3):
+        h = rel_step * scale[..., j]
+        dx = np.zeros(x.shape)
+        dx[..., j] = h
+        d = _output_derivatives(x + dx, u, u_dot, V_g, g) - _output_derivatives(x - dx, u, u_dot, V_g, g)
+        cols.append(w * d / (2.0 * rel_step))  # d(out)/d(x_j / s_j)
+    return np.stack(cols, axis=-1)
+
+
+def lie_observability(x, u, u_dot, V_g, g, T=1.0):
+    """Smallest singular value of :func:`lie_observability_matrix` (...) (0: unobservable)."""
+    return np.linalg.svd(lie_observability_matrix(x, u, u_dot, V_g, g, T), compute_uv=False)[..., -1]
+
+
+def windowed_gramian(x, u, dt, window, R):
+    """Observability Gramians of the linearised model over sliding windows of a trajectory.
+
+    For each frame ``k >= window``: ``W_k = sum_{j=k-window}^{k} Phi_j^T C^T R^-1 C Phi_j``
+    with ``Phi_j`` the transition matrix of ``delta x_dot = A(x(t), u(t)) delta x`` from
+    frame ``k - window`` to ``j`` (Sec IV-B's Jacobian ``A``, ERRATA 8; second-order
+    expansion of ``exp(A dt)`` per frame), in the scaled state ``(delta rho / rho,
+    delta eta, delta xi)`` at the window start.
+
+    Parameters
+    ----------
+    x : array (N, 3)
+        Logged (true) ``(rho, eta, xi)`` at each frame.
+    u : array (N, 2)
+        Logged ``(phi, gamma)``.
+    dt : float
+        Frame period [s].
+    window : int
+        Frames per window.
+    R : array (2, 2)
+        Measurement covariance of ``(eta, xi)`` [rad^2].
+
+    Returns
+    -------
+    W : array (N, 3, 3)
+        Gramian of the window ending at each frame (NaN for ``k < window``).
+    """
+    x, u = np.asarray(x, dtype=float), np.asarray(u, dtype=float)
+    N = x.shape[0]
+    window = int(window)
+    if not 1 <= window < N:
+        raise ValueError(f"window = {window} must be in [1, {N - 1}] frames")
+    Ad = jacobian(x, u) * dt
+    F = np.eye(3) + Ad + 0.5 * Ad @ Ad  # exp(A dt), per frame (N, 3, 3)
+    info = C.T @ np.linalg.inv(R) @ C  # C^T R^-1 C (3, 3)
+    starts = np.arange(N - window)
+    S = np.zeros((len(starts), 3, 3))
+    S[:, 0, 0] = x[starts, 0]
+    S[:, 1, 1] = S[:, 2, 2] = 1.0
+    Phi = S.copy()  # Phi_0 = S (scaled state at the window start)
+    W = np.einsum("nji,jk,nkl->nil", Phi, info, Phi)
+    for j in range(window):
+        Phi = F[starts + j] @ Phi
+        W += np.einsum("nji,jk,nkl->nil", Phi, info, Phi)
+    out = np.full((N, 3, 3), np.nan)
+    out[starts + window] = W
+    return out
+
+
+def range_crlb(W):
+    """Cramer-Rao bound on the relative error of ``rho`` (= of the range, to first order).
+
+    ``sqrt((W^-1)_00)`` for Gramians ``W`` (..., 3, 3) from :func:`windowed_gramian`
+    (dimensionless; 0.1 means no unbiased estimator can do better than 10 % from that
+    window's data alone). ``inf`` where ``W`` is singular.
+    """
+    W = np.asarray(W, dtype=float)
+    out = np.full(W.shape[:-2], np.inf)
+    ok = np.all(np.isfinite(W), axis=(-1, -2))
+    if ok.any():
+        Wk = W[ok]
+        det = np.linalg.det(Wk)
+        good = np.abs(det) > 1e-300
+        inv00 = np.full(det.shape, np.inf)
+        inv00[good] = np.linalg.inv(Wk[good])[:, 0, 0]
+        out[ok] = np.sqrt(np.where(inv00 > 0, inv00, np.inf))
+    out[~ok] = np.nan
+    return out

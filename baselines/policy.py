@@ -1,0 +1,206 @@
+"""Shared machinery of the analytic baselines: env constants, observation -> angles, SB3 predict.
+
+A baseline sees only the observation (index table in :class:`uavtrack_env.env.UAVTrackEnv`)
+and the constants of its env's :class:`~uavtrack_env.params.EnvConfig` (camera ``f``, ``M``,
+mount ``az``/``el``, ``frame_dt``, ``V_g``, ``g``, action limits). It recovers the bearing
+angles (eta, xi) from the observed pixels and attitude with the env's own inverse map,
+:func:`uavtrack_env.camera.pixels_to_angles` (Sec III-C), and runs its law.
+
+:class:`GuidancePolicy` implements stable-baselines3's ``predict`` protocol for a single
+observation ``(8,)`` or a batch ``(n, 8)``, so
+``stable_baselines3.common.evaluation.evaluate_policy`` runs the baselines unchanged.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from uavtrack_env import camera, task
+from uavtrack_env.dynamics import CHI, N_STATE, PHI, VG, uav_rates
+from uavtrack_env.params import EnvConfig
+
+OBS_PX_X, OBS_PX_Y, OBS_DETECTED, OBS_SINCE, OBS_PHI, OBS_GAMMA, OBS_VG, OBS_ALT = range(task.OBS_DIM)
+"""Observation indices (see :data:`uavtrack_env.task.OBS_NAMES`)."""
+
+
+def resolve_config(env) -> EnvConfig:
+    """The :class:`EnvConfig` behind ``env``.
+
+    ``env`` may be an ``EnvConfig``, a gymnasium ``Env`` (wrapped or not: its
+    ``.unwrapped.config``), a gymnasium ``VectorEnv`` (its ``.config`` or
+    ``get_attr("config")[0]``) or a stable-baselines3 ``VecEnv`` (``get_attr("config")[0]``).
+    """
+    if isinstance(env, EnvConfig):
+        return env
+    for getter in (
+        lambda e: e.unwrapped.config,
+        lambda e: e.config,
+        lambda e: e.get_attr("config")[0],
+    ):
+        try:
+            cfg = getter(env)
+        except Exception:  # noqa: BLE001 - try the next way of reaching the config
+            continue
+        if isinstance(cfg, EnvConfig):
+            return cfg
+    raise ValueError(
+        f"env must be an EnvConfig or a (vector) env of uavtrack_env exposing .config, got {type(env).__name__}"
+    )
+
+
+@dataclass(frozen=True)
+class PolicyConstants:
+    """Env constants a baseline needs, from :func:`resolve_config` (SI, radians)."""
+
+    f: float
+    M: float
+    az: float
+    el: float
+    frame_dt: float
+    V_g: float
+    g: float
+    phi_max: float
+    gamma_dot_max: float
+
+    @classmethod
+    def from_config(cls, config: EnvConfig) -> PolicyConstants:
+        cam, ac = config.camera, config.aircraft
+        return cls(cam.f, float(cam.M), cam.az, cam.el, cam.dt, ac.V_g, ac.g, ac.phi_max, ac.gamma_dot_max)
+
+    @property
+    def action_low(self) -> np.ndarray:
+        return np.array([-self.phi_max, -self.gamma_dot_max])
+
+    @property
+    def action_high(self) -> np.ndarray:
+        return np.array([self.phi_max, self.gamma_dot_max])
+
+
+def observation_angles(obs, k: PolicyConstants):
+    """(eta, xi) [rad] from the observed pixels and attitude, Sec III-C.
+
+    ``eps = obs[..., 0:2] * M / 2`` and ``(phi, gamma) = obs[..., 4], obs[..., 5]`` through
+    :func:`uavtrack_env.camera.pixels_to_angles` (theta = gamma). After a missed detection
+    the pixels are those of the last detection, combined with the current attitude.
+    """
+    half = 0.5 * k.M
+    return camera.pixels_to_angles(
+        obs[..., OBS_PX_X] * half, obs[..., OBS_PX_Y] * half, obs[..., OBS_PHI], obs[..., OBS_GAMMA], k.f, k.az, k.el
+    )
+
+
+def course_rate(phi, V_g, g):
+    """Eq (6) with ERRATA 3, ``chi_dot = (g / V_g) tan(phi)``, evaluated by :func:`uavtrack_env.dynamics.uav_rates`."""
+    phi = np.asarray(phi, dtype=float)
+    x = np.zeros(phi.shape + (N_STATE,))
+    x[..., PHI] = phi
+    x[..., VG] = V_g
+    return uav_rates(x, phi, np.zeros_like(phi), 1.0, g)[..., CHI]
+
+
+def roll_for_course_rate(chi_dot, V_g, g):
+    """The roll that gives the course rate ``chi_dot`` in eq (6): ``phi = atan(V_g chi_dot / g)``.
+
+    The outer ``tan^{-1}(V_g / g (...))`` of eqs (16) and (21).
+    """
+    return np.arctan(V_g / g * np.asarray(chi_dot, dtype=float))
+
+
+def sat(mu):
+    """The paper's saturation (Theorem 2): ``sgn(mu)`` where ``|mu| > 1``, else ``mu``.
+
+    .. math::
+        \\mathrm{sat}(\\mu) = \\begin{cases} \\mathrm{sgn}(\\mu), & |\\mu| > 1 \\\\ \\mu, & \\text{otherwise} \\end{cases}
+    """
+    mu = np.asarray(mu, dtype=float)
+    return np.where(np.abs(mu) > 1.0, np.sign(mu), mu)
+
+
+class GuidancePolicy:
+    """Base class: SB3 ``predict`` protocol, batching, ``episode_start`` resets.
+
+    Subclasses implement :meth:`_command`: the law, observation batch -> unclipped
+    (phi_c, gamma_dot), starting new episodes (internal state) in the rows flagged.
+
+    Parameters
+    ----------
+    env : gymnasium Env, VectorEnv, SB3 VecEnv or EnvConfig
+        Where the camera, timing and aircraft constants come from (:func:`resolve_config`).
+    """
+
+    name = "guidance"
+
+    def __init__(self, env):
+        self.config = resolve_config(env)
+        self.k = PolicyConstants.from_config(self.config)
+        self.n = None  # batch size of the last call; None before the first
+
+    # ------------------------------------------------------------------ protocol
+    def reset(self):
+        """Forget every episode: the next call starts new ones in all batch rows."""
+        self.n = None
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        """Actions for ``observation`` (SB3 protocol).
+
+        Parameters
+        ----------
+        observation : array (8,) or (n, 8)
+            Observations of :class:`uavtrack_env.env.UAVTrackEnv` (one per env).
+        state : any
+            Returned unchanged (the laws keep their state, e.g. the EKFs, internally).
+        episode_start : bool array (n,), optional
+            Rows where ``observation`` is the first of a new episode: their internal
+            state (EKF) is reset from it. All rows start new episodes on the first call
+            and whenever the batch size changes.
+        deterministic : bool
+            Ignored: the laws are deterministic.
+
+        Returns
+        -------
+        action : float32 array (2,) or (n, 2)
+            (phi_c [rad], gamma_dot [rad/s]) clipped to the env's action bounds.
+        state
+            ``state``, unchanged.
+
+        Raises
+        ------
+        ValueError
+            Wrong shape, or a NaN/inf entry in ``observation``.
+        """
+        obs = np.asarray(observation, dtype=np.float64)
+        single = obs.ndim == 1
+        if single:
+            obs = obs[None, :]
+        if obs.ndim != 2 or obs.shape[1] != task.OBS_DIM:
+            raise ValueError(f"observation must have shape ({task.OBS_DIM},) or (n, {task.OBS_DIM}), got {obs.shape}")
+        if not np.all(np.isfinite(obs)):
+            bad = sorted({task.OBS_NAMES[j] for j in np.argwhere(~np.isfinite(obs))[:, 1]})
+            raise ValueError(f"observation must be finite; NaN/inf in {bad}")
+        n = obs.shape[0]
+        if self.n != n:
+            self.n = n
+            starts = np.ones(n, dtype=bool)
+        elif episode_start is None:
+            starts = np.zeros(n, dtype=bool)
+        else:
+            starts = np.asarray(episode_start, dtype=bool).reshape(-1)
+            if starts.shape != (n,):
+                raise ValueError(f"episode_start must have shape ({n},), got {np.shape(episode_start)}")
+        cmd = self._command(obs, starts)
+        action = np.clip(cmd, self.k.action_low, self.k.action_high).astype(np.float32)
+        self.last_command = cmd
+        return (action[0] if single else action), state
+
+    def __call__(self, observation, state=None, episode_start=None, deterministic=True):
+        return self.predict(observation, state, episode_start, deterministic)
+
+    # ------------------------------------------------------------------ hooks
+    def _command(self, obs, starts):
+        """Unclipped commands (n, 2) for the batch ``obs`` (n, 8); ``starts`` (n,) flags new episodes.
+
+        A new batch size (``self.n`` changed) flags every row.
+        """
+        raise NotImplementedError

@@ -1,0 +1,100 @@
+"""GL_sliding: the sliding-mode guidance law of Theorem 2 (eqs 21-22, ERRATA 9), no range needed."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from uavtrack_env.geometry import bearing_model_rates
+
+from .policy import OBS_GAMMA, GuidancePolicy, observation_angles, roll_for_course_rate, sat
+
+
+def sliding_mode_command(eta, xi, gamma, V_g, g, rho_max=0.3, B_phi=0.1, B_gamma=0.1, delta_eta=0.1, delta_gamma=0.1):
+    """Eqs (21)-(22) with ERRATA 9, used as commands (ERRATA 5: ``phi_c := (21)``).
+
+    .. math::
+        \\phi^c = \\tan^{-1}\\left(\\frac{V_g}{g}\\left(\\rho_{max}
+                  \\left|\\frac{c_\\gamma s_\\eta}{c_\\xi}\\right| + B_\\phi\\right)
+                  \\mathrm{sat}\\left(\\frac{\\eta}{\\delta_\\eta}\\right)\\right), \\qquad
+        \\dot\\gamma = \\left(\\rho_{max} |c_\\gamma c_\\eta s_\\xi - s_\\gamma c_\\xi| + B_\\gamma\\right)
+                  \\mathrm{sat}\\left(\\frac{\\xi - \\gamma}{\\delta_\\gamma}\\right)
+
+    With ``phi = phi_c``, the stationary-target model (eqs 13-15) and ``rho <= rho_max``,
+    ``d|eta|/dt <= -B_phi`` while ``|eta| > delta_eta`` and ``d|xi - gamma|/dt <= -B_gamma``
+    while ``|xi - gamma| > delta_gamma``: each error enters its boundary layer in finite
+    time and stays (ERRATA 10-11). The bracketed terms are
+    :func:`uavtrack_env.geometry.bearing_model_rates` at ``rho = rho_max``, ``chi_dot = 0``.
+
+    Parameters
+    ----------
+    eta, xi, gamma : array (...)
+        Azimuth, elevation (positive up) and flight-path angle [rad].
+    V_g, g : float
+        Ground speed [m/s], gravity [m/s^2].
+    rho_max : float
+        Upper bound of ``rho = V_g / r`` [1/s].
+    B_phi, B_gamma : float
+        Reaching rates [rad/s].
+    delta_eta, delta_gamma : float
+        Boundary-layer widths of ``sat`` [rad].
+
+    Returns
+    -------
+    phi_c, gamma_dot : array (...)
+        Unclipped roll command [rad] and flight-path-angle rate [rad/s].
+    """
+    eta_drift, xi_rate = bearing_model_rates(rho_max, eta, xi, gamma, 0.0)  # rho_max c_g s_e / c_x, rho_max (...)
+    phi_c = roll_for_course_rate((np.abs(eta_drift) + B_phi) * sat(np.asarray(eta) / delta_eta), V_g, g)  # (21)
+    gamma_dot = (np.abs(xi_rate) + B_gamma) * sat((np.asarray(xi) - gamma) / delta_gamma)  # (22), ERRATA 9
+    return phi_c, gamma_dot
+
+
+class SlidingModePolicy(GuidancePolicy):
+    """GL_sliding (Sec V): eqs (21)-(22) (ERRATA 9) from the observed bearing angles.
+
+    Stateless: each command uses the ``(eta, xi)`` of the current observation (after a
+    missed detection, the last detected pixels with the current attitude) and ``gamma``.
+
+    .. math::
+        \\phi^c = \\tan^{-1}\\left(\\frac{V_g}{g}\\left(\\rho_{max}
+                  \\left|\\frac{c_\\gamma s_\\eta}{c_\\xi}\\right| + B_\\phi\\right)
+                  \\mathrm{sat}\\left(\\frac{\\eta}{\\delta_\\eta}\\right)\\right), \\qquad
+        \\dot\\gamma = \\left(\\rho_{max} |c_\\gamma c_\\eta s_\\xi - s_\\gamma c_\\xi| + B_\\gamma\\right)
+                  \\mathrm{sat}\\left(\\frac{\\xi - \\gamma}{\\delta_\\gamma}\\right)
+
+    Parameters
+    ----------
+    env : gymnasium Env, VectorEnv, SB3 VecEnv or EnvConfig
+        Source of the camera, timing and aircraft constants.
+    rho_max : float
+        Upper bound of ``rho`` [1/s] (ERRATA default 0.3, i.e. ranges down to 50 m at 15 m/s).
+    B_phi, B_gamma : float
+        [rad/s] (ERRATA default 0.1).
+    delta_eta, delta_gamma : float
+        [rad] (ERRATA default 0.1).
+
+    Attributes
+    ----------
+    eta, xi : array (n,)
+        Angles used by the law at the last call [rad].
+    last_command : array (n, 2)
+        Unclipped (phi_c, gamma_dot) of the last call.
+    """
+
+    name = "gl_sliding"
+
+    def __init__(self, env, rho_max=0.3, B_phi=0.1, B_gamma=0.1, delta_eta=0.1, delta_gamma=0.1):
+        super().__init__(env)
+        gains = dict(rho_max=rho_max, B_phi=B_phi, B_gamma=B_gamma, delta_eta=delta_eta, delta_gamma=delta_gamma)
+        for name, v in gains.items():
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"SlidingModePolicy.{name} = {v!r} must be finite and > 0")
+        self.gains = {k: float(v) for k, v in gains.items()}
+        self.rho_max, self.B_phi, self.B_gamma = self.gains["rho_max"], self.gains["B_phi"], self.gains["B_gamma"]
+        self.delta_eta, self.delta_gamma = self.gains["delta_eta"], self.gains["delta_gamma"]
+
+    def _command(self, obs, starts):
+        eta, xi = observation_angles(obs, self.k)
+        self.eta, self.xi = eta, xi
+        phi_c, gamma_dot = sliding_mode_command(eta, xi, obs[:, OBS_GAMMA], self.k.V_g, self.k.g, **self.gains)
+        return np.stack([phi_c, gamma_dot], axis=-1)
