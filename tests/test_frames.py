@@ -44,7 +44,9 @@ def test_batch_shape_follows_angles():
 def test_yaw_maps_the_heading_to_the_first_axis():
     # a vehicle heading psi points along (cos psi, sin psi, 0) in NED: that is i^v1
     v = np.stack([np.cos(ANGLES), np.sin(ANGLES), np.zeros(N)], -1)
-    np.testing.assert_allclose(np.einsum("nij,nj->ni", frames.R_v_v1(ANGLES), v), np.tile([1, 0, 0], (N, 1)), atol=1e-12)
+    np.testing.assert_allclose(
+        np.einsum("nij,nj->ni", frames.R_v_v1(ANGLES), v), np.tile([1, 0, 0], (N, 1)), atol=1e-12
+    )
     # and East maps to the right (j^v1) when heading North
     np.testing.assert_allclose(frames.R_v_v1(0.0) @ [0, 1, 0], [0, 1, 0], atol=1e-15)
 
@@ -69,7 +71,9 @@ def test_mount_angles_point_the_optical_axis():
     az = RNG.uniform(-np.pi, np.pi, N)
     el = RNG.uniform(-1.4, 1.4, N)
     axis = np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), -np.sin(el)], -1)
-    np.testing.assert_allclose(np.einsum("nij,nj->ni", frames.R_b_g(az, el), axis), np.tile([1, 0, 0], (N, 1)), atol=1e-12)
+    np.testing.assert_allclose(
+        np.einsum("nij,nj->ni", frames.R_b_g(az, el), axis), np.tile([1, 0, 0], (N, 1)), atol=1e-12
+    )
     np.testing.assert_allclose(frames.R_b_g(0.0, 0.0), np.eye(3), atol=0)
 
 

@@ -26,7 +26,7 @@ def _random_states(rng, n, moving):
     s[:, GAMMA] = rng.uniform(-0.6, 0.6, n)
     s[:, PHI] = rng.uniform(-0.7, 0.7, n)
     s[:, VG] = rng.uniform(10, 30, n)
-    s[:, TN:TE + 1] = rng.uniform(-600, 600, (n, 2))
+    s[:, TN : TE + 1] = rng.uniform(-600, 600, (n, 2))
     s[:, TD] = 0.0
     s[:, TH] = rng.uniform(-np.pi, np.pi, n)
     s[:, TV] = rng.uniform(3, 15, n) if moving else 0.0

@@ -172,7 +172,10 @@ class UAVTrackEnv(gym.Env):
     def step(self, action):
         if self._needs_reset:
             raise RuntimeError("call reset() before step() (and after an episode ends)")
-        a = np.asarray(action, dtype=np.float64)
+        try:
+            a = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be 2 finite numbers (phi_c, gamma_dot), got {action!r}") from None
         if a.shape != (2,):
             raise ValueError(f"action must have shape (2,), got {a.shape}")
         obs, reward, terminated, truncated, code, terms = self.core.step(a[None, :])
