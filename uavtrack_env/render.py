@@ -283,13 +283,14 @@ class Renderer:
         d.polygon([rot(11, 0), rot(-7, 7), rot(-4, 0), rot(-7, -7)], fill=UAV_C, outline=(255, 255, 255))
         # frame, labels, scale bar, north arrow
         d.rectangle([x0, y0, x0 + PANEL - 1, y0 + PANEL - 1], outline=(90, 94, 104), width=1)
+        d.rectangle([x0 + 1, y0 + 1, x0 + PANEL - 2, y0 + 21], fill=(24, 26, 32))
         d.text((x0 + 8, y0 + 5), "map (North up)", fill=TEXT, font=self._font)
         bx, by = x0 + 12, y0 + PANEL - 14
         d.line([bx, by, bx + step * k, by], fill=TEXT, width=2)
         d.line([bx, by - 4, bx, by + 4], fill=TEXT, width=1)
         d.line([bx + step * k, by - 4, bx + step * k, by + 4], fill=TEXT, width=1)
         d.text((bx + 4, by - 17), f"{step:g} m", fill=TEXT, font=self._small)
-        ax_, ay_ = x0 + PANEL - 18, y0 + 32
+        ax_, ay_ = x0 + PANEL - 18, y0 + 40
         d.polygon([(ax_, ay_ - 12), (ax_ - 5, ay_), (ax_ + 5, ay_)], fill=TEXT)
         d.text((ax_ - 4, ay_ + 2), "N", fill=TEXT, font=self._small)
         ly = y0 + 5

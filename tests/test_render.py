@@ -1,0 +1,113 @@
+"""Rendering: rgb_array frames show the truth where it is; human mode is headless-safe."""
+
+from __future__ import annotations
+
+import pickle
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from conftest import centring_action
+
+import uavtrack_env  # noqa: F401
+from uavtrack_env import render
+from uavtrack_env.params import EnvConfig
+
+
+def _panel_xy(px, M=640):
+    """Frame coordinates (column, row) of a camera pixel (eps_x, eps_y) in the camera panel."""
+    k = render.PANEL / M
+    return int(render.MARGIN + (px[0] + M / 2) * k), int(render.HEADER + (px[1] + M / 2) * k)
+
+
+def _close(c, ref, tol=30):
+    return np.all(np.abs(np.asarray(c, dtype=int) - np.asarray(ref)) <= tol)
+
+
+def test_rgb_array_frame_shape_and_content():
+    env = gym.make("UAVTrack-Paper-v0", render_mode="rgb_array")
+    obs, info = env.reset(seed=0)
+    frame = env.render()
+    r = render.Renderer(env.unwrapped.config)
+    assert frame.dtype == np.uint8 and frame.shape == (r.height, r.width, 3)
+    # the target dot is at its true pixel (110.9, 110.9) px right and below the centre
+    c, row = _panel_xy(info["pixel_true"])
+    assert _close(frame[row, c], render.TARGET)
+    # level flight: the horizon is the image's middle row, sky above, ground below
+    c0, r0 = _panel_xy((-200.0, 0.0))
+    assert _close(frame[r0 - 5, c0], render.SKY, 5) and _close(frame[r0 + 5, c0], render.GROUND, 5)
+    # the map shows both start points in their colours
+    mp = frame[render.HEADER : render.HEADER + render.PANEL, 2 * render.MARGIN + render.PANEL :]
+    for col in (render.UAV_C, render.TARGET_PATH):
+        assert np.any(np.all(mp == col, axis=-1))
+    # the frame follows the flight: after 100 steps the dot has moved and is still at its true pixel
+    for _ in range(100):
+        obs, _, _, _, info = env.step(centring_action(obs))
+    frame2 = env.render()
+    c, row = _panel_xy(info["pixel_true"])
+    assert _close(frame2[row, c], render.TARGET)
+    assert not np.array_equal(frame, frame2)
+
+
+def test_pitch_moves_the_drawn_horizon():
+    env = gym.make("UAVTrack-Paper-v0", render_mode="rgb_array", lost_frames=1000)
+    env.reset(seed=0)
+    for _ in range(10):  # nose up at 0.5 rad/s for 0.5 s
+        _, _, _, _, info = env.step(np.array([0.0, 0.5]))
+    gamma = info["uav_attitude"][1]
+    frame = env.render()
+    y_h = env.unwrapped.camera_f * np.tan(gamma)  # the horizon is f tan(gamma) below the centre
+    c, r = _panel_xy((-250.0, y_h))
+    assert _close(frame[r - 4, c], render.SKY, 5) and _close(frame[r + 4, c], render.GROUND, 5)
+
+
+def test_mounted_camera_and_out_of_view_render():
+    env = gym.make("UAVTrack-v0", render_mode="rgb_array", camera={"az_deg": 10.0, "el_deg": -15.0})
+    env.reset(seed=1)
+    for _ in range(40):
+        _, _, term, trunc, _ = env.step(np.array([0.785, 0.0]))
+        if term or trunc:
+            break
+    frame = env.render()
+    assert frame.shape[2] == 3 and frame.dtype == np.uint8
+
+
+def test_human_mode_without_display_warns_once(monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr(render.sys, "platform", "linux")
+    env = gym.make("UAVTrack-v0", render_mode="human")
+    with pytest.warns(UserWarning, match="display"):
+        env.reset(seed=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for _ in range(3):
+            env.step(np.zeros(2))
+        assert env.render() is None
+    env.close()
+
+
+def test_render_without_mode_returns_none():
+    env = gym.make("UAVTrack-v0").unwrapped
+    env.reset(seed=0)
+    with pytest.warns(UserWarning, match="render_mode"):
+        assert env.render() is None
+
+
+def test_pickle_and_close_keep_rendering():
+    env = gym.make("UAVTrack-Maneuver-v0", render_mode="rgb_array")
+    obs, _ = env.reset(seed=5)
+    for _ in range(30):
+        obs, *_ = env.step(centring_action(obs))
+    f1 = env.render()
+    clone = pickle.loads(pickle.dumps(env))
+    np.testing.assert_array_equal(clone.render(), f1)
+    env.close()
+    np.testing.assert_array_equal(env.render(), f1)
+
+
+def test_renderer_rejects_a_bad_config():
+    with pytest.raises(ValueError, match="EnvConfig"):
+        render.Renderer({"M": 640})
+    assert render.Renderer(EnvConfig()).height > 0
