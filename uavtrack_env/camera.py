@@ -11,7 +11,8 @@ import math
 
 import numpy as np
 
-from .frames import R_v1_c, transpose
+from ._ops import stack_last, where
+from .frames import R_G_C_E, R_b_g_e, R_v1_c, R_v1_v2_e, R_v2_b_e, matmul_e, matvec_e, transpose
 
 
 def focal_length(M, fov):
@@ -19,13 +20,41 @@ def focal_length(M, fov):
     return M / (2.0 * np.tan(0.5 * np.asarray(fov)))
 
 
+def mount_e(az, el):
+    """Entries (row-major 9-tuple) of the fixed mount rotation R_g^c R_b^g(az, el), eqs (1)-(2)."""
+    return matmul_e(R_G_C_E, R_b_g_e(az, el))
+
+
+def camera_from_v1_e(d1, d2, d3, gamma, phi, mount):
+    """Camera-frame coordinates of a vehicle-1 vector, elementwise (see :func:`camera_from_v1`).
+
+    ``p^c = [R_g^c R_b^g] R_v2^b(phi) R_v1^v2(theta = gamma) p^v1`` with ``mount`` the
+    constant bracket (:func:`mount_e`).
+    """
+    x, y, z = matvec_e(R_v1_v2_e(gamma), d1, d2, d3)
+    x, y, z = matvec_e(R_v2_b_e(phi), x, y, z)
+    return matvec_e(mount, x, y, z)
+
+
 def camera_from_v1(d_v1, gamma, phi, az=0.0, el=0.0):
     """Coordinates in the camera frame of a vehicle-1 vector ``d_v1`` (..., 3).
 
     ``p^c = R_g^c R_b^g(az, el) R_v2^b(phi) R_v1^v2(theta = gamma) p^v1`` (Sec II).
     """
-    R = R_v1_c(gamma, phi, az, el)
-    return np.einsum("...ij,...j->...i", R, d_v1)
+    d = np.asarray(d_v1, dtype=float)
+    gamma, phi = np.asarray(gamma, dtype=float), np.asarray(phi, dtype=float)
+    return stack_last(camera_from_v1_e(d[..., 0], d[..., 1], d[..., 2], gamma, phi, mount_e(az, el)))
+
+
+def project_e(d1, d2, d3, gamma, phi, f, mount):
+    """Pinhole projection, elementwise: (eps_x, eps_y, z_c) (see :func:`project`).
+
+    .. math::
+        \\epsilon_x = f\\,p^c_x / p^c_z,\\quad \\epsilon_y = f\\,p^c_y / p^c_z
+    """
+    x, y, z = camera_from_v1_e(d1, d2, d3, gamma, phi, mount)
+    safe = where(np.abs(z) > 1e-12, z, 1e-12)
+    return f * x / safe, f * y / safe, z
 
 
 def project(d_v1, gamma, phi, f, az=0.0, el=0.0):
@@ -48,10 +77,9 @@ def project(d_v1, gamma, phi, f, az=0.0, el=0.0):
     z_c : array (...)
         Depth along the optical axis [m]; positive in front of the camera.
     """
-    p = camera_from_v1(d_v1, gamma, phi, az, el)
-    z = p[..., 2]
-    safe = np.where(np.abs(z) > 1e-12, z, 1e-12)
-    return f * p[..., 0] / safe, f * p[..., 1] / safe, z
+    d = np.asarray(d_v1, dtype=float)
+    gamma, phi = np.asarray(gamma, dtype=float), np.asarray(phi, dtype=float)
+    return project_e(d[..., 0], d[..., 1], d[..., 2], gamma, phi, f, mount_e(az, el))
 
 
 def in_view(eps_x, eps_y, z_c, M):
@@ -88,6 +116,16 @@ def angles_to_pixels(eta, xi, phi, gamma, f, az=0.0, el=0.0):
     return project(d, gamma, phi, f, az, el)
 
 
+def measure_e(eps_x, eps_y, visible, n_x, n_y, u, sigma_px, p_miss):
+    """Sensor model, elementwise (see :func:`measure`): (z_x, z_y, detected).
+
+    .. math::
+        z = \\epsilon + \\sigma_{px} n,\\ n \\sim N(0, I);\\quad
+        \\text{detected} = \\text{visible} \\wedge (u \\ge p_{miss}),\\ u \\sim U[0, 1)
+    """
+    return eps_x + sigma_px * n_x, eps_y + sigma_px * n_y, visible & (u >= p_miss)
+
+
 def measure(eps_x, eps_y, visible, normal_draws, uniform_draw, sigma_px, p_miss):
     """Sensor model: Gaussian pixel noise and missed detections.
 
@@ -110,9 +148,11 @@ def measure(eps_x, eps_y, visible, normal_draws, uniform_draw, sigma_px, p_miss)
         Measured pixels.
     detected : bool array (...)
     """
-    z_x = eps_x + sigma_px * normal_draws[..., 0]
-    z_y = eps_y + sigma_px * normal_draws[..., 1]
-    return z_x, z_y, visible & (uniform_draw >= p_miss)
+    n = np.asarray(normal_draws, dtype=float)
+    return measure_e(
+        np.asarray(eps_x), np.asarray(eps_y), np.asarray(visible), n[..., 0], n[..., 1],
+        np.asarray(uniform_draw), sigma_px, p_miss,
+    )  # fmt: skip
 
 
 def half_fov_diag(M, f):

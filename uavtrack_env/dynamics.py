@@ -24,10 +24,32 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._ops import clip, stack_last, where
+
 PN, PE, PD, CHI, GAMMA, PHI, VG, TN, TE, TD, TH, TV = range(12)
 N_STATE = 12
 UAV = slice(0, 7)
 TARGET = slice(7, 12)
+
+
+def uav_rates_e(x, phi_c, gamma_dot, alpha_phi, g, gamma_max):
+    """Eqs (3)-(9), elementwise: the UAV rates as a 7-tuple (see :func:`uav_rates`).
+
+    ``x`` is component-first: ``x[CHI]``, ``x[GAMMA]`` ... are scalars (compiled path)
+    or arrays of one shape (numpy path).
+    """
+    chi, gamma, phi, V = x[CHI], x[GAMMA], x[PHI], x[VG]
+    cg = np.cos(gamma)
+    at_limit = ((gamma >= gamma_max) & (gamma_dot > 0)) | ((gamma <= -gamma_max) & (gamma_dot < 0))
+    return (
+        V * np.cos(chi) * cg,  # (3)
+        V * np.sin(chi) * cg,  # (4)
+        -V * np.sin(gamma),  # (5)
+        g / V * np.tan(phi),  # (6), ERRATA 3
+        where(at_limit, 0.0, gamma_dot),  # ERRATA 5: gamma_dot applied directly
+        alpha_phi * (phi_c - phi),  # (9)
+        0.0,  # ERRATA 4
+    )
 
 
 def uav_rates(x, phi_c, gamma_dot, alpha_phi, g, gamma_max=np.inf):
@@ -36,7 +58,7 @@ def uav_rates(x, phi_c, gamma_dot, alpha_phi, g, gamma_max=np.inf):
     Eqs (3)-(5) position, eq (6) with ERRATA 3 ``chi_dot = g / V_g tan(phi)``, eq (9)
     ``phi_dot = alpha_phi (phi_c - phi)``, gamma integrates the commanded ``gamma_dot``
     (ERRATA 5; the rate is zeroed when ``|gamma|`` sits at ``gamma_max`` and the command
-    pushes outward), ``V_g_dot = 0`` (ERRATA 4).
+    pushes outward), ``V_g_dot = 0`` (ERRATA 4). The equations are in :func:`uav_rates_e`.
 
     Parameters
     ----------
@@ -49,18 +71,14 @@ def uav_rates(x, phi_c, gamma_dot, alpha_phi, g, gamma_max=np.inf):
     -------
     array (..., 7)
     """
-    chi, gamma, phi, V = x[..., CHI], x[..., GAMMA], x[..., PHI], x[..., VG]
-    cg = np.cos(gamma)
-    out = np.empty(x.shape[:-1] + (7,))
-    out[..., PN] = V * np.cos(chi) * cg  # (3)
-    out[..., PE] = V * np.sin(chi) * cg  # (4)
-    out[..., PD] = -V * np.sin(gamma)  # (5)
-    out[..., CHI] = g / V * np.tan(phi)  # (6), ERRATA 3
-    at_limit = ((gamma >= gamma_max) & (gamma_dot > 0)) | ((gamma <= -gamma_max) & (gamma_dot < 0))
-    out[..., GAMMA] = np.where(at_limit, 0.0, gamma_dot)  # ERRATA 5: gamma_dot applied directly
-    out[..., PHI] = alpha_phi * (phi_c - phi)  # (9)
-    out[..., VG] = 0.0  # ERRATA 4
-    return out
+    x = np.asarray(x, dtype=float)
+    out = uav_rates_e(np.moveaxis(x, -1, 0), np.asarray(phi_c), np.asarray(gamma_dot), alpha_phi, g, gamma_max)
+    return stack_last(out)
+
+
+def target_rates_e(h, v, omega, v_c, tau_speed):
+    """Ground-target unicycle rates, elementwise: (t_n', t_e', t_d', h', v') (see :func:`target_rates`)."""
+    return (v * np.cos(h), v * np.sin(h), 0.0, omega, (v_c - v) / tau_speed)
 
 
 def target_rates(y, omega, v_c, tau_speed):
@@ -79,45 +97,92 @@ def target_rates(y, omega, v_c, tau_speed):
     -------
     array (..., 5)
     """
-    h, v = y[..., 3], y[..., 4]
-    out = np.empty(y.shape[:-1] + (5,))
-    out[..., 0] = v * np.cos(h)
-    out[..., 1] = v * np.sin(h)
-    out[..., 2] = 0.0
-    out[..., 3] = omega
-    out[..., 4] = (v_c - v) / tau_speed
-    return out
+    y = np.asarray(y, dtype=float)
+    return stack_last(target_rates_e(y[..., 3], y[..., 4], np.asarray(omega), np.asarray(v_c), tau_speed))
+
+
+def joint_rates_e(s, u0, u1, w0, w1, alpha_phi, g, gamma_max, tau_speed):
+    """Rates of the component-first joint state ``s`` (12 components), as a 12-tuple."""
+    a = uav_rates_e(s, u0, u1, alpha_phi, g, gamma_max)
+    b = target_rates_e(s[TH], s[TV], w0, w1, tau_speed)
+    return (a[0], a[1], a[2], a[3], a[4], a[5], a[6], b[0], b[1], b[2], b[3], b[4])
 
 
 def joint_rates(s, u, w, alpha_phi, g, gamma_max, tau_speed):
     """Derivative of the joint state ``s`` (..., 12) under inputs ``u`` (..., 2), ``w`` (..., 2)."""
-    out = np.empty_like(s)
-    out[..., UAV] = uav_rates(s, u[..., 0], u[..., 1], alpha_phi, g, gamma_max)
-    out[..., TARGET] = target_rates(s[..., TARGET], w[..., 0], w[..., 1], tau_speed)
-    return out
+    s, u, w = (np.asarray(v, dtype=float) for v in (s, u, w))
+    return stack_last(
+        joint_rates_e(
+            np.moveaxis(s, -1, 0), u[..., 0], u[..., 1], w[..., 0], w[..., 1], alpha_phi, g, gamma_max, tau_speed
+        )
+    )
+
+
+def _axpy(a, x, y):
+    """``y + a x`` for 12-tuples (elementwise)."""
+    return (
+        y[0] + a * x[0], y[1] + a * x[1], y[2] + a * x[2], y[3] + a * x[3],
+        y[4] + a * x[4], y[5] + a * x[5], y[6] + a * x[6], y[7] + a * x[7],
+        y[8] + a * x[8], y[9] + a * x[9], y[10] + a * x[10], y[11] + a * x[11],
+    )  # fmt: skip
+
+
+def rk4_step_e(s, u0, u1, w0, w1, dt, alpha_phi, g, gamma_max, tau_speed):
+    """One classical RK4 step of :func:`joint_rates_e` (12-tuples, elementwise); see :func:`rk4_step`.
+
+    .. math::
+        s_{k+1} = s_k + \\frac{h}{6}(k_1 + 2 k_2 + 2 k_3 + k_4),\\quad
+        \\gamma_{k+1} \\leftarrow \\mathrm{clip}(\\gamma_{k+1}, -\\gamma_{max}, \\gamma_{max})
+    """
+    k1 = joint_rates_e(s, u0, u1, w0, w1, alpha_phi, g, gamma_max, tau_speed)
+    k2 = joint_rates_e(_axpy(0.5 * dt, k1, s), u0, u1, w0, w1, alpha_phi, g, gamma_max, tau_speed)
+    k3 = joint_rates_e(_axpy(0.5 * dt, k2, s), u0, u1, w0, w1, alpha_phi, g, gamma_max, tau_speed)
+    k4 = joint_rates_e(_axpy(dt, k3, s), u0, u1, w0, w1, alpha_phi, g, gamma_max, tau_speed)
+    h6 = dt / 6.0
+    return (
+        s[0] + h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+        s[1] + h6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+        s[2] + h6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+        s[3] + h6 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+        clip(s[4] + h6 * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]), -gamma_max, gamma_max),
+        s[5] + h6 * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
+        s[6] + h6 * (k1[6] + 2.0 * k2[6] + 2.0 * k3[6] + k4[6]),
+        s[7] + h6 * (k1[7] + 2.0 * k2[7] + 2.0 * k3[7] + k4[7]),
+        s[8] + h6 * (k1[8] + 2.0 * k2[8] + 2.0 * k3[8] + k4[8]),
+        s[9] + h6 * (k1[9] + 2.0 * k2[9] + 2.0 * k3[9] + k4[9]),
+        s[10] + h6 * (k1[10] + 2.0 * k2[10] + 2.0 * k3[10] + k4[10]),
+        s[11] + h6 * (k1[11] + 2.0 * k2[11] + 2.0 * k3[11] + k4[11]),
+    )
 
 
 def rk4_step(s, u, w, dt, alpha_phi, g, gamma_max, tau_speed):
     """One classical Runge-Kutta (RK4) step of :func:`joint_rates` with ``u, w`` held.
 
-    After the step gamma is clipped to ``[-gamma_max, gamma_max]``.
+    After the step gamma is clipped to ``[-gamma_max, gamma_max]`` (:func:`rk4_step_e`).
     """
-    args = (u, w, alpha_phi, g, gamma_max, tau_speed)
-    k1 = joint_rates(s, *args)
-    k2 = joint_rates(s + (0.5 * dt) * k1, *args)
-    k3 = joint_rates(s + (0.5 * dt) * k2, *args)
-    k4 = joint_rates(s + dt * k3, *args)
-    s_new = s + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    np.clip(s_new[..., GAMMA], -gamma_max, gamma_max, out=s_new[..., GAMMA])
-    return s_new
+    s, u, w = (np.asarray(v, dtype=float) for v in (s, u, w))
+    out = rk4_step_e(
+        np.moveaxis(s, -1, 0), u[..., 0], u[..., 1], w[..., 0], w[..., 1], dt, alpha_phi, g, gamma_max, tau_speed
+    )
+    return stack_last(out)
+
+
+def integrate_frame_e(s, u0, u1, w0, w1, frame_dt, substeps, alpha_phi, g, gamma_max, tau_speed):
+    """:func:`integrate_frame` on a component-first 12-tuple (elementwise)."""
+    h = frame_dt / substeps
+    for _ in range(substeps):
+        s = rk4_step_e(s, u0, u1, w0, w1, h, alpha_phi, g, gamma_max, tau_speed)
+    return s
 
 
 def integrate_frame(s, u, w, frame_dt, substeps, alpha_phi, g, gamma_max, tau_speed):
     """Advance the truth over one frame of length ``frame_dt`` in ``substeps`` RK4 steps."""
-    h = frame_dt / substeps
-    for _ in range(substeps):
-        s = rk4_step(s, u, w, h, alpha_phi, g, gamma_max, tau_speed)
-    return s
+    s, u, w = (np.asarray(v, dtype=float) for v in (s, u, w))
+    out = integrate_frame_e(
+        tuple(np.moveaxis(s, -1, 0)), u[..., 0], u[..., 1], w[..., 0], w[..., 1],
+        frame_dt, substeps, alpha_phi, g, gamma_max, tau_speed,
+    )  # fmt: skip
+    return stack_last(out)
 
 
 def wrap_angle(a):

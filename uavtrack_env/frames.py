@@ -10,40 +10,73 @@ from __future__ import annotations
 import numpy as np
 
 
-def _rot(c, s, layout):
-    c = np.asarray(c, dtype=float)
-    s = np.asarray(s, dtype=float)
-    out = np.zeros(c.shape + (3, 3))
-    for (i, j), (kind, sign) in layout.items():
-        out[..., i, j] = sign * (c if kind == "c" else s if kind == "s" else 1.0)
-    return out
+def _matrix(entries):
+    """Stack a row-major 9-tuple of entries (arrays or scalars) into matrices (..., 3, 3)."""
+    e = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in entries))
+    return np.stack(e, axis=-1).reshape(e[0].shape + (3, 3))
+
+
+def matvec_e(R, x, y, z):
+    """``R (x, y, z)^T`` for a row-major 9-tuple ``R``, elementwise (numpy or compiled)."""
+    return (
+        R[0] * x + R[1] * y + R[2] * z,
+        R[3] * x + R[4] * y + R[5] * z,
+        R[6] * x + R[7] * y + R[8] * z,
+    )
+
+
+def matmul_e(A, B):
+    """Product ``A B`` of two row-major 9-tuples, elementwise."""
+    return (
+        A[0] * B[0] + A[1] * B[3] + A[2] * B[6],
+        A[0] * B[1] + A[1] * B[4] + A[2] * B[7],
+        A[0] * B[2] + A[1] * B[5] + A[2] * B[8],
+        A[3] * B[0] + A[4] * B[3] + A[5] * B[6],
+        A[3] * B[1] + A[4] * B[4] + A[5] * B[7],
+        A[3] * B[2] + A[4] * B[5] + A[5] * B[8],
+        A[6] * B[0] + A[7] * B[3] + A[8] * B[6],
+        A[6] * B[1] + A[7] * B[4] + A[8] * B[7],
+        A[6] * B[2] + A[7] * B[5] + A[8] * B[8],
+    )
+
+
+def R_v_v1_e(psi):
+    """Entries (row-major 9-tuple) of R_v^v1(psi): yaw about k^v (Sec II-C)."""
+    c, s = np.cos(psi), np.sin(psi)
+    return (c, s, 0.0, -s, c, 0.0, 0.0, 0.0, 1.0)
+
+
+def R_v1_v2_e(theta):
+    """Entries of R_v1^v2(theta): pitch about j^v1 (Sec II-D, ERRATA 1)."""
+    c, s = np.cos(theta), np.sin(theta)
+    return (c, 0.0, -s, 0.0, 1.0, 0.0, s, 0.0, c)
+
+
+def R_v2_b_e(phi):
+    """Entries of R_v2^b(phi): roll about i^v2 (Sec II-E, ERRATA 1)."""
+    c, s = np.cos(phi), np.sin(phi)
+    return (1.0, 0.0, 0.0, 0.0, c, s, 0.0, -s, c)
+
+
+def R_b_g_e(az, el):
+    """Entries of R_b^g(az, el), eq (1) with ERRATA 2 (entry (3,2) is s_el s_az)."""
+    ca, sa, ce, se = np.cos(az), np.sin(az), np.cos(el), np.sin(el)
+    return (ce * ca, ce * sa, -se, -sa, ca, 0.0, se * ca, se * sa, ce)
 
 
 def R_v_v1(psi):
     """Vehicle -> vehicle-1 frame: yaw ``psi`` about k^v (Sec II-C)."""
-    return _rot(np.cos(psi), np.sin(psi), {
-        (0, 0): ("c", 1), (0, 1): ("s", 1),
-        (1, 0): ("s", -1), (1, 1): ("c", 1),
-        (2, 2): ("1", 1),
-    })  # fmt: skip
+    return _matrix(R_v_v1_e(np.asarray(psi, dtype=float)))
 
 
 def R_v1_v2(theta):
     """Vehicle-1 -> vehicle-2 frame: pitch ``theta`` about j^v1 (Sec II-D, ERRATA 1)."""
-    return _rot(np.cos(theta), np.sin(theta), {
-        (0, 0): ("c", 1), (0, 2): ("s", -1),
-        (1, 1): ("1", 1),
-        (2, 0): ("s", 1), (2, 2): ("c", 1),
-    })  # fmt: skip
+    return _matrix(R_v1_v2_e(np.asarray(theta, dtype=float)))
 
 
 def R_v2_b(phi):
     """Vehicle-2 -> body frame: roll ``phi`` about i^v2 (Sec II-E, ERRATA 1)."""
-    return _rot(np.cos(phi), np.sin(phi), {
-        (0, 0): ("1", 1),
-        (1, 1): ("c", 1), (1, 2): ("s", 1),
-        (2, 1): ("s", -1), (2, 2): ("c", 1),
-    })  # fmt: skip
+    return _matrix(R_v2_b_e(np.asarray(phi, dtype=float)))
 
 
 def R_b_g(az, el):
@@ -51,24 +84,13 @@ def R_b_g(az, el):
 
     ``az``, ``el`` [rad] are the fixed mount angles; (0, 0) gives the identity.
     """
-    az = np.asarray(az, dtype=float)
-    el = np.asarray(el, dtype=float)
-    ca, sa, ce, se = np.cos(az), np.sin(az), np.cos(el), np.sin(el)
-    shape = np.broadcast(az, el).shape
-    out = np.zeros(shape + (3, 3))
-    out[..., 0, 0] = ce * ca
-    out[..., 0, 1] = ce * sa
-    out[..., 0, 2] = -se
-    out[..., 1, 0] = -sa
-    out[..., 1, 1] = ca
-    out[..., 2, 0] = se * ca
-    out[..., 2, 1] = se * sa
-    out[..., 2, 2] = ce
-    return out
+    return _matrix(R_b_g_e(np.asarray(az, dtype=float), np.asarray(el, dtype=float)))
 
 
 R_G_C = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
 """Gimbal -> camera frame, eq (2): camera x = image right, y = image down, z = optical axis."""
+R_G_C_E = tuple(float(v) for v in R_G_C.ravel())
+"""Entries (row-major 9-tuple) of :data:`R_G_C`."""
 
 
 def R_g_c():

@@ -9,23 +9,37 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._ops import stack_last
 from .dynamics import CHI, PD, PE, PN, TD, TE, TH, TN, TV, VG
+
+
+def relative_v1_e(s):
+    """``d^v1 = R_v^v1(chi) (t - p)`` (Sec II-C, psi = chi with no wind), elementwise.
+
+    ``s`` is the component-first joint state (``s[PN]`` ... scalars or arrays); returns
+    the 3-tuple (d1, d2, d3).
+    """
+    dn = s[TN] - s[PN]
+    de = s[TE] - s[PE]
+    dd = s[TD] - s[PD]
+    c, sn = np.cos(s[CHI]), np.sin(s[CHI])
+    return c * dn + sn * de, -sn * dn + c * de, dd
 
 
 def relative_v1(s):
     """Target position relative to the UAV in the vehicle-1 frame, (..., 3).
 
-    ``d^v1 = R_v^v1(chi) (t - p)`` (Sec II-C, psi = chi with no wind).
+    ``d^v1 = R_v^v1(chi) (t - p)`` (Sec II-C, psi = chi with no wind); see :func:`relative_v1_e`.
     """
-    dn = s[..., TN] - s[..., PN]
-    de = s[..., TE] - s[..., PE]
-    dd = s[..., TD] - s[..., PD]
-    c, sn = np.cos(s[..., CHI]), np.sin(s[..., CHI])
-    out = np.empty(s.shape[:-1] + (3,))
-    out[..., 0] = c * dn + sn * de
-    out[..., 1] = -sn * dn + c * de
-    out[..., 2] = dd
-    return out
+    s = np.asarray(s, dtype=float)
+    return stack_last(relative_v1_e(np.moveaxis(s, -1, 0)))
+
+
+def spherical_e(d1, d2, d3):
+    """(r, eta, xi) of a vehicle-1 vector, elementwise (Sec III-C); see :func:`spherical`."""
+    rh = np.hypot(d1, d2)
+    r = np.sqrt(rh * rh + d3 * d3)
+    return r, np.arctan2(d2, d1), -np.arctan2(d3, rh)
 
 
 def spherical(d):
@@ -33,10 +47,8 @@ def spherical(d):
 
     ``eta = atan2(d2, d1)``, ``xi = -atan(d3 / sqrt(d1^2 + d2^2))``.
     """
-    d1, d2, d3 = d[..., 0], d[..., 1], d[..., 2]
-    rh = np.hypot(d1, d2)
-    r = np.sqrt(rh * rh + d3 * d3)
-    return r, np.arctan2(d2, d1), -np.arctan2(d3, rh)
+    d = np.asarray(d, dtype=float)
+    return spherical_e(d[..., 0], d[..., 1], d[..., 2])
 
 
 def relative_geometry(s):

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._ops import clip, where
+
 OBS_NAMES = (
     "eps_x_norm",
     "eps_y_norm",
@@ -24,16 +26,24 @@ END_REASONS = ("", "crashed", "overflight", "target_lost", "time_limit")
 CRASHED, OVERFLIGHT, TARGET_LOST, TIME_LIMIT = 1, 2, 3, 4
 
 
+def observation_e(px_x, px_y, detected, since_det, phi, gamma, V_g, altitude, half_width):
+    """The observation as an 8-tuple, elementwise (index table in the env docstring)."""
+    return (
+        clip(px_x / half_width, -OBS_PIXEL_BOUND, OBS_PIXEL_BOUND),
+        clip(px_y / half_width, -OBS_PIXEL_BOUND, OBS_PIXEL_BOUND),
+        1.0 * detected,
+        1.0 * since_det,
+        1.0 * phi,
+        1.0 * gamma,
+        1.0 * V_g,
+        1.0 * altitude,
+    )
+
+
 def assemble_observation(out, px_x, px_y, detected, since_det, phi, gamma, V_g, altitude, half_width):
     """Fill ``out`` (N, OBS_DIM) float32 with the observation (index table in the env docstring)."""
-    out[:, 0] = np.clip(px_x / half_width, -OBS_PIXEL_BOUND, OBS_PIXEL_BOUND)
-    out[:, 1] = np.clip(px_y / half_width, -OBS_PIXEL_BOUND, OBS_PIXEL_BOUND)
-    out[:, 2] = detected
-    out[:, 3] = since_det
-    out[:, 4] = phi
-    out[:, 5] = gamma
-    out[:, 6] = V_g
-    out[:, 7] = altitude
+    for k, v in enumerate(observation_e(px_x, px_y, detected, since_det, phi, gamma, V_g, altitude, half_width)):
+        out[:, k] = v
     return out
 
 
@@ -42,8 +52,11 @@ def centre_error(eps_x, eps_y, half_width):
     return np.hypot(eps_x, eps_y) / half_width
 
 
-def reward_terms(visible, e, phi_c, gamma_dot, end_code, task, phi_max, gamma_dot_max):
-    """Reward terms (each an array (N,)); their sum is the reward.
+def reward_terms_e(
+    visible, e, phi_c, gamma_dot, end_code, w_view, w_center_frac, w_effort,
+    penalty_crash, penalty_overflight, penalty_lost, phi_max, gamma_dot_max,
+):  # fmt: skip
+    """Reward terms (track, effort, end), elementwise, with the task weights as scalars.
 
     .. math::
         r_{track} = w_{view} [\\text{visible}] (1 - w_{cf} \\min(e, 1)),\\quad
@@ -53,11 +66,35 @@ def reward_terms(visible, e, phi_c, gamma_dot, end_code, task, phi_max, gamma_do
 
     Bounded per step: ``r in [-max(P) - w_effort, w_view]``.
     """
-    track = np.where(visible, task.w_view * (1.0 - task.w_center_frac * np.minimum(e, 1.0)), 0.0)
-    effort = -0.5 * task.w_effort * ((phi_c / phi_max) ** 2 + (gamma_dot / gamma_dot_max) ** 2)
-    penalties = np.array([0.0, task.penalty_crash, task.penalty_overflight, task.penalty_lost, 0.0])
-    end = -penalties[end_code]
-    return track, effort, end
+    track = where(visible, w_view * (1.0 - w_center_frac * np.minimum(e, 1.0)), 0.0)
+    a, b = phi_c / phi_max, gamma_dot / gamma_dot_max
+    effort = -0.5 * w_effort * (a * a + b * b)
+    penalty = where(
+        end_code == CRASHED,
+        penalty_crash,
+        where(end_code == OVERFLIGHT, penalty_overflight, where(end_code == TARGET_LOST, penalty_lost, 0.0)),
+    )
+    return track, effort, -penalty
+
+
+def reward_terms(visible, e, phi_c, gamma_dot, end_code, task, phi_max, gamma_dot_max):
+    """Reward terms (each an array (N,)); their sum is the reward (:func:`reward_terms_e`).
+
+    ``task`` is the :class:`~uavtrack_env.params.TaskParams` with the weights and penalties.
+    """
+    return reward_terms_e(
+        np.asarray(visible), np.asarray(e), np.asarray(phi_c), np.asarray(gamma_dot), np.asarray(end_code),
+        task.w_view, task.w_center_frac, task.w_effort,
+        task.penalty_crash, task.penalty_overflight, task.penalty_lost, phi_max, gamma_dot_max,
+    )  # fmt: skip
+
+
+def end_code_e(altitude, r, lost_count, frame, altitude_floor, min_range, lost_frames, max_frames):
+    """Episode-end code, elementwise, by priority (see :func:`end_code`)."""
+    code = where(frame >= max_frames, TIME_LIMIT, 0)
+    code = where(lost_count >= lost_frames, TARGET_LOST, code)
+    code = where(r < min_range, OVERFLIGHT, code)
+    return where(altitude < altitude_floor, CRASHED, code)
 
 
 def end_code(altitude, r, lost_count, frame, task, max_frames):
@@ -68,9 +105,8 @@ def end_code(altitude, r, lost_count, frame, task, max_frames):
     reached ``task.lost_frames``; ``time_limit``: ``frame`` reached ``max_frames``
     (a truncation). Returns int codes (N,) indexing :data:`END_REASONS`.
     """
-    code = np.zeros(np.shape(r), dtype=np.int64)
-    code = np.where(frame >= max_frames, TIME_LIMIT, code)
-    code = np.where(lost_count >= task.lost_frames, TARGET_LOST, code)
-    code = np.where(r < task.min_range, OVERFLIGHT, code)
-    code = np.where(altitude < task.altitude_floor, CRASHED, code)
-    return code
+    code = end_code_e(
+        np.asarray(altitude), np.asarray(r), np.asarray(lost_count), np.asarray(frame),
+        task.altitude_floor, task.min_range, task.lost_frames, max_frames,
+    )  # fmt: skip
+    return np.broadcast_to(np.asarray(code, dtype=np.int64), np.broadcast(altitude, r, lost_count, frame).shape).copy()
