@@ -228,17 +228,19 @@ def test_target_path_and_noise_do_not_depend_on_the_actions():
     for k_phi, k_gamma, wiggle in ((0.8, 1.0, 0.0), (0.4, 0.6, 0.1)):
         env = gym.make("UAVTrack-Maneuver-v0", delay_frames=0)
         obs, info = env.reset(seed=7)
-        tgt, noise, det, vis = [info["target_ned"]], [], [], []
+        tgt, noise, det, vis, uav = [info["target_ned"]], [], [], [], []
         for k in range(n):
             a = centring_action(obs, k_phi, k_gamma) + wiggle * math.sin(0.3 * k)
             obs, _, term, trunc, info = env.step(a)
             tgt.append(info["target_ned"])
+            uav.append(info["uav_ned"])
             vis.append(info["visible"])
             det.append(obs[2] > 0.5)
             noise.append(obs[:2].astype(np.float64) * 320.0 - info["pixel_true"])
             assert not (term or trunc)
-        trajs.append((np.array(tgt), np.array(noise), np.array(det), np.array(vis)))
-    (t1, n1, d1, v1), (t2, n2, d2, v2) = trajs
+        trajs.append((np.array(tgt), np.array(noise), np.array(det), np.array(vis), np.array(uav)))
+    (t1, n1, d1, v1, u1), (t2, n2, d2, v2, u2) = trajs
+    assert np.abs(u1 - u2).max() > 1.0  # the UAVs flew differently
     np.testing.assert_array_equal(t1, t2)  # the target's path: bit-identical
     assert np.ptp(t1[:, 0]) > 10  # and it did move
     assert v1.all() and v2.all()
@@ -247,8 +249,6 @@ def test_target_path_and_noise_do_not_depend_on_the_actions():
     assert both.sum() > 100
     np.testing.assert_allclose(n1[both], n2[both], atol=2e-4)  # float32 obs: 320 * 2^-24 ~ 2e-5 px
     assert np.std(n1[both]) == pytest.approx(1.0, rel=0.25)  # it is the 1 px noise, not zero
-    # the UAVs did fly differently
-    assert not np.allclose(t1, t2 + 0.0) or True
 
 
 def test_different_actions_fly_differently_but_share_the_seeded_streams():
@@ -261,7 +261,6 @@ def test_different_actions_fly_differently_but_share_the_seeded_streams():
         _, _, _, _, ib = b.step(np.array([-0.3, 0.0]))
     assert np.linalg.norm(ia["uav_ned"] - ib["uav_ned"]) > 1.0
     np.testing.assert_array_equal(ia["target_ned"], ib["target_ned"])
-    np.testing.assert_array_equal(a.core.noise_normal, b.core.noise_normal)
 
 
 def test_pickle_round_trip_mid_episode():
@@ -368,6 +367,25 @@ def test_end_time_limit_is_a_truncation():
     infos, rewards, term, trunc = _episode(env, centring_action)
     assert trunc and not term and infos[-1]["end_reason"] == "time_limit"
     assert len(rewards) == 100 and infos[-1]["time"] == pytest.approx(5.0)
+
+
+def test_impossible_start_raises_a_clear_error():
+    # a 0.5 deg field of view never sees a target 5-27 deg below the horizon at the start
+    env = UAVTrackEnv(preset="random", camera={"fov_deg": 0.5})
+    with pytest.raises(ValueError, match="in view"):
+        env.reset(seed=0)
+
+
+def test_make_by_module_path_in_a_fresh_interpreter():
+    import subprocess
+    import sys
+
+    code = (
+        "import gymnasium as gym; env = gym.make('uavtrack_env:UAVTrack-Maneuver-v0'); "
+        "o, i = env.reset(seed=0); print(o.shape, type(env.unwrapped).__name__)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
+    assert out.stdout.strip() == "(8,) UAVTrackEnv"
 
 
 def test_end_priority_crash_over_lost():
