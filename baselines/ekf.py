@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from uavtrack_env.geometry import bearing_model_rates, rho_model_rate
-from uavtrack_env.params import G, CameraParams
+from uavtrack_env.params import CameraParams, G
 
 from .policy import course_rate
 

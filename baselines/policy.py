@@ -112,7 +112,8 @@ def sat(mu):
     """The paper's saturation (Theorem 2): ``sgn(mu)`` where ``|mu| > 1``, else ``mu``.
 
     .. math::
-        \\mathrm{sat}(\\mu) = \\begin{cases} \\mathrm{sgn}(\\mu), & |\\mu| > 1 \\\\ \\mu, & \\text{otherwise} \\end{cases}
+        \\mathrm{sat}(\\mu) = \\begin{cases} \\mathrm{sgn}(\\mu), & |\\mu| > 1 \\\\
+                                   \\mu, & \\text{otherwise} \\end{cases}
     """
     mu = np.asarray(mu, dtype=float)
     return np.where(np.abs(mu) > 1.0, np.sign(mu), mu)
