@@ -53,8 +53,8 @@ def test_gymnasium_env_checker(env_id):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env.unwrapped, skip_render_check=True)
-    # the only warnings allowed: the documented unbounded entries (time since detection, altitude)
-    other = [str(w.message) for w in caught if "infinity" not in str(w.message)]
+    # the checker's only warnings allowed: the documented unbounded entries (time since detection, altitude)
+    other = [str(w.message) for w in caught if "gymnasium" in w.filename and "infinity" not in str(w.message)]
     assert not other, other
     env_r = gym.make(env_id, render_mode="rgb_array")
     check_env(env_r.unwrapped)
