@@ -98,11 +98,10 @@ class Renderer:
         self.scale = PANEL / self.M  # camera px -> panel px
         self._font = _font(13)
         self._small = _font(11)
-        # panel pixel centres in camera pixels (from the image centre), for sky/ground shading
-        c = (np.arange(PANEL) + 0.5) / self.scale - 0.5 * self.M
-        self._gx, self._gy = np.meshgrid(c, c)
         self._fig = None
         self._warned = False
+        self._text_cache = {}
+        self._glyphs = {}
 
     # ------------------------------------------------------------------ public
     def draw(self, env) -> np.ndarray:
@@ -110,20 +109,18 @@ class Renderer:
         hist = getattr(env, "_history", None)
         states = np.asarray(hist) if hist else env.core.s[:1].copy()
         obs = env.core.obs[0]
-        frame = np.empty((self.height, self.width, 3), dtype=np.uint8)
-        frame[:] = BG
         cx0, my0 = MARGIN, HEADER
         mx0 = 2 * MARGIN + PANEL
-        img = Image.fromarray(frame)
+        img = Image.new("RGB", (self.width, self.height), BG)
         # each panel is drawn on its own image (Pillow clips at its edges), then pasted
-        cam = Image.fromarray(self._sky_ground(states[-1]))
-        self._camera_panel(ImageDraw.Draw(cam), 0, 0, states, obs)
+        cam = self._sky_ground(states[-1])
+        self._camera_panel(cam, 0, 0, states, obs)
         img.paste(cam, (cx0, my0))
         top = Image.new("RGB", (PANEL, PANEL), MAP_BG)
-        self._map_panel(ImageDraw.Draw(top), 0, 0, states)
+        self._map_panel(top, 0, 0, states)
         img.paste(top, (mx0, my0))
-        self._text(ImageDraw.Draw(img), env, states[-1], obs)
-        return np.asarray(img, dtype=np.uint8).copy()
+        self._text(img, env, states[-1], obs)
+        return np.array(img, dtype=np.uint8)
 
     def show(self, frame: np.ndarray) -> None:
         """Show ``frame`` in a matplotlib window if a display exists; else warn once."""
@@ -165,20 +162,64 @@ class Renderer:
         return x0 + (np.asarray(ex) + 0.5 * self.M) * self.scale, y0 + (np.asarray(ey) + 0.5 * self.M) * self.scale
 
     def _sky_ground(self, s):
-        """Panel-sized RGB shading: ground where the viewing ray points below the horizon.
+        """The camera panel with sky and ground: ground where the viewing ray points below the horizon.
 
-        A pixel's ray is ``p^c = (eps_x, eps_y, f)``; its vehicle-1 down component is
-        ``(R_v1^c)^T p^c`` row 3 (Sec III-C), positive below the horizon.
+        A pixel's ray is ``p^c = (eps_x, eps_y, f)``; its vehicle-1 down component,
+        row 3 of ``(R_v1^c)^T p^c`` (Sec III-C), is linear in the pixel, so the ground is
+        the image rectangle clipped by a half-plane (drawn as a polygon).
         """
         R = R_v1_c(s[GAMMA], s[PHI], self.az, self.el)
         a, b, c = R[0, 2], R[1, 2], R[2, 2]  # third row of R^T
-        down = a * self._gx + b * self._gy + c * self.f
-        out = np.empty((PANEL, PANEL, 3), dtype=np.uint8)
-        out[:] = SKY
-        out[down > 0] = GROUND
-        return out
+        half = 0.5 * self.M
+        corners = [(-half, -half), (half, -half), (half, half), (-half, half)]
+        down = [a * x + b * y + c * self.f for x, y in corners]
+        poly = []
+        for k in range(4):  # Sutherland-Hodgman against down > 0
+            (x1, y1), (x2, y2), v1, v2 = corners[k], corners[(k + 1) % 4], down[k], down[(k + 1) % 4]
+            if v1 > 0:
+                poly.append((x1, y1))
+            if (v1 > 0) != (v2 > 0):
+                t = v1 / (v1 - v2)
+                poly.append((x1 + t * (x2 - x1), y1 + t * (y2 - y1)))
+        img = Image.new("RGB", (PANEL, PANEL), SKY)
+        if len(poly) >= 3:
+            px, py = self._to_panel([p[0] for p in poly], [p[1] for p in poly], 0, 0)
+            ImageDraw.Draw(img).polygon(list(zip(px.tolist(), py.tolist(), strict=True)), fill=GROUND)
+        return img
 
-    def _camera_panel(self, d, x0, y0, states, obs):
+    def _put_chars(self, img, xy, text, fill, font):
+        """Draw ``text`` glyph by glyph from a per-character cache (no kerning: fine for read-outs)."""
+        x, y = xy
+        for ch in text:
+            key = (ch, id(font))
+            glyph = self._glyphs.get(key)
+            if glyph is None:
+                glyph = (self._mask(ch, font) if not ch.isspace() else None, font.getlength(ch))
+                self._glyphs[key] = glyph
+            if glyph[0] is not None:
+                img.paste(fill, (int(round(x)), int(y)), glyph[0])
+            x += glyph[1]
+
+    @staticmethod
+    def _mask(text, font):
+        _, _, r, b = font.getbbox(text)
+        mask = Image.new("L", (max(int(math.ceil(r)), 1), max(int(math.ceil(b)), 1)), 0)
+        ImageDraw.Draw(mask).text((0, 0), text, fill=255, font=font)
+        return mask
+
+    def _put(self, img, xy, text, fill, font):
+        """Draw ``text`` at ``xy``; each (text, colour, font) is rasterised once and cached."""
+        key = (text, fill, id(font))
+        mask = self._text_cache.get(key)
+        if mask is None:
+            mask = self._mask(text, font)
+            if len(self._text_cache) > 512:
+                self._text_cache.clear()
+            self._text_cache[key] = mask
+        img.paste(fill, (int(round(xy[0])), int(round(xy[1]))), mask)
+
+    def _camera_panel(self, img, x0, y0, states, obs):
+        d = ImageDraw.Draw(img)
         M, half = self.M, 0.5 * self.M
         # horizon line: rays with zero elevation, eta across the view
         s = states[-1]
@@ -217,22 +258,23 @@ class Renderer:
         d.rectangle([x0, y0, x0 + PANEL - 1, y0 + PANEL - 1], outline=BORDER, width=2)
         # a legend band at the top
         d.rectangle([x0 + 2, y0 + 2, x0 + PANEL - 3, y0 + 21], fill=(20, 22, 28))
-        d.text((x0 + 8, y0 + 5), "camera", fill=TEXT, font=self._font)
+        self._put(img, (x0 + 8, y0 + 5), "camera", TEXT, self._font)
         lx, ly = x0 + 80, y0 + 12
         d.ellipse([lx - 4, ly - 4, lx + 4, ly + 4], fill=TARGET, outline=(255, 255, 255))
-        d.text((lx + 8, ly - 7), "target (true)", fill=TEXT, font=self._small)
+        self._put(img, (lx + 8, ly - 7), "target (true)", TEXT, self._small)
         lx += 100
         d.ellipse([lx - 5, ly - 5, lx + 5, ly + 5], outline=DETECT, width=2)
-        d.text((lx + 9, ly - 7), "detection (observed)", fill=TEXT, font=self._small)
+        self._put(img, (lx + 9, ly - 7), "detection (observed)", TEXT, self._small)
         lx += 140
         d.line([lx - 6, ly, lx + 6, ly], fill=CROSS, width=2)
         d.line([lx, ly - 6, lx, ly + 6], fill=CROSS, width=2)
-        d.text((lx + 10, ly - 7), "centre", fill=TEXT, font=self._small)
+        self._put(img, (lx + 10, ly - 7), "centre", TEXT, self._small)
         if not vis[-1]:
-            d.text((x0 + PANEL / 2 - 52, y0 + PANEL / 2 + 18), "target out of view", fill=TARGET, font=self._font)
+            self._put(img, (x0 + PANEL / 2 - 52, y0 + PANEL / 2 + 18), "target out of view", TARGET, self._font)
 
     # ------------------------------------------------------------------ map
-    def _map_panel(self, d, x0, y0, states):
+    def _map_panel(self, img, x0, y0, states):
+        d = ImageDraw.Draw(img)
         uav_e, uav_n = states[:, PE], states[:, PN]
         tgt_e, tgt_n = states[:, TE], states[:, TN]
         es = np.concatenate([uav_e, tgt_e])
@@ -284,63 +326,57 @@ class Renderer:
         # frame, labels, scale bar, north arrow
         d.rectangle([x0, y0, x0 + PANEL - 1, y0 + PANEL - 1], outline=(90, 94, 104), width=1)
         d.rectangle([x0 + 1, y0 + 1, x0 + PANEL - 2, y0 + 21], fill=(24, 26, 32))
-        d.text((x0 + 8, y0 + 5), "map (North up)", fill=TEXT, font=self._font)
+        self._put(img, (x0 + 8, y0 + 5), "map (North up)", TEXT, self._font)
         bx, by = x0 + 12, y0 + PANEL - 14
         d.line([bx, by, bx + step * k, by], fill=TEXT, width=2)
         d.line([bx, by - 4, bx, by + 4], fill=TEXT, width=1)
         d.line([bx + step * k, by - 4, bx + step * k, by + 4], fill=TEXT, width=1)
-        d.text((bx + 4, by - 17), f"{step:g} m", fill=TEXT, font=self._small)
+        self._put(img, (bx + 4, by - 17), f"{step:g} m", TEXT, self._small)
         ax_, ay_ = x0 + PANEL - 18, y0 + 40
         d.polygon([(ax_, ay_ - 12), (ax_ - 5, ay_), (ax_ + 5, ay_)], fill=TEXT)
-        d.text((ax_ - 4, ay_ + 2), "N", fill=TEXT, font=self._small)
+        self._put(img, (ax_ - 4, ay_ + 2), "N", TEXT, self._small)
         ly = y0 + 5
         d.line([x0 + 120, ly + 7, x0 + 138, ly + 7], fill=UAV_C, width=3)
-        d.text((x0 + 142, ly), "UAV", fill=UAV_C, font=self._small)
+        self._put(img, (x0 + 142, ly), "UAV", UAV_C, self._small)
         d.line([x0 + 176, ly + 7, x0 + 194, ly + 7], fill=TARGET_PATH, width=3)
-        d.text((x0 + 198, ly), "target", fill=TARGET_PATH, font=self._small)
+        self._put(img, (x0 + 198, ly), "target", TARGET_PATH, self._small)
         d.polygon([(x0 + 250, ly + 2), (x0 + 268, ly + 2), (x0 + 259, ly + 13)], fill=(60, 70, 90))
-        d.text((x0 + 272, ly), "camera FOV", fill=DIM, font=self._small)
+        self._put(img, (x0 + 272, ly), "camera FOV", DIM, self._small)
 
     # ------------------------------------------------------------------ text
-    def _text(self, d, env, s, obs):
+    def _text(self, img, env, s, obs):
+        """Header and footer read-outs (they change every frame: drawn from cached glyphs)."""
         r, eta, xi, _ = (float(v) for v in geometry.relative_geometry(s))
         t = float(env.core.frame[0] * env.core.dt)
-        d.text(
-            (MARGIN, 7),
-            f"t = {t:6.2f} s    range = {r:6.1f} m    altitude = {-s[PD]:6.1f} m",
-            fill=TEXT,
-            font=self._font,
-        )
-        y = HEADER + PANEL + 8
         g = env.core.g
         ex, ey = float(g["eps_x"][0]), float(g["eps_y"][0])
-        d.text(
-            (MARGIN, y),
-            f"phi = {math.degrees(s[PHI]):6.1f} deg   gamma = {math.degrees(s[GAMMA]):6.1f} deg   "
-            f"chi = {math.degrees(s[CHI]):7.1f} deg",
-            fill=TEXT,
-            font=self._font,
-        )
-        d.text(
-            (MARGIN, y + 17),
-            f"target pixel ({ex:7.1f}, {ey:7.1f}) px   eta = {math.degrees(eta):6.1f} deg   "
-            f"xi = {math.degrees(xi):6.1f} deg",
-            fill=TEXT,
-            font=self._font,
-        )
-        x = 2 * MARGIN + PANEL
-        d.text(
-            (x, y),
-            f"UAV (N, E) = ({s[PN]:7.1f}, {s[PE]:7.1f}) m   target (N, E) = ({s[TN]:7.1f}, {s[TE]:7.1f}) m",
-            fill=TEXT,
-            font=self._small,
-        )
-        d.text(
-            (x, y + 17),
-            f"target speed {s[TV]:5.1f} m/s, heading {math.degrees(s[TH]):7.1f} deg   "
-            f"detected: {'yes' if obs[2] > 0.5 else 'no'}",
-            fill=TEXT,
-            font=self._small,
-        )
+        deg = math.degrees
+        y, x = HEADER + PANEL + 8, 2 * MARGIN + PANEL
+        lines = [
+            ((MARGIN, 7), f"t = {t:6.2f} s    range = {r:6.1f} m    altitude = {-s[PD]:6.1f} m", self._font),
+            (
+                (MARGIN, y),
+                f"phi = {deg(s[PHI]):6.1f} deg   gamma = {deg(s[GAMMA]):6.1f} deg   chi = {deg(s[CHI]):7.1f} deg",
+                self._font,
+            ),
+            (
+                (MARGIN, y + 17),
+                f"target pixel ({ex:7.1f}, {ey:7.1f}) px   eta = {deg(eta):6.1f} deg   xi = {deg(xi):6.1f} deg",
+                self._font,
+            ),
+            (
+                (x, y),
+                f"UAV (N, E) = ({s[PN]:7.1f}, {s[PE]:7.1f}) m   target (N, E) = ({s[TN]:7.1f}, {s[TE]:7.1f}) m",
+                self._small,
+            ),
+            (
+                (x, y + 17),
+                f"target speed {s[TV]:5.1f} m/s, heading {deg(s[TH]):7.1f} deg   "
+                f"detected: {'yes' if obs[2] > 0.5 else 'no'}",
+                self._small,
+            ),
+        ]
+        for xy, text, font in lines:
+            self._put_chars(img, xy, text, TEXT, font)
         if getattr(env, "_needs_reset", False) and env.core.frame[0] > 0:
-            d.text((x, 7), "episode over", fill=TARGET, font=self._font)
+            self._put(img, (x, 7), "episode over", TARGET, self._font)
