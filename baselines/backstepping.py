@@ -99,7 +99,7 @@ class BacksteppingPolicy(GuidancePolicy):
         range_guess=RANGE_GUESS,
         rho_bounds=None,
         var_rho_max=VAR_RHO_MAX,
-        ekf_substeps=2,
+        ekf_substeps=1,
     ):
         super().__init__(env)
         for name, v in (("k1", k1), ("k2", k2)):

@@ -146,7 +146,8 @@ class RangeEKF:
         Safeguard: ``P[0, 0]`` is capped at this (row and column 0 are scaled, which keeps
         P positive definite); default ``0.05^2``.
     substeps : int
-        RK4 steps per prediction interval.
+        RK4 steps per prediction interval. One is enough at 20 Hz: on a weaving
+        paper-scenario run ``r_hat`` differs from an 8-step integration by 2e-7 (relative).
 
     Attributes
     ----------
@@ -173,7 +174,7 @@ class RangeEKF:
         range_guess=RANGE_GUESS,
         rho_bounds=None,
         var_rho_max=VAR_RHO_MAX,
-        substeps=2,
+        substeps=1,
     ):
         if int(n) != n or n < 1:
             raise ValueError(f"RangeEKF.n = {n!r} must be an integer >= 1")

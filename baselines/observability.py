@@ -105,7 +105,7 @@ def windowed_gramian(x, u, dt, window, R):
     For each frame ``k >= window``: ``W_k = sum_{j=k-window}^{k} Phi_j^T C^T R^-1 C Phi_j``
     with ``Phi_j`` the transition matrix of ``delta x_dot = A(x(t), u(t)) delta x`` from
     frame ``k - window`` to ``j`` (Sec IV-B's Jacobian ``A``, ERRATA 8; second-order
-    expansion of ``exp(A dt)`` per frame), in the scaled state ``(delta rho / rho,
+    expansion of ``exp(A dt)`` per frame with ``A`` averaged over the frame), in the scaled state ``(delta rho / rho,
     delta eta, delta xi)`` at the window start.
 
     Parameters
@@ -131,8 +131,11 @@ def windowed_gramian(x, u, dt, window, R):
     window = int(window)
     if not 1 <= window < N:
         raise ValueError(f"window = {window} must be in [1, {N - 1}] frames")
-    Ad = jacobian(x, u) * dt
-    F = np.eye(3) + Ad + 0.5 * Ad @ Ad  # exp(A dt), per frame (N, 3, 3)
+    A = jacobian(x, u)
+    Ad = np.empty_like(A)
+    Ad[:-1] = 0.5 * (A[:-1] + A[1:]) * dt  # A averaged over the frame (trapezoid) times dt
+    Ad[-1] = A[-1] * dt
+    F = np.eye(3) + Ad + 0.5 * Ad @ Ad  # Phi(t_k+1, t_k) ~ exp(A dt), per frame (N, 3, 3)
     info = C.T @ np.linalg.inv(R) @ C  # C^T R^-1 C (3, 3)
     starts = np.arange(N - window)
     S = np.zeros((len(starts), 3, 3))

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from uavtrack_env import camera, task
-from uavtrack_env.dynamics import CHI, N_STATE, PHI, VG, uav_rates
+from uavtrack_env.dynamics import CHI, PHI, VG, uav_rates_e
 from uavtrack_env.params import EnvConfig
 
 OBS_PX_X, OBS_PX_Y, OBS_DETECTED, OBS_SINCE, OBS_PHI, OBS_GAMMA, OBS_VG, OBS_ALT = range(task.OBS_DIM)
@@ -92,12 +92,11 @@ def observation_angles(obs, k: PolicyConstants):
 
 
 def course_rate(phi, V_g, g):
-    """Eq (6) with ERRATA 3, ``chi_dot = (g / V_g) tan(phi)``, evaluated by :func:`uavtrack_env.dynamics.uav_rates`."""
+    """Eq (6) with ERRATA 3, ``chi_dot = (g / V_g) tan(phi)``, from :func:`uavtrack_env.dynamics.uav_rates_e`."""
     phi = np.asarray(phi, dtype=float)
-    x = np.zeros(phi.shape + (N_STATE,))
-    x[..., PHI] = phi
-    x[..., VG] = V_g
-    return uav_rates(x, phi, np.zeros_like(phi), 1.0, g)[..., CHI]
+    x = [0.0] * 7  # component-first UAV state: only phi and V_g matter for chi_dot
+    x[PHI], x[VG] = phi, V_g
+    return uav_rates_e(x, phi, 0.0, 1.0, g, np.inf)[CHI] + np.zeros_like(phi)
 
 
 def roll_for_course_rate(chi_dot, V_g, g):

@@ -8,7 +8,7 @@ import pytest
 from baselines import BacksteppingPolicy, backstepping_command
 from uavtrack_env.dynamics import CHI, PHI, VG, uav_rates
 from uavtrack_env.geometry import bearing_model_rates, rho_model_rate
-from uavtrack_env.params import G, EnvConfig
+from uavtrack_env.params import EnvConfig, G
 
 V_G = 15.0
 

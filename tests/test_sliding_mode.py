@@ -9,7 +9,7 @@ from baselines import SlidingModePolicy, sliding_mode_command
 from baselines.policy import sat
 from uavtrack_env.dynamics import CHI, PHI, VG, uav_rates
 from uavtrack_env.geometry import bearing_model_rates, rho_model_rate
-from uavtrack_env.params import G, EnvConfig
+from uavtrack_env.params import EnvConfig, G
 
 V_G = 15.0
 GAINS = dict(rho_max=0.3, B_phi=0.1, B_gamma=0.1, delta_eta=0.1, delta_gamma=0.1)
