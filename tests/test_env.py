@@ -94,6 +94,13 @@ def test_paper_start_is_the_papers():
     np.testing.assert_allclose(info["uav_attitude"], [0.0, 0.0, -math.pi / 2])
     assert info["range"] == pytest.approx(math.sqrt(100**2 + 500**2 + 100**2))
     assert info["visible"]
+    # by hand: flying West, the target is 500 m ahead, 100 m to the right (North) and 100 m below,
+    # so it appears at f * (100/500, 100/500) px, right of and below the centre
+    f = env.unwrapped.camera_f
+    np.testing.assert_allclose(info["pixel_true"], [f / 5, f / 5], rtol=1e-12)
+    assert info["eta"] == pytest.approx(math.atan2(100, 500)) and info["xi"] == pytest.approx(
+        -math.atan2(100, math.hypot(500, 100))
+    )
 
 
 # ---------------------------------------------------------------------------- bad input

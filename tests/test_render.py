@@ -107,6 +107,14 @@ def test_pickle_and_close_keep_rendering():
     np.testing.assert_array_equal(env.render(), f1)
 
 
+def test_render_before_reset_raises():
+    env = gym.make("UAVTrack-v0", render_mode="rgb_array")
+    with pytest.raises((RuntimeError, gym.error.ResetNeeded), match="reset"):
+        env.render()
+    with pytest.raises(RuntimeError, match="reset"):
+        env.unwrapped.render()
+
+
 def test_renderer_rejects_a_bad_config():
     with pytest.raises(ValueError, match="EnvConfig"):
         render.Renderer({"M": 640})

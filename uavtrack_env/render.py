@@ -107,7 +107,9 @@ class Renderer:
     def draw(self, env) -> np.ndarray:
         """Render ``env``'s current state: uint8 array (H, W, 3)."""
         hist = getattr(env, "_history", None)
-        states = np.asarray(hist) if hist else env.core.s[:1].copy()
+        if not hist:
+            raise RuntimeError("call reset() before render()")
+        states = np.asarray(hist)
         obs = env.core.obs[0]
         cx0, my0 = MARGIN, HEADER
         mx0 = 2 * MARGIN + PANEL
