@@ -13,19 +13,50 @@ env's ``np_random`` and spawns three independent generators from it: ``geometry`
 (initial state), ``target`` (manoeuvres) and ``noise`` (pixel noise and missed
 detections, drawn in fixed blocks whatever the target's visibility). The target's path
 and the noise sequence therefore depend on the seed alone, never on the actions.
+
+Two back ends run the same step. :func:`_step_rows` and :func:`_sense_rows` compose the
+elementwise physics kernels (``*_e`` in :mod:`dynamics`, :mod:`geometry`,
+:mod:`camera`, :mod:`task`); ``rows`` is an index array on the numpy back end (all envs
+at once, broadcasting) and one env index on the compiled back end
+(:mod:`uavtrack_env._numba` compiles these very functions and loops over the envs).
+The back end is numba when it is installed, numpy otherwise or with the environment
+variable ``UAVTRACK_NO_NUMBA=1``; both give the same numbers (to rounding).
+
+The random draws (``numpy.random.Generator``) stay in Python: they happen at reset,
+once per manoeuvre segment and once per :data:`NOISE_BLOCK` frames per env.
 """
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from . import camera, dynamics, geometry, scenarios, task
+from ._ops import clip, where
 from .dynamics import CHI, GAMMA, PD, PHI, TV, VG
 from .params import EnvConfig
 
 NOISE_BLOCK = 64
 """Frames of sensor-noise draws made at once from an env's noise stream."""
 _MAX_RESAMPLE = 100
+_INT_MAX = np.iinfo(np.int64).max
+
+# columns of BatchCore.fs (per-env floats)
+W0, W1, LAST_X, LAST_Y, SINCE, LA0, LA1, REWARD, T_TRACK, T_EFFORT, T_END = range(11)
+RANGE, ETA, XI, RHO, EPS_X, EPS_Y, VISIBLE, CERR = range(11, 19)
+N_F = 19
+# columns of BatchCore.ints (per-env integers)
+SEG, FRAME, LOST, CURSOR, CODE, NEED = range(6)
+N_I = 6
+# entries of BatchCore.P (parameters)
+(
+    P_ALPHA, P_G, P_GMAX, P_TAU, P_DT, P_SUB, P_PHIMAX, P_GDMAX, P_F, P_M, P_HALF, P_SIGMA, P_PMISS,
+    P_FLOOR, P_MINR, P_LOSTF, P_MAXF, P_WVIEW, P_WCF, P_WEFF, P_PCRASH, P_POVER, P_PLOST, P_MNT,
+) = range(24)  # fmt: skip
+N_P = P_MNT + 9
+
+TRUTH_KEYS = {"range": RANGE, "eta": ETA, "xi": XI, "rho": RHO, "eps_x": EPS_X, "eps_y": EPS_Y, "centre_error": CERR}
 
 
 def validate_actions(actions, n, low, high):
@@ -34,25 +65,208 @@ def validate_actions(actions, n, low, high):
     Raises ValueError on a wrong shape or a NaN/inf entry. Finite values outside the
     bounds are clipped (Gymnasium Box convention, as ``ClipAction`` does).
     """
-    a = np.asarray(actions, dtype=np.float64)
-    if a.shape != (n, 2):
-        raise ValueError(f"action must have shape {(n, 2) if n > 1 else (2,)}, got {np.shape(actions)}")
+    a = _as_actions(actions, n)
     if not np.all(np.isfinite(a)):
-        raise ValueError(f"action must be finite, got {np.asarray(actions).tolist()}")
+        _raise_not_finite(actions)
     return np.clip(a, low, high)
 
 
-class BatchCore:
-    """State and step of N environments (see the module docstring)."""
+def _as_actions(actions, n):
+    try:
+        a = np.ascontiguousarray(actions, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"action must be finite numbers (phi_c, gamma_dot), got {actions!r}") from None
+    if a.shape != (n, 2):
+        raise ValueError(f"action must have shape {(n, 2) if n > 1 else (2,)}, got {np.shape(actions)}")
+    return a
 
-    def __init__(self, config: EnvConfig, n: int):
+
+def _raise_not_finite(actions):
+    raise ValueError(f"action must be finite, got {np.asarray(actions).tolist()}")
+
+
+# ---------------------------------------------------------------------- the step, once
+# ``r`` is an env index (compiled back end) or an int array of env indices (numpy).
+
+
+def _state(s, r):
+    """The component-first joint state of envs ``r``: a 12-tuple of ``s[r, k]``."""
+    return (
+        s[r, 0], s[r, 1], s[r, 2], s[r, 3], s[r, 4], s[r, 5],
+        s[r, 6], s[r, 7], s[r, 8], s[r, 9], s[r, 10], s[r, 11],
+    )  # fmt: skip
+
+
+def _store_state(s, r, x):
+    for k in range(12):
+        s[r, k] = x[k]
+
+
+def _mount(P):
+    m = P_MNT
+    return (P[m], P[m + 1], P[m + 2], P[m + 3], P[m + 4], P[m + 5], P[m + 6], P[m + 7], P[m + 8])
+
+
+def _view_rows(r, s, P):
+    """Is the target in view of envs ``r`` (start-state check)."""
+    x = _state(s, r)
+    d1, d2, d3 = geometry.relative_v1_e(x)
+    ex, ey, z = camera.project_e(d1, d2, d3, x[GAMMA], x[PHI], P[P_F], _mount(P))
+    return camera.in_view(ex, ey, z, P[P_M])
+
+
+def _sense_rows(r, reset, s, fs, ints, buf, noise, obs, P):
+    """Geometry, projection, sensor model, delay and observation for envs ``r``."""
+    x = _state(s, r)
+    d1, d2, d3 = geometry.relative_v1_e(x)
+    rng, eta, xi = geometry.spherical_e(d1, d2, d3)
+    ex, ey, z = camera.project_e(d1, d2, d3, x[GAMMA], x[PHI], P[P_F], _mount(P))
+    visible = camera.in_view(ex, ey, z, P[P_M])
+    # sensor noise from each env's own stream, one frame of its block per step
+    cur = ints[r, CURSOR]
+    zx, zy, det = camera.measure_e(
+        ex, ey, visible, noise[r, cur, 0], noise[r, cur, 1], noise[r, cur, 2], P[P_SIGMA], P[P_PMISS]
+    )
+    ints[r, CURSOR] = cur + 1
+    detf = 1.0 * det
+    # frame delay: ring buffer of the last k+1 measurements (z_x, z_y, detected)
+    k = buf.shape[1] - 1
+    if k > 0:
+        frame = ints[r, FRAME]
+        if reset:
+            for m in range(k + 1):
+                buf[r, m, 0] = zx
+                buf[r, m, 1] = zy
+                buf[r, m, 2] = detf
+        else:
+            slot = frame % (k + 1)
+            buf[r, slot, 0] = zx
+            buf[r, slot, 1] = zy
+            buf[r, slot, 2] = detf
+        old = (frame - k) % (k + 1)
+        zx = buf[r, old, 0]
+        zy = buf[r, old, 1]
+        detf = buf[r, old, 2]
+    det_obs = detf > 0.5
+    last_x = where(det_obs, zx, fs[r, LAST_X])
+    last_y = where(det_obs, zy, fs[r, LAST_Y])
+    since = where(det_obs | reset, 0.0, fs[r, SINCE] + P[P_DT])
+    fs[r, LAST_X] = last_x
+    fs[r, LAST_Y] = last_y
+    fs[r, SINCE] = since
+    o = task.observation_e(last_x, last_y, det_obs, since, x[PHI], x[GAMMA], x[VG], -x[PD], P[P_HALF])
+    for j in range(task.OBS_DIM):
+        obs[r, j] = o[j]
+    fs[r, RANGE] = rng
+    fs[r, ETA] = eta
+    fs[r, XI] = xi
+    fs[r, RHO] = x[VG] / rng
+    fs[r, EPS_X] = ex
+    fs[r, EPS_Y] = ey
+    fs[r, VISIBLE] = 1.0 * visible
+    fs[r, CERR] = task.centre_error(ex, ey, P[P_HALF])
+
+
+def _step_rows(r, U, s, fs, ints, buf, noise, obs, P):
+    """Advance envs ``r`` one frame with the (finite) actions ``U[r]``; flag the next draws."""
+    u0 = clip(U[r, 0], -P[P_PHIMAX], P[P_PHIMAX])
+    u1 = clip(U[r, 1], -P[P_GDMAX], P[P_GDMAX])
+    fs[r, LA0] = u0
+    fs[r, LA1] = u1
+    ints[r, SEG] = ints[r, SEG] - 1
+    x = dynamics.integrate_frame_e(
+        _state(s, r), u0, u1, fs[r, W0], fs[r, W1],
+        P[P_DT], int(P[P_SUB]), P[P_ALPHA], P[P_G], P[P_GMAX], P[P_TAU],
+    )  # fmt: skip
+    _store_state(s, r, x)
+    frame = ints[r, FRAME] + 1
+    ints[r, FRAME] = frame
+    _sense_rows(r, False, s, fs, ints, buf, noise, obs, P)
+    visible = fs[r, VISIBLE] > 0.5
+    lost = where(visible, 0, ints[r, LOST] + 1)
+    ints[r, LOST] = lost
+    code = task.end_code_e(-x[PD], fs[r, RANGE], lost, frame, P[P_FLOOR], P[P_MINR], P[P_LOSTF], P[P_MAXF])
+    track, effort, end = task.reward_terms_e(
+        visible, fs[r, CERR], u0, u1, code, P[P_WVIEW], P[P_WCF], P[P_WEFF],
+        P[P_PCRASH], P[P_POVER], P[P_PLOST], P[P_PHIMAX], P[P_GDMAX],
+    )  # fmt: skip
+    fs[r, T_TRACK] = track
+    fs[r, T_EFFORT] = effort
+    fs[r, T_END] = end
+    fs[r, REWARD] = track + effort + end
+    ints[r, CODE] = code
+    ints[r, NEED] = 1 * ((ints[r, CURSOR] >= NOISE_BLOCK) | (ints[r, SEG] <= 0))
+
+
+class _NumpyKernels:
+    """The numpy back end: the composition above on all envs at once."""
+
+    name = "numpy"
+
+    @staticmethod
+    def step_all(U, s, fs, ints, buf, noise, obs, P):
+        if not np.all(np.isfinite(U)):
+            return -1
+        _step_rows(np.arange(s.shape[0]), U, s, fs, ints, buf, noise, obs, P)
+        return int(np.count_nonzero(ints[:, NEED]))
+
+    @staticmethod
+    def sense_rows(rows, reset, s, fs, ints, buf, noise, obs, P):
+        _sense_rows(rows, reset, s, fs, ints, buf, noise, obs, P)
+
+    @staticmethod
+    def view_rows(rows, s, P):
+        return np.asarray(_view_rows(rows, s, P), dtype=bool)
+
+
+def backend(name=None):
+    """The step back end: ``"numba"`` (compiled), ``"numpy"`` or None (numba if available).
+
+    ``UAVTRACK_NO_NUMBA=1`` in the environment makes None mean numpy.
+    """
+    if name is None:
+        name = "numpy" if os.environ.get("UAVTRACK_NO_NUMBA", "") not in ("", "0") else "numba"
+        if name == "numba":
+            try:
+                from . import _numba
+            except ImportError:
+                return _NumpyKernels
+            return _numba.Kernels
+    if name == "numpy":
+        return _NumpyKernels
+    if name == "numba":
+        from . import _numba  # ImportError if numba is missing
+
+        return _numba.Kernels
+    raise ValueError(f"backend = {name!r} must be 'numba', 'numpy' or None")
+
+
+def _spawn_streams(seed):
+    """The geometry, target and noise generators of one episode seed."""
+    return tuple(np.random.Generator(np.random.PCG64(c)) for c in np.random.SeedSequence(seed).spawn(3))
+
+
+class BatchCore:
+    """State and step of N environments (see the module docstring).
+
+    Parameters
+    ----------
+    config : EnvConfig
+    n : int
+        Number of environments.
+    backend_name : {"numba", "numpy", None}
+        The step implementation (None: numba when installed, see :func:`backend`).
+    """
+
+    def __init__(self, config: EnvConfig, n: int, backend_name: str | None = None):
         if not isinstance(config, EnvConfig):
             raise ValueError(f"config must be an EnvConfig, got {type(config).__name__}")
         if int(n) != n or n < 1:
             raise ValueError(f"num_envs = {n!r} must be an integer >= 1")
         self.config = config
         self.n = n = int(n)
-        ac, cam, sen, tp = config.aircraft, config.camera, config.sensor, config.target
+        self._kern = backend(backend_name)
+        ac, cam, sen, tp, tk = config.aircraft, config.camera, config.sensor, config.target, config.task
         self.phi_max, self.gamma_max, self.gamma_dot_max = ac.phi_max, ac.gamma_max, ac.gamma_dot_max
         self.action_low = np.array([-ac.phi_max, -ac.gamma_dot_max])
         self.action_high = np.array([ac.phi_max, ac.gamma_dot_max])
@@ -62,167 +276,167 @@ class BatchCore:
         self.max_frames = config.frame_steps
         self.delay = int(sen.delay_frames)
         self.maneuvering = tp.model == "maneuvering"
-        self._dyn = (ac.alpha_phi, ac.g, ac.gamma_max, tp.tau_speed)
+
+        P = np.zeros(N_P)
+        P[[P_ALPHA, P_G, P_GMAX, P_TAU, P_DT, P_SUB]] = (
+            ac.alpha_phi,
+            ac.g,
+            ac.gamma_max,
+            tp.tau_speed,
+            cam.dt,
+            tk.rk4_substeps,
+        )
+        P[[P_PHIMAX, P_GDMAX, P_F, P_M, P_HALF]] = ac.phi_max, ac.gamma_dot_max, cam.f, cam.M, cam.half_width
+        P[[P_SIGMA, P_PMISS, P_FLOOR, P_MINR, P_LOSTF, P_MAXF]] = (
+            sen.sigma_px, sen.p_miss, tk.altitude_floor, tk.min_range, tk.lost_frames, self.max_frames
+        )  # fmt: skip
+        P[[P_WVIEW, P_WCF, P_WEFF, P_PCRASH, P_POVER, P_PLOST]] = (
+            tk.w_view, tk.w_center_frac, tk.w_effort, tk.penalty_crash, tk.penalty_overflight, tk.penalty_lost
+        )  # fmt: skip
+        P[P_MNT : P_MNT + 9] = camera.mount_e(cam.az, cam.el)
+        self.P = P
 
         self.s = np.zeros((n, dynamics.N_STATE))
-        self.w = np.zeros((n, 2))  # target inputs (omega, v_c)
-        self.seg_left = np.zeros(n, dtype=np.int64)
-        self.frame = np.zeros(n, dtype=np.int64)
-        self.lost_count = np.zeros(n, dtype=np.int64)
-        self.last_px = np.zeros((n, 2))
-        self.since_det = np.zeros(n)
+        self.fs = np.zeros((n, N_F))
+        self.ints = np.zeros((n, N_I), dtype=np.int64)
         self.buf = np.zeros((n, self.delay + 1, 3))  # delayed (z_x, z_y, detected)
-        self.noise_normal = np.zeros((n, NOISE_BLOCK, 2))
-        self.noise_uniform = np.zeros((n, NOISE_BLOCK))
-        self.noise_cursor = np.zeros(n, dtype=np.int64)
+        self.noise = np.zeros((n, NOISE_BLOCK, 3))  # standard normal x, y; uniform
         self.geom_rng = [None] * n
         self.target_rng = [None] * n
         self.noise_rng = [None] * n
         self.obs = np.zeros((n, task.OBS_DIM), dtype=np.float32)
-        self.last_action = np.zeros((n, 2))
-        self._all = np.arange(n)
-        self.g = {}  # latest ground truth arrays
+
+    # views kept for readers (tests, renderer); the arrays above are the state
+    w = property(lambda self: self.fs[:, W0 : W1 + 1], doc="Target inputs (omega, v_c) (N, 2).")
+    last_px = property(lambda self: self.fs[:, LAST_X : LAST_Y + 1], doc="Held detection [px] (N, 2).")
+    since_det = property(lambda self: self.fs[:, SINCE], doc="Time since the last detection [s] (N,).")
+    last_action = property(lambda self: self.fs[:, LA0 : LA1 + 1], doc="Last clipped action (N, 2).")
+    seg_left = property(lambda self: self.ints[:, SEG], doc="Frames left in the manoeuvre segment (N,).")
+    frame = property(lambda self: self.ints[:, FRAME], doc="Frames since reset (N,).")
+    lost_count = property(lambda self: self.ints[:, LOST], doc="Consecutive frames out of view (N,).")
+    noise_cursor = property(lambda self: self.ints[:, CURSOR], doc="Next frame in the noise block (N,).")
+    backend_name = property(lambda self: self._kern.name, doc="The back end in use: 'numba' or 'numpy'.")
+
+    @property
+    def g(self):
+        """Latest ground truth of every env, as a dict of arrays (N,) (views, but ``visible``)."""
+        out = {k: self.fs[:, c] for k, c in TRUTH_KEYS.items()}
+        out["visible"] = self.fs[:, VISIBLE] > 0.5
+        return out
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_kern"] = self._kern.name
+        return state
+
+    def __setstate__(self, state):
+        state["_kern"] = backend(state["_kern"])
+        self.__dict__.update(state)
 
     # ------------------------------------------------------------------ reset
     def reset_envs(self, idx, episode_seeds):
         """Start new episodes in envs ``idx`` (sequence of ints) from ``episode_seeds``."""
+        idx = [int(i) for i in idx]
         for i, seed in zip(idx, episode_seeds, strict=True):
-            geom, tgt, noise = (np.random.Generator(np.random.PCG64(c)) for c in np.random.SeedSequence(seed).spawn(3))
-            self.geom_rng[i], self.target_rng[i], self.noise_rng[i] = geom, tgt, noise
-            for _ in range(_MAX_RESAMPLE):
-                s0 = scenarios.initial_state(self.config, geom)
-                d = geometry.relative_v1(s0)
-                ex, ey, z = camera.project(d, s0[GAMMA], s0[PHI], self.f, self.az, self.el)
-                if camera.in_view(ex, ey, z, self.M):
-                    break
-            else:
-                raise ValueError(
-                    f"the scenario parameters never start with the target in view ({_MAX_RESAMPLE} draws); "
-                    "reduce ScenarioParams.eta0_max_deg or the altitude/range ratio"
-                )
-            self.s[i] = s0
+            self.geom_rng[i], self.target_rng[i], self.noise_rng[i] = _spawn_streams(int(seed))
+        rows = np.asarray(idx, dtype=np.int64)
+        # initial states, each redrawn from its own geometry stream until the target is in view
+        pending = idx
+        for _ in range(_MAX_RESAMPLE):
+            for i in pending:
+                self.s[i] = scenarios.initial_state(self.config, self.geom_rng[i])
+            ok = self._kern.view_rows(np.asarray(pending, dtype=np.int64), self.s, self.P)
+            pending = [i for i, v in zip(pending, ok, strict=True) if not v]
+            if not pending:
+                break
+        else:
+            raise ValueError(
+                f"the scenario parameters never start with the target in view ({_MAX_RESAMPLE} draws); "
+                "reduce ScenarioParams.eta0_max_deg or the altitude/range ratio"
+            )
+        self.fs[rows] = 0.0
+        self.ints[rows] = 0
+        for i in idx:
             if self.maneuvering:
                 self._new_segment(i)
             else:
-                self.w[i] = (0.0, s0[TV])
-                self.seg_left[i] = np.iinfo(np.int64).max
+                self.fs[i, W0], self.fs[i, W1] = 0.0, self.s[i, TV]
+                self.ints[i, SEG] = _INT_MAX
             self._refill_noise(i)
-        idx = np.asarray(idx, dtype=np.int64)
-        self.frame[idx] = 0
-        self.lost_count[idx] = 0
-        self.since_det[idx] = 0.0
-        self.last_px[idx] = 0.0
-        self.last_action[idx] = 0.0
-        self._sense(idx, reset=True)
+        self._kern.sense_rows(rows, True, self.s, self.fs, self.ints, self.buf, self.noise, self.obs, self.P)
 
     def _new_segment(self, i):
         frames, omega, v_c = dynamics.maneuver_segment(self.target_rng[i], self.config.target, 1.0 / self.dt)
-        self.w[i] = (omega, v_c)
-        self.seg_left[i] = frames
+        self.fs[i, W0], self.fs[i, W1] = omega, v_c
+        self.ints[i, SEG] = frames
 
     def _refill_noise(self, i):
         rng = self.noise_rng[i]
-        self.noise_normal[i] = rng.standard_normal((NOISE_BLOCK, 2))
-        self.noise_uniform[i] = rng.random(NOISE_BLOCK)
-        self.noise_cursor[i] = 0
+        self.noise[i, :, 0:2] = rng.standard_normal((NOISE_BLOCK, 2))
+        self.noise[i, :, 2] = rng.random(NOISE_BLOCK)
+        self.ints[i, CURSOR] = 0
 
     # ------------------------------------------------------------------ step
+    def advance(self, actions):
+        """Advance every env one frame; ``actions`` a C-contiguous float64 array (N, 2).
+
+        Finite values are clipped to the bounds; NaN/inf raises ValueError (and nothing
+        moves). Results are left in :attr:`obs`, :attr:`fs` and :attr:`ints`.
+        """
+        need = self._kern.step_all(actions, self.s, self.fs, self.ints, self.buf, self.noise, self.obs, self.P)
+        if need < 0:
+            _raise_not_finite(actions)
+        if need:
+            # the next frame needs draws: a manoeuvre segment or a noise block
+            for i in np.flatnonzero(self.ints[:, NEED]):
+                if self.maneuvering and self.ints[i, SEG] <= 0:
+                    self._new_segment(i)
+                if self.ints[i, CURSOR] >= NOISE_BLOCK:
+                    self._refill_noise(i)
+
     def step(self, actions):
         """Advance every env one frame with ``actions`` (N, 2) (validated and clipped).
 
         Returns (obs, reward, terminated, truncated, end_code, terms) with ``terms`` the
-        reward terms (track, effort, end).
+        reward terms (track, effort, end). ``obs`` is the core's own buffer.
         """
-        u = validate_actions(actions, self.n, self.action_low, self.action_high)
-        self.last_action = u
-        if self.maneuvering:
-            for i in np.flatnonzero(self.seg_left <= 0):
-                self._new_segment(i)
-            self.seg_left -= 1
-        self.s = dynamics.integrate_frame(self.s, u, self.w, self.dt, self.config.task.rk4_substeps, *self._dyn)
-        self.frame += 1
-        self._sense(self._all)
-        g = self.g
-        self.lost_count = np.where(g["visible"], 0, self.lost_count + 1)
-        code = task.end_code(-self.s[:, PD], g["range"], self.lost_count, self.frame, self.config.task, self.max_frames)
-        terms = task.reward_terms(
-            g["visible"], g["centre_error"], u[:, 0], u[:, 1], code, self.config.task, self.phi_max, self.gamma_dot_max
-        )
-        reward = terms[0] + terms[1] + terms[2]
+        self.advance(_as_actions(actions, self.n))
+        code = self.ints[:, CODE].copy()
+        terms = (self.fs[:, T_TRACK].copy(), self.fs[:, T_EFFORT].copy(), self.fs[:, T_END].copy())
         terminated = (code > 0) & (code != task.TIME_LIMIT)
         truncated = code == task.TIME_LIMIT
-        return self.obs, reward, terminated, truncated, code, terms
-
-    def _sense(self, rows, reset=False):
-        """Geometry, projection, sensor model and observation for the envs ``rows`` (int array)."""
-        s = self.s[rows]
-        d = geometry.relative_v1(s)
-        r, eta, xi = geometry.spherical(d)
-        ex, ey, z = camera.project(d, s[:, GAMMA], s[:, PHI], self.f, self.az, self.el)
-        visible = camera.in_view(ex, ey, z, self.M)
-        # sensor noise from each env's own stream, one frame of its block per step
-        for i in rows[self.noise_cursor[rows] >= NOISE_BLOCK]:
-            self._refill_noise(i)
-        cur = self.noise_cursor[rows]
-        zx, zy, det = camera.measure(
-            ex,
-            ey,
-            visible,
-            self.noise_normal[rows, cur],
-            self.noise_uniform[rows, cur],
-            self.config.sensor.sigma_px,
-            self.config.sensor.p_miss,
-        )
-        self.noise_cursor[rows] = cur + 1
-        # frame delay: ring buffer of the last delay+1 measurements
-        k = self.delay
-        meas = np.stack([zx, zy, det.astype(float)], axis=-1)
-        if k > 0:
-            frame = self.frame[rows]
-            if reset:
-                self.buf[rows] = meas[:, None, :]
-            else:
-                self.buf[rows, frame % (k + 1)] = meas
-            meas = self.buf[rows, (frame - k) % (k + 1)]
-        det_obs = meas[:, 2] > 0.5
-        last_px = np.where(det_obs[:, None], meas[:, :2], self.last_px[rows])
-        since = np.zeros(len(rows)) if reset else np.where(det_obs, 0.0, self.since_det[rows] + self.dt)
-        self.last_px[rows] = last_px
-        self.since_det[rows] = since
-        self.obs[rows] = task.assemble_observation(
-            np.empty((len(rows), task.OBS_DIM), dtype=np.float32),
-            *(last_px[:, 0], last_px[:, 1], det_obs, since),
-            *(s[:, PHI], s[:, GAMMA], s[:, VG], -s[:, PD]),
-            self.half,
-        )
-        truth = {
-            "range": r,
-            "eta": eta,
-            "xi": xi,
-            "rho": s[:, VG] / r,
-            "eps_x": ex,
-            "eps_y": ey,
-            "visible": visible,
-            "centre_error": task.centre_error(ex, ey, self.half),
-        }
-        for key, v in truth.items():
-            if key not in self.g:
-                self.g[key] = np.zeros(self.n, dtype=v.dtype)
-            self.g[key][rows] = v
+        return self.obs, self.fs[:, REWARD].copy(), terminated, truncated, code, terms
 
     # ------------------------------------------------------------------ truth
     def truth(self, i):
         """Ground truth of env ``i`` as the documented ``info`` dict (copies)."""
-        s, g = self.s[i], self.g
+        s = self.s[i]
+        f = self.fs[i].tolist()
         return {
             "uav_ned": s[0:3].copy(),
-            "uav_attitude": np.array([s[PHI], s[GAMMA], s[CHI]]),
+            "uav_attitude": np.array((s[PHI], s[GAMMA], s[CHI])),
             "target_ned": s[7:10].copy(),
-            "range": float(g["range"][i]),
-            "rho": float(g["rho"][i]),
-            "eta": float(g["eta"][i]),
-            "xi": float(g["xi"][i]),
-            "pixel_true": np.array([g["eps_x"][i], g["eps_y"][i]]),
-            "visible": bool(g["visible"][i]),
-            "time": float(self.frame[i] * self.dt),
+            "range": f[RANGE],
+            "rho": f[RHO],
+            "eta": f[ETA],
+            "xi": f[XI],
+            "pixel_true": np.array((f[EPS_X], f[EPS_Y])),
+            "visible": f[VISIBLE] > 0.5,
+            "time": float(self.ints[i, FRAME] * self.dt),
+        }
+
+    def truth_batch(self):
+        """Ground truth of every env as a dict of arrays with a leading env axis (copies)."""
+        s, f = self.s, self.fs
+        return {
+            "uav_ned": s[:, 0:3].copy(),
+            "uav_attitude": s[:, [PHI, GAMMA, CHI]],
+            "target_ned": s[:, 7:10].copy(),
+            "range": f[:, RANGE].copy(),
+            "rho": f[:, RHO].copy(),
+            "eta": f[:, ETA].copy(),
+            "xi": f[:, XI].copy(),
+            "pixel_true": f[:, [EPS_X, EPS_Y]],
+            "visible": f[:, VISIBLE] > 0.5,
+            "time": self.ints[:, FRAME] * self.dt,
         }

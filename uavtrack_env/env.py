@@ -8,8 +8,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from . import core as _core
 from . import task
 from .core import BatchCore
+from .dynamics import CHI, GAMMA, PHI
 from .params import EnvConfig, make_config
 from .presets import preset_config
 
@@ -164,7 +166,7 @@ class UAVTrackEnv(gym.Env):
         self._needs_reset = False
         if self.render_mode is not None:
             self._history = [self.core.s[0].copy()]
-        info = self._info(None)
+        info = self._info(False)
         if self.render_mode == "human":
             self.render()
         return self.core.obs[0].copy(), info
@@ -178,27 +180,39 @@ class UAVTrackEnv(gym.Env):
             raise ValueError(f"action must be 2 finite numbers (phi_c, gamma_dot), got {action!r}") from None
         if a.shape != (2,):
             raise ValueError(f"action must have shape (2,), got {a.shape}")
-        obs, reward, terminated, truncated, code, terms = self.core.step(a[None, :])
-        info = self._info(terms)
-        done = bool(terminated[0] or truncated[0])
-        if done:
-            info["end_reason"] = task.END_REASONS[code[0]]
+        core = self.core
+        core.advance(a.reshape(1, 2))  # validates (NaN/inf raise), clips, steps
+        info = self._info(True)
+        code = int(core.ints[0, _core.CODE])
+        terminated = code > 0 and code != task.TIME_LIMIT
+        truncated = code == task.TIME_LIMIT
+        if code:
+            info["end_reason"] = task.END_REASONS[code]
             self._needs_reset = True
         if self._history is not None:
-            self._history.append(self.core.s[0].copy())
+            self._history.append(core.s[0].copy())
         if self.render_mode == "human":
             self.render()
-        return obs[0].copy(), float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
+        return core.obs[0].copy(), float(core.fs[0, _core.REWARD]), terminated, truncated, info
 
-    def _info(self, terms):
-        info = self.core.truth(0)
-        info["detected"] = bool(self.core.obs[0, 2] > 0.5)
-        if terms is not None:
-            info["reward_terms"] = {
-                "track": float(terms[0][0]),
-                "effort": float(terms[1][0]),
-                "end": float(terms[2][0]),
-            }
+    def _info(self, stepped):
+        core = self.core
+        s, f = core.s[0], core.fs[0].tolist()
+        info = {
+            "uav_ned": s[0:3].copy(),
+            "uav_attitude": np.array((s[PHI], s[GAMMA], s[CHI])),
+            "target_ned": s[7:10].copy(),
+            "range": f[_core.RANGE],
+            "rho": f[_core.RHO],
+            "eta": f[_core.ETA],
+            "xi": f[_core.XI],
+            "pixel_true": np.array((f[_core.EPS_X], f[_core.EPS_Y])),
+            "visible": f[_core.VISIBLE] > 0.5,
+            "time": int(core.ints[0, _core.FRAME]) * core.dt,
+            "detected": bool(core.obs[0, 2] > 0.5),
+        }
+        if stepped:
+            info["reward_terms"] = {"track": f[_core.T_TRACK], "effort": f[_core.T_EFFORT], "end": f[_core.T_END]}
         return info
 
     def render(self):

@@ -1,0 +1,118 @@
+"""The compiled back end: numba applied to the very physics functions numpy runs.
+
+Nothing here restates an equation. The elementwise kernels of :mod:`dynamics`,
+:mod:`geometry`, :mod:`camera`, :mod:`task`, :mod:`frames` and the step composition of
+:mod:`core` are registered with :func:`numba.extending.register_jitable` (the Python
+functions stay as they are; compiled callers get compiled copies), and the three
+drivers below loop over the envs, calling the composition with one env index.
+
+Importing this module raises ImportError when numba is missing or
+``UAVTRACK_NO_NUMBA=1``; :func:`uavtrack_env.core.backend` then falls back to numpy.
+Compiled code is cached on disk (``cache=True``); the cache key includes a hash of the
+sources of every module compiled here, so an edit to any of them recompiles.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+
+if os.environ.get("UAVTRACK_NO_NUMBA", "") not in ("", "0"):
+    raise ImportError("numba disabled by UAVTRACK_NO_NUMBA")
+
+import numba  # noqa: E402
+import numpy as np  # noqa: E402
+from numba import types  # noqa: E402
+from numba.extending import overload, register_jitable  # noqa: E402
+
+from . import _ops, camera, core, dynamics, frames, geometry, task  # noqa: E402
+
+_MODULES = (_ops, frames, dynamics, geometry, camera, task, core)
+
+
+@overload(_ops.where)
+def _where_scalar(cond, a, b):
+    if isinstance(cond, types.Boolean):
+        return lambda cond, a, b: a if cond else b
+    return None
+
+
+_JITABLE = (
+    _ops.clip,
+    frames.matvec_e,
+    frames.matmul_e,
+    frames.R_v1_v2_e,
+    frames.R_v2_b_e,
+    frames.R_b_g_e,
+    dynamics.uav_rates_e,
+    dynamics.target_rates_e,
+    dynamics.joint_rates_e,
+    dynamics._axpy,
+    dynamics.rk4_step_e,
+    dynamics.integrate_frame_e,
+    geometry.relative_v1_e,
+    geometry.spherical_e,
+    camera.camera_from_v1_e,
+    camera.project_e,
+    camera.in_view,
+    camera.measure_e,
+    task.observation_e,
+    task.centre_error,
+    task.reward_terms_e,
+    task.end_code_e,
+    core._state,
+    core._store_state,
+    core._mount,
+    core._view_rows,
+    core._sense_rows,
+    core._step_rows,
+)
+for _fn in _JITABLE:
+    register_jitable(_fn)
+
+
+def _source_hash():
+    h = hashlib.sha256()
+    for m in (*_MODULES, __import__(__name__, fromlist=["_"])):
+        with open(m.__file__, "rb") as fh:
+            h.update(fh.read())
+    return int(h.hexdigest()[:15], 16)
+
+
+def _drivers(stamp):
+    # ``stamp`` sits in each driver's closure, which numba hashes into its cache key.
+    NEED = core.NEED
+    _step_rows, _sense_rows, _view_rows = core._step_rows, core._sense_rows, core._view_rows
+
+    @numba.njit(cache=True)
+    def step_all(U, s, fs, ints, buf, noise, obs, P):
+        n = s.shape[0]
+        for i in range(n):
+            if not (np.isfinite(U[i, 0]) and np.isfinite(U[i, 1])):
+                return -1 - 0 * stamp
+        need = 0
+        for i in range(n):
+            _step_rows(i, U, s, fs, ints, buf, noise, obs, P)
+            need += ints[i, NEED]
+        return need
+
+    @numba.njit(cache=True)
+    def sense_rows(rows, reset, s, fs, ints, buf, noise, obs, P):
+        for j in range(rows.shape[0] + 0 * stamp):
+            _sense_rows(rows[j], reset, s, fs, ints, buf, noise, obs, P)
+
+    @numba.njit(cache=True)
+    def view_rows(rows, s, P):
+        out = np.empty(rows.shape[0] + 0 * stamp, dtype=np.bool_)
+        for j in range(rows.shape[0]):
+            out[j] = _view_rows(rows[j], s, P)
+        return out
+
+    return step_all, sense_rows, view_rows
+
+
+class Kernels:
+    """The compiled back end (same interface as :class:`uavtrack_env.core._NumpyKernels`)."""
+
+    name = "numba"
+    step_all, sense_rows, view_rows = (staticmethod(f) for f in _drivers(_source_hash()))
