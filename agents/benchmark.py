@@ -135,8 +135,13 @@ def parse_spec(spec: str) -> tuple[str, str]:
     return stem.removesuffix(".zip"), spec
 
 
-def make_policy(target: str, env, cache: dict | None = None):
-    """A baseline (by name, built from ``env``) or a saved agent (by path, cached)."""
+def make_policy(target, env, cache: dict | None = None):
+    """A baseline (by name, built from ``env``), a saved agent (by path, cached), or ``target``
+    itself if it already has a ``predict`` method (or is a callable ``env -> policy``)."""
+    if hasattr(target, "predict"):
+        return target
+    if callable(target):
+        return target(env)
     if target in BASELINE_NAMES:
         from baselines import POLICIES
 
@@ -275,6 +280,9 @@ def run_episodes(
     progress=None,
 ):
     """Run policy ``target`` on the episodes ``seeds`` of ``env_id``.
+
+    ``target``: a baseline name, an agent path, a policy object or a factory ``env -> policy``
+    (see :func:`make_policy`; a factory or name builds a fresh policy per batch).
 
     Returns ``(metrics, series)``: ``metrics`` a list of per-episode dicts
     (:data:`METRICS` + ``end_reason``, ``episode``, ``seed``), ``series`` a dict with

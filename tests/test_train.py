@@ -1,0 +1,94 @@
+"""train.py end to end, run records, and resuming (timesteps and VecNormalize statistics continue)."""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+
+from agents.loading import load_agent
+from agents.training import TrainOptions, load_hyperparams, split_hyperparams, train
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PY = sys.executable
+
+
+@pytest.fixture
+def tiny_hp(tmp_path):
+    """The repo's UAVTrack-v0 entry with a tiny rollout, so in-process runs take seconds."""
+    hp = load_hyperparams("UAVTrack-v0")
+    hp.update(n_envs=2, n_steps=64, batch_size=64, n_epochs=1)
+    path = tmp_path / "ppo.yml"
+    path.write_text(yaml.safe_dump({"UAVTrack-v0": hp}))
+    return str(path)
+
+
+def test_train_py_end_to_end_leaves_a_loadable_model(tmp_path):
+    out = tmp_path / "run"
+    cmd = [PY, "train.py", "--timesteps", "2048", "--out", str(out), "--n-envs", "2", "--eval-freq", "1024"]
+    cmd += ["--eval-episodes", "1", "--checkpoint-freq", "1024", "--bench-episodes", "1", "--no-progress-bar"]
+    cmd += ["--env-kwargs", '{"time_limit_s": 10.0}']  # short episodes keep evaluation and benchmark quick
+    env = {**os.environ, "PYTHONPATH": REPO}
+    res = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=240, env=env)
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert "gl_range" in res.stdout and "ppo_final" in res.stdout  # the benchmark table was printed
+    agent = load_agent(str(out / "final"))
+    assert agent.num_timesteps == 2048
+    for sub in ("best", "checkpoints/step_000001024", "checkpoints/step_000002048"):
+        assert os.path.isfile(out / sub / "model.zip") and os.path.isfile(out / sub / "vecnormalize.pkl"), sub
+    rec = json.loads((out / "run.json").read_text())
+    assert rec["seed"] == 0 and rec["final_timesteps"] == 2048 and rec["fps"] > 0
+    assert rec["git_commit"] and "stable_baselines3" in rec["packages"] and "torch" in rec["packages"]
+    assert rec["env_config"]["task"]["time_limit_s"] == 10.0 and rec["options"]["env_kwargs"] == {"time_limit_s": 10.0}
+    assert rec["hyperparams"]["gamma"] == load_hyperparams("UAVTrack-v0")["gamma"]
+    assert os.listdir(out / "tb"), "no TensorBoard log"
+    assert (out / "benchmark" / "episodes.csv").is_file()
+
+
+def _obs_count(folder):
+    with open(os.path.join(folder, "vecnormalize.pkl"), "rb") as f:
+        vn = pickle.load(f)
+    return vn.obs_rms.count, vn.obs_rms.mean.copy()
+
+
+def test_resume_continues_timesteps_and_normalisation(tmp_path, tiny_hp):
+    common = dict(hyperparams=tiny_hp, n_envs=2, eval_episodes=0, bench_episodes=0, progress_bar=False)
+    first = train(TrainOptions(timesteps=256, out=str(tmp_path / "a"), checkpoint_freq=128, **common))
+    c1, m1 = _obs_count(first["final"])
+    assert c1 > 256  # one update per env step (+ resets)
+    second = train(TrainOptions(timesteps=512, out=str(tmp_path / "b"), resume=first["final"], **common))
+    assert load_agent(second["final"]).num_timesteps == 512
+    c2, m2 = _obs_count(second["final"])
+    # statistics continued: 256 more env steps on top of the first run's count (a fresh start would give ~c1)
+    assert 256 <= c2 - c1 <= 256 + 4
+    assert not np.allclose(m1, m2)
+    rec = json.loads((tmp_path / "b" / "run.json").read_text())
+    assert rec["start_timesteps"] == 256 and rec["resumed_from"].endswith("model.zip")
+    # resuming a run that already reached its budget trains nothing
+    third = train(TrainOptions(timesteps=512, out=str(tmp_path / "c"), resume=second["final"], **common))
+    assert load_agent(third["final"]).num_timesteps == 512
+
+
+def test_bad_options_raise():
+    with pytest.raises(ValueError, match="algo"):
+        TrainOptions(algo="dqn").validate()
+    with pytest.raises(ValueError, match="seed"):
+        TrainOptions(seed=2_000_000).validate()
+    with pytest.raises(ValueError, match="no hyper-parameters"):
+        load_hyperparams("CartPole-v1")
+    with pytest.raises(FileNotFoundError, match="no agent at"):
+        train(TrainOptions(resume="/nonexistent/run/final", bench_episodes=0, progress_bar=False))
+
+
+def test_zoo_style_entry_is_parsed_like_rl_zoo():
+    algo_kwargs, setup = split_hyperparams(load_hyperparams("UAVTrack-v0"))
+    assert setup["env_wrapper"] == ["agents.wrappers.UnitActionWrapper"]
+    assert setup["normalize"]["norm_obs"] is True
+    assert isinstance(algo_kwargs["policy_kwargs"], dict)
+    assert "n_timesteps" not in algo_kwargs and "normalize" not in algo_kwargs
