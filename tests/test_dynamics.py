@@ -107,7 +107,7 @@ def test_speed_is_constant_and_rates_match_the_equations_at_random_states():
 def test_rk4_is_fourth_order():
     s0 = _state(phi=0.0, gamma=0.1)
     u, w = np.array([[0.6, -0.1]]), np.zeros((1, 2))
-    ref = _fly(s0, u, w, 4.0, dt=0.001)[-1, 0]
+    ref = _fly(s0, u, w, 4.0, dt=0.0025)[-1, 0]  # its own error is ~(0.1)^4 of the dt = 0.025 one
     errs = [np.abs(_fly(s0, u, w, 4.0, dt=dt)[-1, 0] - ref)[:3].max() for dt in (0.05, 0.025)]
     assert 13 < errs[0] / errs[1] < 20  # 2^4 = 16 asymptotically (18.5 measured here)
 
