@@ -272,7 +272,8 @@ class Renderer:
         d.line([lx, ly - 6, lx, ly + 6], fill=CROSS, width=2)
         self._put(img, (lx + 10, ly - 7), "centre", TEXT, self._small)
         if not vis[-1]:
-            self._put(img, (x0 + PANEL / 2 - 52, y0 + PANEL / 2 + 18), "target out of view", TARGET, self._font)
+            d.rectangle([x0 + PANEL / 2 - 70, y0 + PANEL - 30, x0 + PANEL / 2 + 70, y0 + PANEL - 10], fill=(20, 22, 28))
+            self._put(img, (x0 + PANEL / 2 - 56, y0 + PANEL - 27), "target out of view", TARGET, self._font)
 
     # ------------------------------------------------------------------ map
     def _map_panel(self, img, x0, y0, states):
