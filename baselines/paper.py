@@ -20,15 +20,17 @@ observability            Lemma 1 margin, local observability and the windowed
                          Cramer-Rao bound on the range, both laws
 =======================  =====================================================
 
-Two diagnostic rows join the table: GL_range with the TRUE ``rho`` in the law (an
-oracle, not a baseline), and a passive EKF run on GL_sliding's observations (its
-range estimate on a trajectory it does not steer).
+Three diagnostic rows join the table: GL_range with the TRUE ``rho`` in the law (an
+oracle, not a baseline); a passive EKF run on GL_sliding's observations (its range
+estimate on a trajectory it does not steer); GL_range with the target at rest (the
+EKF's model is then exact, ERRATA 13: what is left is Lemma 1).
 
 Metrics (all from the env's ground truth ``info``, which the policies never see):
 pixel error is the noise-free distance of the target from the image centre [px];
 "crossings < 10 s" counts the sign changes of eps_x before 10 s with a 2 px
 hysteresis (an oscillation that swings from below -2 px to above +2 px counts once per
-swing); "std eps_x < 10 s" its standard deviation; the range estimate "converged" if
+swing); "overshoot" the largest excursion of eps_x past the centre (opposite to its
+initial side) before 10 s; "std eps_x < 10 s" its standard deviation; the range estimate "converged" if
 ``|r_hat - r| / r <= 10 %`` at every frame of the last 10 s.
 """
 
@@ -56,18 +58,21 @@ WINDOW_S = 5.0
 DEFAULT_OUT = Path(__file__).resolve().parent.parent / "docs" / "figures"
 
 
-def run_episode(law: str, seed: int = SEED, env_id: str = ENV_ID, true_rho: bool = False, passive_ekf: bool = False):
+def run_episode(
+    law: str, seed: int = SEED, env_id: str = ENV_ID, true_rho: bool = False, passive_ekf: bool = False, **overrides
+):
     """Run one episode of ``law`` ("gl_range" or "gl_sliding") and log it frame by frame.
 
     ``true_rho``: GL_range uses the true ``rho`` (diagnostic). ``passive_ekf``: a
     BacksteppingPolicy's EKF also runs on the observations (its commands unused).
+    ``overrides``: env parameters (e.g. ``paper_target_speed=0.0``).
 
     Returns
     -------
     dict of arrays, one row per frame from the reset to the last step, plus
     ``end_reason``, ``dt``, ``config``.
     """
-    env = gym.make(env_id)
+    env = gym.make(env_id, **overrides)
     if law == "gl_range":
         policy = BacksteppingPolicy(env)
         estimator = policy
@@ -124,6 +129,11 @@ def crossings(x, h):
     return n
 
 
+def overshoot(x):
+    """Largest excursion of ``x`` [px] to the side opposite its initial sign (0 if none)."""
+    return float(max(0.0, np.max(-np.sign(x[0]) * x))) if len(x) else math.nan
+
+
 def metrics(log):
     """The table row of one logged episode (see the module docstring)."""
     t = log["t"]
@@ -139,6 +149,7 @@ def metrics(log):
         "rms_px_after_10s": float(np.sqrt(np.mean(e[late] ** 2))) if late.any() else math.nan,
         "max_px_after_10s": float(e[late].max()) if late.any() else math.nan,
         "crossings_before_10s": crossings(log["px_true"][early, 0], HYSTERESIS_PX),
+        "overshoot_before_10s": overshoot(log["px_true"][early, 0]),
         "std_eps_x_before_10s": float(np.std(log["px_true"][early, 0])),
         "in_view_frac": float(np.mean(log["visible"])),
         "final_range_err": float(rel[-1]) if has_est else math.nan,
@@ -154,6 +165,7 @@ def format_table(rows):
         ("RMS px >10 s", lambda m: f"{m['rms_px_after_10s']:.2f}"),
         ("max px >10 s", lambda m: f"{m['max_px_after_10s']:.2f}"),
         ("eps_x crossings <10 s", lambda m: str(m["crossings_before_10s"])),
+        ("overshoot eps_x <10 s [px]", lambda m: f"{m['overshoot_before_10s']:.2f}"),
         ("std eps_x <10 s [px]", lambda m: f"{m['std_eps_x_before_10s']:.2f}"),
         ("in view", lambda m: f"{100 * m['in_view_frac']:.1f} %"),
         (
@@ -261,7 +273,7 @@ def plot_camera(plt, log, title, path, M):
     plt.close(fig)
 
 
-def plot_range(plt, log, passive, path):
+def plot_range(plt, log, passive, at_rest, path):
     fig, ax = _fig(plt, 2, 1, figsize=(6, 5), sharex=False)
     t = log["t"]
     ax[0].plot(t, log["range"], "b-", label="true range")
@@ -277,6 +289,9 @@ def plot_range(plt, log, passive, path):
     if passive is not None:
         ax[1].plot(passive["t"], 100 * (passive["range_hat"] - passive["range"]) / passive["range"], "g-",
                    label="passive EKF on GL_sliding")  # fmt: skip
+    if at_rest is not None:
+        ax[1].plot(at_rest["t"], 100 * (at_rest["range_hat"] - at_rest["range"]) / at_rest["range"], "b-",
+                   label="GL_range, target at rest")  # fmt: skip
     ax[1].axhspan(-100 * CONVERGED_REL, 100 * CONVERGED_REL, color="0.85")
     ax[1].set_ylabel("range error [%]")
     ax[1].set_xlabel("t [s]")
@@ -290,14 +305,14 @@ def plot_range(plt, log, passive, path):
 
 def plot_observability(plt, logs, obs_series, path):
     fig, ax = _fig(plt, 3, 1, figsize=(6.5, 7), sharex=True)
-    colors = {"GL_range": "r", "GL_sliding": "g"}
+    colors = {"GL_range": "r", "GL_sliding": "g", "GL_range, target at rest": "b"}
     for name, log in logs.items():
         s, c, t = obs_series[name], colors[name], log["t"]
         ax[0].semilogy(t, np.degrees(np.maximum(s["margin"], 1e-4)), c + "-", lw=0.8, label=name)
         ax[1].semilogy(t, np.maximum(s["lie"], 1e-8), c + "-", lw=0.8, label=name)
         ax[2].semilogy(t, 100 * s["crlb"], c + "-", lw=0.8, label=name + " (window CRLB)")
         rel_std = 100 * log["range_std"] / log["range_hat"]
-        if np.all(np.isfinite(rel_std)):
+        if np.all(np.isfinite(rel_std)) and name == "GL_range":
             ax[2].semilogy(t, rel_std, c + ":", lw=1.0, label=name + r" EKF $\sigma_r / \hat r$")
     ax[0].set_ylabel("Lemma 1 margin\nmax(|η|,|ξ-γ|,|φ|) [deg]", fontsize=8)
     ax[1].set_ylabel(r"$\sigma_{min}$ of scaled" + "\nLie obs. matrix [1]", fontsize=8)
@@ -306,7 +321,9 @@ def plot_observability(plt, logs, obs_series, path):
     for a in ax:
         a.grid(alpha=0.3, which="both")
         a.legend(fontsize=7)
-    ax[0].set_title("Observability of the range along the paper-scenario runs (stationary-target model)", fontsize=9)
+    ax[0].set_title(
+        "Observability of the range along the paper-scenario runs (EKF's stationary-target model)", fontsize=9
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=80)
     plt.close(fig)
@@ -323,6 +340,7 @@ def main(argv=None):
         "GL_range": run_episode("gl_range", args.seed),
         "GL_sliding": run_episode("gl_sliding", args.seed, passive_ekf=True),
         "GL_range, true rho (oracle)": run_episode("gl_range", args.seed, true_rho=True),
+        "GL_range, target at rest": run_episode("gl_range", args.seed, paper_target_speed=0.0),
     }
     rows = {name: metrics(log) for name, log in runs.items()}
     rows["GL_sliding"]["final_range_err"] = math.nan
@@ -345,11 +363,11 @@ def main(argv=None):
     plot_topdown(plt, r, "GL_range", out / "fig04_gl_range_topdown.png")
     plot_inputs(plt, r, "GL_range", out / "fig05_gl_range_inputs.png")
     plot_camera(plt, r, "GL_range", out / "fig06_gl_range_camera.png", M)
-    plot_range(plt, r, s, out / "fig07_gl_range_range.png")
+    plot_range(plt, r, s, runs["GL_range, target at rest"], out / "fig07_gl_range_range.png")
     plot_topdown(plt, s, "GL_sliding", out / "fig08_gl_sliding_topdown.png")
     plot_inputs(plt, s, "GL_sliding", out / "fig09_gl_sliding_inputs.png")
     plot_camera(plt, s, "GL_sliding", out / "fig10_gl_sliding_camera.png", M)
-    logs = {"GL_range": r, "GL_sliding": s}
+    logs = {"GL_range": r, "GL_sliding": s, "GL_range, target at rest": runs["GL_range, target at rest"]}
     plot_observability(plt, logs, {k: observability_series(v) for k, v in logs.items()}, out / "observability.png")
     print(f"\nfigures written to {out}")
     return rows
