@@ -547,8 +547,13 @@ def test_delay_of_k_frames_shifts_the_observation(k):
             assert not (term or trunc)
         obs[delay] = np.array(seq)
     assert (obs[0][:, 2] == 0).sum() > 5  # missed detections are shifted too
-    # observations 0-3 (pixels, flag, time since detection) are those of k frames earlier; 4-7 are now
-    np.testing.assert_array_equal(obs[k][k:, :4], obs[0][:-k, :4])
+    # the reset frame's detection is handed over at once; frames 1..k bring no fresh detection
+    np.testing.assert_array_equal(obs[k][0], obs[0][0])
+    assert np.all(obs[k][1 : k + 1, 2] == 0.0)
+    np.testing.assert_array_equal(obs[k][1 : k + 1, :2], np.repeat(obs[0][:1, :2], k, axis=0))
+    np.testing.assert_allclose(obs[k][1 : k + 1, 3], 0.05 * np.arange(1, k + 1), rtol=1e-6)
+    # from frame k+1 on, pixels and flag are those of k frames earlier; 4-7 are now
+    np.testing.assert_array_equal(obs[k][k + 1 :, :3], obs[0][1:-k, :3])
     np.testing.assert_array_equal(obs[k][:, 4:], obs[0][:, 4:])
     assert not np.array_equal(obs[k][:, :2], obs[0][:, :2])
 

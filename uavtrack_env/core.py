@@ -86,20 +86,22 @@ def _raise_not_finite(actions):
 
 
 # ---------------------------------------------------------------------- the step, once
-# ``r`` is an env index (compiled back end) or an int array of env indices (numpy).
+# Arrays are component-first: s (12, N), fs (N_F, N), ints (N_I, N), obs (OBS_DIM, N),
+# buf (k+1, 3, N), noise (3, NOISE_BLOCK, N). ``r`` is an env index (compiled back end),
+# or a slice / an int array of env indices (numpy); ``ri`` is the same as indices.
 
 
 def _state(s, r):
-    """The component-first joint state of envs ``r``: a 12-tuple of ``s[r, k]``."""
+    """The component-first joint state of envs ``r``: a 12-tuple of ``s[k, r]``."""
     return (
-        s[r, 0], s[r, 1], s[r, 2], s[r, 3], s[r, 4], s[r, 5],
-        s[r, 6], s[r, 7], s[r, 8], s[r, 9], s[r, 10], s[r, 11],
+        s[0, r], s[1, r], s[2, r], s[3, r], s[4, r], s[5, r],
+        s[6, r], s[7, r], s[8, r], s[9, r], s[10, r], s[11, r],
     )  # fmt: skip
 
 
 def _store_state(s, r, x):
     for k in range(12):
-        s[r, k] = x[k]
+        s[k, r] = x[k]
 
 
 def _mount(P):
@@ -115,87 +117,90 @@ def _view_rows(r, s, P):
     return camera.in_view(ex, ey, z, P[P_M])
 
 
-def _sense_rows(r, reset, s, fs, ints, buf, noise, obs, P):
-    """Geometry, projection, sensor model, delay and observation for envs ``r``."""
+def _sense_rows(r, ri, reset, s, fs, ints, buf, noise, obs, P):
+    """Geometry, projection, sensor model, delay and observation for envs ``r`` (``ri`` as indices)."""
     x = _state(s, r)
     d1, d2, d3 = geometry.relative_v1_e(x)
     rng, eta, xi = geometry.spherical_e(d1, d2, d3)
     ex, ey, z = camera.project_e(d1, d2, d3, x[GAMMA], x[PHI], P[P_F], _mount(P))
     visible = camera.in_view(ex, ey, z, P[P_M])
     # sensor noise from each env's own stream, one frame of its block per step
-    cur = ints[r, CURSOR]
+    cur = ints[CURSOR, r]
     zx, zy, det = camera.measure_e(
-        ex, ey, visible, noise[r, cur, 0], noise[r, cur, 1], noise[r, cur, 2], P[P_SIGMA], P[P_PMISS]
+        ex, ey, visible, noise[0, cur, ri], noise[1, cur, ri], noise[2, cur, ri], P[P_SIGMA], P[P_PMISS]
     )
-    ints[r, CURSOR] = cur + 1
+    ints[CURSOR, r] = cur + 1
     detf = 1.0 * det
-    # frame delay: ring buffer of the last k+1 measurements (z_x, z_y, detected)
-    k = buf.shape[1] - 1
+    # frame delay: ring buffer of the last k+1 measurements (z_x, z_y, detected).
+    # The reset frame's detection is the hand-over from acquisition (paper Fig. 1): it is
+    # reported at once; frames 1..k then bring no fresh detection (the buffer is primed
+    # with flag 0), and from frame k+1 on frame t reports the measurement of frame t-k.
+    k = buf.shape[0] - 1
     if k > 0:
-        frame = ints[r, FRAME]
+        frame = ints[FRAME, r]
         if reset:
             for m in range(k + 1):
-                buf[r, m, 0] = zx
-                buf[r, m, 1] = zy
-                buf[r, m, 2] = detf
+                buf[m, 0, ri] = zx
+                buf[m, 1, ri] = zy
+                buf[m, 2, ri] = 0.0
         else:
             slot = frame % (k + 1)
-            buf[r, slot, 0] = zx
-            buf[r, slot, 1] = zy
-            buf[r, slot, 2] = detf
-        old = (frame - k) % (k + 1)
-        zx = buf[r, old, 0]
-        zy = buf[r, old, 1]
-        detf = buf[r, old, 2]
+            buf[slot, 0, ri] = zx
+            buf[slot, 1, ri] = zy
+            buf[slot, 2, ri] = detf
+            old = (frame - k) % (k + 1)
+            zx = buf[old, 0, ri]
+            zy = buf[old, 1, ri]
+            detf = buf[old, 2, ri]
     det_obs = detf > 0.5
-    last_x = where(det_obs, zx, fs[r, LAST_X])
-    last_y = where(det_obs, zy, fs[r, LAST_Y])
-    since = where(det_obs | reset, 0.0, fs[r, SINCE] + P[P_DT])
-    fs[r, LAST_X] = last_x
-    fs[r, LAST_Y] = last_y
-    fs[r, SINCE] = since
+    last_x = where(det_obs, zx, fs[LAST_X, r])
+    last_y = where(det_obs, zy, fs[LAST_Y, r])
+    since = where(det_obs | reset, 0.0, fs[SINCE, r] + P[P_DT])
+    fs[LAST_X, r] = last_x
+    fs[LAST_Y, r] = last_y
+    fs[SINCE, r] = since
     o = task.observation_e(last_x, last_y, det_obs, since, x[PHI], x[GAMMA], x[VG], -x[PD], P[P_HALF])
     for j in range(task.OBS_DIM):
-        obs[r, j] = o[j]
-    fs[r, RANGE] = rng
-    fs[r, ETA] = eta
-    fs[r, XI] = xi
-    fs[r, RHO] = x[VG] / rng
-    fs[r, EPS_X] = ex
-    fs[r, EPS_Y] = ey
-    fs[r, VISIBLE] = 1.0 * visible
-    fs[r, CERR] = task.centre_error(ex, ey, P[P_HALF])
+        obs[j, r] = o[j]
+    fs[RANGE, r] = rng
+    fs[ETA, r] = eta
+    fs[XI, r] = xi
+    fs[RHO, r] = x[VG] / rng
+    fs[EPS_X, r] = ex
+    fs[EPS_Y, r] = ey
+    fs[VISIBLE, r] = 1.0 * visible
+    fs[CERR, r] = task.centre_error(ex, ey, P[P_HALF])
 
 
-def _step_rows(r, U, s, fs, ints, buf, noise, obs, P):
+def _step_rows(r, ri, U, s, fs, ints, buf, noise, obs, P):
     """Advance envs ``r`` one frame with the (finite) actions ``U[r]``; flag the next draws."""
     u0 = clip(U[r, 0], -P[P_PHIMAX], P[P_PHIMAX])
     u1 = clip(U[r, 1], -P[P_GDMAX], P[P_GDMAX])
-    fs[r, LA0] = u0
-    fs[r, LA1] = u1
-    ints[r, SEG] = ints[r, SEG] - 1
+    fs[LA0, r] = u0
+    fs[LA1, r] = u1
+    ints[SEG, r] = ints[SEG, r] - 1
     x = dynamics.integrate_frame_e(
-        _state(s, r), u0, u1, fs[r, W0], fs[r, W1],
+        _state(s, r), u0, u1, fs[W0, r], fs[W1, r],
         P[P_DT], int(P[P_SUB]), P[P_ALPHA], P[P_G], P[P_GMAX], P[P_TAU],
     )  # fmt: skip
     _store_state(s, r, x)
-    frame = ints[r, FRAME] + 1
-    ints[r, FRAME] = frame
-    _sense_rows(r, False, s, fs, ints, buf, noise, obs, P)
-    visible = fs[r, VISIBLE] > 0.5
-    lost = where(visible, 0, ints[r, LOST] + 1)
-    ints[r, LOST] = lost
-    code = task.end_code_e(-x[PD], fs[r, RANGE], lost, frame, P[P_FLOOR], P[P_MINR], P[P_LOSTF], P[P_MAXF])
+    frame = ints[FRAME, r] + 1
+    ints[FRAME, r] = frame
+    _sense_rows(r, ri, False, s, fs, ints, buf, noise, obs, P)
+    visible = fs[VISIBLE, r] > 0.5
+    lost = where(visible, 0, ints[LOST, r] + 1)
+    ints[LOST, r] = lost
+    code = task.end_code_e(-x[PD], fs[RANGE, r], lost, frame, P[P_FLOOR], P[P_MINR], P[P_LOSTF], P[P_MAXF])
     track, effort, end = task.reward_terms_e(
-        visible, fs[r, CERR], u0, u1, code, P[P_WVIEW], P[P_WCF], P[P_WEFF],
+        visible, fs[CERR, r], u0, u1, code, P[P_WVIEW], P[P_WCF], P[P_WEFF],
         P[P_PCRASH], P[P_POVER], P[P_PLOST], P[P_PHIMAX], P[P_GDMAX],
     )  # fmt: skip
-    fs[r, T_TRACK] = track
-    fs[r, T_EFFORT] = effort
-    fs[r, T_END] = end
-    fs[r, REWARD] = track + effort + end
-    ints[r, CODE] = code
-    ints[r, NEED] = 1 * ((ints[r, CURSOR] >= NOISE_BLOCK) | (ints[r, SEG] <= 0))
+    fs[T_TRACK, r] = track
+    fs[T_EFFORT, r] = effort
+    fs[T_END, r] = end
+    fs[REWARD, r] = track + effort + end
+    ints[CODE, r] = code
+    ints[NEED, r] = 1 * ((ints[CURSOR, r] >= NOISE_BLOCK) | (ints[SEG, r] <= 0))
 
 
 class _NumpyKernels:
@@ -207,12 +212,12 @@ class _NumpyKernels:
     def step_all(U, s, fs, ints, buf, noise, obs, P):
         if not np.all(np.isfinite(U)):
             return -1
-        _step_rows(np.arange(s.shape[0]), U, s, fs, ints, buf, noise, obs, P)
-        return int(np.count_nonzero(ints[:, NEED]))
+        _step_rows(slice(None), np.arange(s.shape[1]), U, s, fs, ints, buf, noise, obs, P)
+        return int(np.count_nonzero(ints[NEED]))
 
     @staticmethod
     def sense_rows(rows, reset, s, fs, ints, buf, noise, obs, P):
-        _sense_rows(rows, reset, s, fs, ints, buf, noise, obs, P)
+        _sense_rows(rows, rows, reset, s, fs, ints, buf, noise, obs, P)
 
     @staticmethod
     def view_rows(rows, s, P):
@@ -350,9 +355,13 @@ class BatchCore:
             if not pending:
                 break
         else:
+            hint = (
+                "the paper_* start fields put the target outside the image"
+                if self.config.scenario.kind == "paper"
+                else "reduce ScenarioParams.eta0_max_deg or the altitude/range ratio"
+            )
             raise ValueError(
-                f"the scenario parameters never start with the target in view ({_MAX_RESAMPLE} draws); "
-                "reduce ScenarioParams.eta0_max_deg or the altitude/range ratio"
+                f"the scenario parameters never start with the target in view ({_MAX_RESAMPLE} draws): {hint}"
             )
         self.fs[rows] = 0.0
         self.ints[rows] = 0

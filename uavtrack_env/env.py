@@ -18,9 +18,16 @@ from .presets import preset_config
 
 def observation_space(config: EnvConfig) -> spaces.Box:
     """The observation Box (index table in :class:`UAVTrackEnv`)."""
-    ac, b = config.aircraft, task.OBS_PIXEL_BOUND
-    low = np.array([-b, -b, 0.0, 0.0, -ac.phi_max, -ac.gamma_max, 0.0, -np.inf], dtype=np.float32)
-    high = np.array([b, b, 1.0, np.inf, ac.phi_max, ac.gamma_max, ac.V_g, np.inf], dtype=np.float32)
+    ac, b, tk, sc = config.aircraft, task.OBS_PIXEL_BOUND, config.task, config.scenario
+    dt = config.camera.dt
+    # finite bounds: the time since detection cannot exceed the episode; the altitude ends at
+    # most one frame's descent below the floor and at most V_g * T above the highest start
+    since_max = tk.time_limit_s + dt
+    alt_start = sc.paper_altitude if sc.kind == "paper" else sc.altitude_max
+    alt_lo = tk.altitude_floor - 1.01 * ac.V_g * dt
+    alt_hi = alt_start + ac.V_g * (tk.time_limit_s + dt)
+    low = np.array([-b, -b, 0.0, 0.0, -ac.phi_max, -ac.gamma_max, 0.0, alt_lo], dtype=np.float32)
+    high = np.array([b, b, 1.0, since_max, ac.phi_max, ac.gamma_max, ac.V_g, alt_hi], dtype=np.float32)
     return spaces.Box(low, high, dtype=np.float32)
 
 
@@ -74,11 +81,11 @@ class UAVTrackEnv(gym.Env):
     | 0   | eps_x / (M/2) of the latest detection (right +)        | -2    | 2     |
     | 1   | eps_y / (M/2) of the latest detection (down +)         | -2    | 2     |
     | 2   | detection flag: 1 if this observation has a fresh one  | 0     | 1     |
-    | 3   | time since that detection (or episode start) [s]       | 0     | inf   |
+    | 3   | time since that detection (or episode start) [s]       | 0     | T + dt |
     | 4   | roll phi [rad]                                         | -phi_max   | phi_max   |
     | 5   | flight-path angle gamma = pitch [rad]                  | -gamma_max | gamma_max |
     | 6   | ground speed V_g [m/s]                                 | 0     | inf   |
-    | 7   | altitude above the ground plane [m]                    | -inf  | inf   |
+    | 7   | altitude above the ground plane [m]                    | floor - V dt | h0 + V T |
 
     Pixels are measured from the image centre, noisy, and delayed by ``delay_frames``;
     after a missed detection entries 0-1 hold the last detection. With the documented
