@@ -7,7 +7,7 @@ import numpy as np
 from uavtrack_env.geometry import bearing_model_rates
 
 from .ekf import RANGE_GUESS, VAR_RHO_MAX, RangeEKF
-from .policy import OBS_DETECTED, OBS_GAMMA, OBS_PHI, GuidancePolicy, observation_angles, roll_for_course_rate
+from .policy import OBS_DETECTED, OBS_GAMMA, OBS_PHI, GuidancePolicy, roll_for_course_rate
 
 
 def backstepping_command(eta, xi, gamma, rho, V_g, g, k1=1.0, k2=1.0):
@@ -52,7 +52,9 @@ class BacksteppingPolicy(GuidancePolicy):
     At each frame, for each batch row: the EKF is integrated over the last frame with
     the observed attitude ``u = (phi, gamma)`` (linear between the last two
     observations), updated with the measured ``(eta, xi)`` when the observation carries
-    a fresh detection (``obs[2] == 1``), and the law is evaluated with ``rho_hat``. The
+    a fresh detection (``obs[2] == 1``), and the law is evaluated with ``rho_hat``. With a
+    sensor delay the measured angles (computed with the attitude of their image's frame)
+    are used as if current: the filter does not re-run the delayed frames. The
     angles in the law are the measured ones after a detection and the EKF's predicted
     ``(eta_hat, xi_hat)`` after a missed one. At an episode start the EKF restarts at
     ``rho_hat0 = V_g / range_guess`` with the angles of that observation.
@@ -143,14 +145,13 @@ class BacksteppingPolicy(GuidancePolicy):
     def range_hat(self):
         return self.ekf.range
 
-    def _command(self, obs, starts):
+    def _command(self, obs, starts, eta_m, xi_m):
         n = obs.shape[0]
         if self.ekf.n != n or self._u_prev is None:
             self.ekf = RangeEKF(n, **self._ekf_kwargs)
             self._u_prev = np.zeros((n, 2))
             starts = np.ones(n, dtype=bool)
         u = obs[:, [OBS_PHI, OBS_GAMMA]]
-        eta_m, xi_m = observation_angles(obs, self.k)
         z = np.stack([eta_m, xi_m], axis=-1)
         detected = obs[:, OBS_DETECTED] > 0.5
         run = ~starts
@@ -163,6 +164,6 @@ class BacksteppingPolicy(GuidancePolicy):
         eta = np.where(detected, eta_m, self.ekf.x[:, 1])
         xi = np.where(detected, xi_m, self.ekf.x[:, 2])
         rho = self.ekf.x[:, 0] if self._rho_oracle is None else np.broadcast_to(self._rho_oracle, (n,))
-        self.eta, self.xi = eta, xi
+        self.eta, self.xi = eta, xi  # what the law used
         phi_c, gamma_dot = backstepping_command(eta, xi, u[:, 1], rho, self.k.V_g, self.k.g, self.k1, self.k2)
         return np.stack([phi_c, gamma_dot], axis=-1)

@@ -25,6 +25,10 @@ OBS_PX_X, OBS_PX_Y, OBS_DETECTED, OBS_SINCE, OBS_PHI, OBS_GAMMA, OBS_VG, OBS_ALT
 """Observation indices (see :data:`uavtrack_env.task.OBS_NAMES`)."""
 
 
+HISTORY_FRAMES = 100
+"""Frames of observed attitude a policy keeps to pair stale pixels with their image's attitude."""
+
+
 def resolve_config(env) -> EnvConfig:
     """The :class:`EnvConfig` behind ``env``.
 
@@ -78,17 +82,23 @@ class PolicyConstants:
         return np.array([self.phi_max, self.gamma_dot_max])
 
 
-def observation_angles(obs, k: PolicyConstants):
+def observation_angles(obs, k: PolicyConstants, attitude=None):
     """(eta, xi) [rad] from the observed pixels and attitude, Sec III-C.
 
-    ``eps = obs[..., 0:2] * M / 2`` and ``(phi, gamma) = obs[..., 4], obs[..., 5]`` through
-    :func:`uavtrack_env.camera.pixels_to_angles` (theta = gamma). After a missed detection
-    the pixels are those of the last detection, combined with the current attitude.
+    ``eps = obs[..., 0:2] * M / 2`` and ``(phi, gamma)`` through
+    :func:`uavtrack_env.camera.pixels_to_angles` (theta = gamma).
+
+    Parameters
+    ----------
+    obs : array (..., 8)
+    k : PolicyConstants
+    attitude : array (..., 2), optional
+        ``(phi, gamma)`` when the image behind the pixels was taken; default the
+        observation's current ``obs[..., 4], obs[..., 5]``.
     """
     half = 0.5 * k.M
-    return camera.pixels_to_angles(
-        obs[..., OBS_PX_X] * half, obs[..., OBS_PX_Y] * half, obs[..., OBS_PHI], obs[..., OBS_GAMMA], k.f, k.az, k.el
-    )
+    phi, gamma = (obs[..., OBS_PHI], obs[..., OBS_GAMMA]) if attitude is None else (attitude[..., 0], attitude[..., 1])
+    return camera.pixels_to_angles(obs[..., OBS_PX_X] * half, obs[..., OBS_PX_Y] * half, phi, gamma, k.f, k.az, k.el)
 
 
 def course_rate(phi, V_g, g):
@@ -135,7 +145,10 @@ class GuidancePolicy:
     def __init__(self, env):
         self.config = resolve_config(env)
         self.k = PolicyConstants.from_config(self.config)
+        self.delay = int(self.config.sensor.delay_frames)
         self.n = None  # batch size of the last call; None before the first
+        self._hist = None  # (n, H, 2) ring of observed (phi, gamma), newest at self._ptr
+        self._ptr = 0
 
     # ------------------------------------------------------------------ protocol
     def reset(self):
@@ -189,7 +202,8 @@ class GuidancePolicy:
             starts = np.asarray(episode_start, dtype=bool).reshape(-1)
             if starts.shape != (n,):
                 raise ValueError(f"episode_start must have shape ({n},), got {np.shape(episode_start)}")
-        cmd = self._command(obs, starts)
+        self.eta, self.xi = self._angles(obs, starts)
+        cmd = self._command(obs, starts, self.eta, self.xi)
         action = np.clip(cmd, self.k.action_low, self.k.action_high).astype(np.float32)
         self.last_command = cmd
         return (action[0] if single else action), state
@@ -197,10 +211,33 @@ class GuidancePolicy:
     def __call__(self, observation, state=None, episode_start=None, deterministic=True):
         return self.predict(observation, state, episode_start, deterministic)
 
-    # ------------------------------------------------------------------ hooks
-    def _command(self, obs, starts):
-        """Unclipped commands (n, 2) for the batch ``obs`` (n, 8); ``starts`` (n,) flags new episodes.
+    def _angles(self, obs, starts):
+        """(eta, xi) of the observed pixels, each with the attitude of the frame its image was taken.
 
-        A new batch size (``self.n`` changed) flags every row.
+        The pixels of ``obs`` come from the image ``delay_frames + round(obs[3] / frame_dt)``
+        frames ago (sensor delay, then frames since that detection), so they are combined with
+        the observed (phi, gamma) of that frame, kept in a ring of the last
+        ``HISTORY_FRAMES`` frames (older: the oldest kept). With no delay and a fresh
+        detection this is the current attitude.
+        """
+        n = obs.shape[0]
+        att = obs[:, [OBS_PHI, OBS_GAMMA]]
+        H = self.delay + 1 + HISTORY_FRAMES
+        if self._hist is None or self._hist.shape[0] != n:
+            self._hist = np.repeat(att[:, None, :], H, axis=1)
+            self._ptr = 0
+        self._ptr = (self._ptr + 1) % H
+        self._hist[:, self._ptr] = att
+        self._hist[starts] = att[starts, None, :]  # a new episode: no history before its first frame
+        age = self.delay + np.rint(obs[:, OBS_SINCE] / self.k.frame_dt).astype(np.int64)
+        image_att = self._hist[np.arange(n), (self._ptr - np.minimum(age, H - 1)) % H]
+        return observation_angles(obs, self.k, image_att)
+
+    # ------------------------------------------------------------------ hooks
+    def _command(self, obs, starts, eta, xi):
+        """Unclipped commands (n, 2) for the batch ``obs`` (n, 8).
+
+        ``starts`` (n,) flags new episodes (every row after a change of batch size);
+        ``eta, xi`` (n,) are the bearing angles of the observed pixels (:meth:`_angles`).
         """
         raise NotImplementedError

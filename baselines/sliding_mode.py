@@ -6,7 +6,7 @@ import numpy as np
 
 from uavtrack_env.geometry import bearing_model_rates
 
-from .policy import OBS_GAMMA, GuidancePolicy, observation_angles, roll_for_course_rate, sat
+from .policy import OBS_GAMMA, GuidancePolicy, roll_for_course_rate, sat
 
 
 def sliding_mode_command(eta, xi, gamma, V_g, g, rho_max=0.3, B_phi=0.1, B_gamma=0.1, delta_eta=0.1, delta_gamma=0.1):
@@ -52,8 +52,10 @@ def sliding_mode_command(eta, xi, gamma, V_g, g, rho_max=0.3, B_phi=0.1, B_gamma
 class SlidingModePolicy(GuidancePolicy):
     """GL_sliding (Sec V): eqs (21)-(22) (ERRATA 9) from the observed bearing angles.
 
-    Stateless: each command uses the ``(eta, xi)`` of the current observation (after a
-    missed detection, the last detected pixels with the current attitude) and ``gamma``.
+    Stateless but for the attitude history of :class:`~baselines.policy.GuidancePolicy`:
+    each command uses the ``(eta, xi)`` of the observed pixels, computed with the attitude
+    of the frame their image was taken (after a missed detection or with a sensor delay,
+    an earlier frame), and the current ``gamma``.
 
     .. math::
         \\phi^c = \\tan^{-1}\\left(\\frac{V_g}{g}\\left(\\rho_{max}
@@ -93,8 +95,6 @@ class SlidingModePolicy(GuidancePolicy):
         self.rho_max, self.B_phi, self.B_gamma = self.gains["rho_max"], self.gains["B_phi"], self.gains["B_gamma"]
         self.delta_eta, self.delta_gamma = self.gains["delta_eta"], self.gains["delta_gamma"]
 
-    def _command(self, obs, starts):
-        eta, xi = observation_angles(obs, self.k)
-        self.eta, self.xi = eta, xi
+    def _command(self, obs, starts, eta, xi):
         phi_c, gamma_dot = sliding_mode_command(eta, xi, obs[:, OBS_GAMMA], self.k.V_g, self.k.g, **self.gains)
         return np.stack([phi_c, gamma_dot], axis=-1)

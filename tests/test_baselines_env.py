@@ -129,3 +129,25 @@ def test_paper_oscillation_metrics():
     assert crossings(1.5 * np.sin(2 * np.pi * 0.5 * t), 2.0) == 0  # inside the hysteresis band
     assert overshoot(np.array([100.0, 20.0, -7.0, -3.0, 1.0])) == 7.0
     assert overshoot(np.array([-50.0, -10.0, -1.0])) == 0.0
+
+
+def test_angles_use_the_attitude_of_the_image_with_delay_and_missed_detections():
+    """Noise-free pixels delayed 2 frames with 30 % missed detections: the angles from the observation are
+    the true (eta, xi) of the frame the image was taken, not a mix with the current attitude."""
+    env = gym.make("UAVTrack-Paper-v0", sigma_px=0.0, delay_frames=2, p_miss=0.3)
+    policy = SlidingModePolicy(env)
+    obs, info = env.reset(seed=3)
+    truth, start, checked, stale = [], [True], 0, 0
+    for k in range(300):
+        truth.append((info["eta"], info["xi"]))
+        a, _ = policy.predict(obs, episode_start=start)
+        start = [False]
+        m = int(round(obs[3] / env.unwrapped.frame_dt))
+        j = k - 2 - m  # frame of the image behind the observed pixels
+        if j >= 0:
+            np.testing.assert_allclose([policy.eta[0], policy.xi[0]], truth[j], atol=1e-6)
+            checked += 1
+            stale += m > 0
+        obs, _, term, trunc, info = env.step(a)
+        assert not (term or trunc)
+    assert checked > 250 and stale > 30
