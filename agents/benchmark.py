@@ -85,6 +85,7 @@ class BenchmarkOptions:
     n_boot: int = 10_000
     n_perm: int = 10_000
     traj_episode: int = 0
+    workers: int = field(default_factory=lambda: min(2, os.cpu_count() or 1))
     env_kwargs: dict[str, Any] = field(default_factory=dict)
 
     def validate(self):
@@ -94,6 +95,8 @@ class BenchmarkOptions:
             raise ValueError(f"batch = {self.batch} must be >= 1")
         if self.backend not in ("auto", "vector", "single"):
             raise ValueError(f"backend = {self.backend!r} must be one of auto, vector, single")
+        if self.workers < 1:
+            raise ValueError(f"workers = {self.workers} must be >= 1")
         if not 0 <= self.traj_episode < self.episodes:
             raise ValueError(f"traj_episode = {self.traj_episode} must be in [0, episodes = {self.episodes})")
 
@@ -596,33 +599,49 @@ def run_benchmark(opts: BenchmarkOptions) -> dict:
         from tqdm.auto import tqdm
 
         progress = tqdm(total=total, desc="episodes", unit="ep")
-    episodes, series, cache = {}, {}, {}
+    jobs = []
+    for env_id in env_ids:
+        labels = set()
+        for spec in per_env_specs[env_id]:
+            label, target = parse_spec(spec)
+            if label in labels:
+                raise ValueError(f"two policies named {label!r}: label them with label=path")
+            labels.add(label)
+            if target not in BASELINE_NAMES:
+                from .loading import resolve_agent_files
+
+                resolve_agent_files(target)  # fail early, naming the path
+            jobs.append((env_id, label, target))
+    kw = dict(batch=opts.batch, env_kwargs=opts.env_kwargs, backend=opts.backend, traj_episodes=(opts.traj_episode,))
+    results = {}
     t0 = time.perf_counter()
     try:
-        for env_id in env_ids:
-            episodes[env_id], series[env_id] = {}, {}
-            for spec in per_env_specs[env_id]:
-                label, target = parse_spec(spec)
-                if label in episodes[env_id]:
-                    raise ValueError(f"two policies named {label!r}: label them with label=path")
+        if opts.workers > 1 and len(jobs) > 1:
+            # one process per (env id, policy) job; each job is deterministic, so results do not depend on workers
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor, as_completed
+
+            with ProcessPoolExecutor(opts.workers, mp_context=mp.get_context("spawn")) as pool:
+                futs = {pool.submit(run_episodes, t, e, seeds, **kw): (e, lab) for e, lab, t in jobs}
+                for fut in as_completed(futs):
+                    results[futs[fut]] = fut.result()
+                    if progress is not None:
+                        progress.update(opts.episodes)
+        else:
+            cache = {}
+            for env_id, label, target in jobs:
                 if progress is not None:
                     progress.set_postfix_str(f"{env_id} {label}")
-                m, s = run_episodes(
-                    target,
-                    env_id,
-                    seeds,
-                    opts.batch,
-                    opts.env_kwargs,
-                    opts.backend,
-                    (opts.traj_episode,),
-                    cache,
-                    progress,
-                )
-                s["dt"] = _frame_dt(env_id, opts.env_kwargs)
-                episodes[env_id][label], series[env_id][label] = m, s
+                results[(env_id, label)] = run_episodes(target, env_id, seeds, cache=cache, progress=progress, **kw)
     finally:
         if progress is not None:
             progress.close()
+    episodes, series = {}, {}
+    for env_id, label, _ in jobs:
+        m, s = results[(env_id, label)]
+        s["dt"] = _frame_dt(env_id, opts.env_kwargs)
+        episodes.setdefault(env_id, {})[label] = m
+        series.setdefault(env_id, {})[label] = s
     wall = time.perf_counter() - t0
 
     summary = {e: {p: summarize(eps, opts.n_boot) for p, eps in per.items()} for e, per in episodes.items()}

@@ -45,8 +45,9 @@ def _strip(eps):
 
 
 def test_harness_twice_gives_identical_metrics(tmp_path):
-    def run(out):
+    def run(out, workers):
         opts = BenchmarkOptions(
+            workers=workers,
             policies=["gl_range", "gl_sliding"],
             env_ids=["UAVTrack-v0"],
             episodes=4,
@@ -60,7 +61,7 @@ def test_harness_twice_gives_identical_metrics(tmp_path):
         )
         return run_benchmark(opts)
 
-    a, b = run(tmp_path / "a"), run(tmp_path / "b")
+    a, b = run(tmp_path / "a", 1), run(tmp_path / "b", 2)  # also: results do not depend on the worker count
     assert _strip(a["episodes"]) == _strip(b["episodes"])
     eps = a["episodes"]["UAVTrack-v0"]["gl_range"]
     assert [e["seed"] for e in eps] == [1_000_000 + i for i in range(4)]
@@ -142,6 +143,7 @@ def test_plots_and_bad_policy(tmp_path):
         episodes=2,
         out=str(tmp_path),
         progress_bar=False,
+        workers=1,
         env_kwargs=SHORT,
     )
     with pytest.raises(FileNotFoundError, match="/nonexistent/agent"):

@@ -1,0 +1,105 @@
+"""Publish a trained agent under ``agents/pretrained/<env-id>/`` with its model card.
+
+    python -m agents.card runs/<run> --which best --episodes 100
+
+copies ``model.zip``, ``vecnormalize.pkl``, ``agent.json`` and the run record
+(``run.json``) of the chosen agent of a run folder, benchmarks it against both
+baselines on the held-out episodes and writes ``README.md`` (the model card: config,
+timesteps, seed, training wall time and fps, the benchmark table).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+
+import yaml
+
+from .benchmark import PRETRAINED_DIR, BenchmarkOptions, available_baselines, run_benchmark
+
+FILES = ("model.zip", "vecnormalize.pkl", "agent.json")
+
+
+def publish(run_dir: str, which: str = "best", episodes: int = 100, dest_root: str = PRETRAINED_DIR, notes: str = ""):
+    """Copy the agent ``run_dir/which`` to ``dest_root/<env_id>/`` and write its model card."""
+    src = os.path.join(run_dir, which)
+    with open(os.path.join(src, "agent.json")) as f:
+        meta = json.load(f)
+    with open(os.path.join(run_dir, "run.json")) as f:
+        run = json.load(f)
+    env_id = meta["env_id"]
+    dest = os.path.join(dest_root, env_id)
+    os.makedirs(dest, exist_ok=True)
+    for name in FILES:
+        shutil.copy(os.path.join(src, name), os.path.join(dest, name))
+    run["published"] = {"from": os.path.abspath(src), "which": which, "num_timesteps": meta["num_timesteps"]}
+    with open(os.path.join(dest, "run.json"), "w") as f:
+        json.dump(run, f, indent=2)
+
+    opts = BenchmarkOptions(
+        policies=[f"ppo_pretrained={dest}", *available_baselines()],
+        env_ids=[env_id],
+        episodes=episodes,
+        out=os.path.join(run_dir, f"card_benchmark_{which}"),
+        progress_bar=True,
+    )
+    result = run_benchmark(opts)
+    opt = run["options"]
+    hp = run["hyperparams"]
+    wall = run.get("wall_time_s")
+    lines = [
+        f"# PPO agent for `{env_id}`",
+        "",
+        f"Trained with `python train.py --env-id {env_id} --seed {run['seed']} --timesteps {run['total_timesteps']}`"
+        f" (this agent: the `{which}` model, {meta['num_timesteps']:,} timesteps; chosen by the periodic evaluation"
+        f" on {opt['eval_episodes']} episodes with seeds from 500,000).",
+        "",
+        "| field | value |",
+        "|---|---|",
+        f"| algorithm | {meta['algo'].upper()} (stable-baselines3 {run['packages'].get('stable_baselines3', '?')}) |",
+        f"| env id | `{env_id}` |",
+        f"| timesteps of this agent | {meta['num_timesteps']:,} (run budget {run['total_timesteps']:,}) |",
+        f"| seed | {run['seed']} (training envs seeds {run['seed']}..{run['seed'] + run['n_envs'] - 1}) |",
+        f"| n_envs / vec env | {run['n_envs']} / {run['vec_env']} |",
+        f"| training wall time | {wall / 60:.1f} min at {run['fps']:.0f} env-steps/s (2 shared CPU cores) |"
+        if wall
+        else "| training wall time | (run stopped before the end; see run.json) |",
+        f"| git commit | `{run['git_commit']}` |",
+        "",
+        "Hyper-parameters (`agents/hyperparams/ppo.yml`):",
+        "",
+        "```yaml",
+        yaml.safe_dump({env_id: hp}, sort_keys=False).strip(),
+        "```",
+        "",
+        "Observations are normalised with the saved `vecnormalize.pkl` (frozen at evaluation); the network acts in",
+        "[-1, 1], mapped to (phi^c [rad], gamma_dot [rad/s]). Load it with",
+        "`agents.load_agent('agents/pretrained/" + env_id + "')`.",
+        "",
+        f"## Benchmark: {episodes} held-out episodes (seeds 1,000,000 + i), `python evaluate.py`",
+        "",
+        result["table"],
+    ]
+    if notes:
+        lines += ["", "## Notes", "", notes]
+    with open(os.path.join(dest, "README.md"), "w") as f:
+        f.write("\n".join(lines) + "\n")
+    return dest, result
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("run_dir")
+    p.add_argument("--which", default="best")
+    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--notes", default="")
+    args = p.parse_args(argv)
+    dest, result = publish(args.run_dir, args.which, args.episodes, notes=args.notes)
+    print(result["table"])
+    print(f"published to {dest}")
+
+
+if __name__ == "__main__":
+    main()
