@@ -86,20 +86,32 @@ def _drivers(stamp):
 
     @numba.njit(cache=True)
     def step_all(U, s, fs, ints, buf, noise, obs, P):
-        n = s.shape[0]
+        n = s.shape[1]
         for i in range(n):
             if not (np.isfinite(U[i, 0]) and np.isfinite(U[i, 1])):
                 return -1 - 0 * stamp
         need = 0
         for i in range(n):
-            _step_rows(i, U, s, fs, ints, buf, noise, obs, P)
-            need += ints[i, NEED]
+            _step_rows(i, i, U, s, fs, ints, buf, noise, obs, P)
+            need += ints[NEED, i]
+        return need
+
+    @numba.njit(cache=True, parallel=True)
+    def step_all_parallel(U, s, fs, ints, buf, noise, obs, P):
+        n = s.shape[1]
+        for i in range(n):
+            if not (np.isfinite(U[i, 0]) and np.isfinite(U[i, 1])):
+                return -1 - 0 * stamp
+        need = 0
+        for i in numba.prange(n):
+            _step_rows(i, i, U, s, fs, ints, buf, noise, obs, P)
+            need += ints[NEED, i]
         return need
 
     @numba.njit(cache=True)
     def sense_rows(rows, reset, s, fs, ints, buf, noise, obs, P):
         for j in range(rows.shape[0] + 0 * stamp):
-            _sense_rows(rows[j], reset, s, fs, ints, buf, noise, obs, P)
+            _sense_rows(rows[j], rows[j], reset, s, fs, ints, buf, noise, obs, P)
 
     @numba.njit(cache=True)
     def view_rows(rows, s, P):
@@ -108,11 +120,34 @@ def _drivers(stamp):
             out[j] = _view_rows(rows[j], s, P)
         return out
 
-    return step_all, sense_rows, view_rows
+    spawn_words = numba.njit(cache=True)(core._spawn_words)
+    return step_all, step_all_parallel, sense_rows, view_rows, spawn_words
+
+
+PARALLEL_MIN_ENVS = 1024
+"""With ``UAVTRACK_THREADS=k`` (k > 1), batches of at least this many envs step on k of
+numba's threads (``prange``); each env's arithmetic is the same, so results do not
+change. Off by default: on a shared 2-core machine the threads measured slower."""
+_step_all, _step_all_parallel, _sense_rows_drv, _view_rows_drv, _spawn_words = _drivers(_source_hash())
+
+
+def _threads():
+    env = os.environ.get("UAVTRACK_THREADS", "")
+    return int(env) if env.strip() else 1
+
+
+def _step_all_auto(U, s, fs, ints, buf, noise, obs, P):
+    if s.shape[1] >= PARALLEL_MIN_ENVS and _threads() > 1:
+        numba.set_num_threads(min(_threads(), numba.config.NUMBA_NUM_THREADS))
+        return _step_all_parallel(U, s, fs, ints, buf, noise, obs, P)
+    return _step_all(U, s, fs, ints, buf, noise, obs, P)
 
 
 class Kernels:
     """The compiled back end (same interface as :class:`uavtrack_env.core._NumpyKernels`)."""
 
     name = "numba"
-    step_all, sense_rows, view_rows = (staticmethod(f) for f in _drivers(_source_hash()))
+    step_all = staticmethod(_step_all_auto)
+    sense_rows = staticmethod(_sense_rows_drv)
+    view_rows = staticmethod(_view_rows_drv)
+    spawn_words = staticmethod(_spawn_words)

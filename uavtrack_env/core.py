@@ -247,8 +247,76 @@ def backend(name=None):
 
 
 def _spawn_streams(seed):
-    """The geometry, target and noise generators of one episode seed."""
+    """The geometry, target and noise generators of one episode seed (numpy's reference)."""
     return tuple(np.random.Generator(np.random.PCG64(c)) for c in np.random.SeedSequence(seed).spawn(3))
+
+
+_M32 = 0xFFFFFFFF
+_PCG_MULT = (2549297995355413924 << 64) + 4865540595714422341
+_M128 = (1 << 128) - 1
+
+
+def _spawn_words(seed, out):
+    """``SeedSequence(seed).spawn(3)[k].generate_state(8, uint32)`` into ``out`` (3, 8) int64.
+
+    numpy's SeedSequence hash (``numpy/random/bit_generator.pyx``: hashmix, mix, pool of
+    4 words, spawn key ``(k,)``) on one 63-bit ``seed``, in int64 arithmetic masked to 32
+    bits so that numba compiles it. Tested equal to numpy for thousands of seeds.
+    """
+    run = np.zeros(5, dtype=np.int64)
+    x = seed
+    for i in range(2):
+        run[i] = x & _M32
+        x = x >> 32
+    h = 0x43B0D7E5
+    pool = np.zeros(4, dtype=np.int64)
+    for i in range(4):
+        v = run[i] ^ h
+        h = (h * 0x931E8875) & _M32
+        v = (v * h) & _M32
+        pool[i] = v ^ (v >> 16)
+    for src in range(4):
+        for dst in range(4):
+            if src != dst:
+                v = pool[src] ^ h
+                h = (h * 0x931E8875) & _M32
+                v = (v * h) & _M32
+                v = v ^ (v >> 16)
+                m = (0xCA01F9DD * pool[dst] - 0x4973F715 * v) & _M32
+                pool[dst] = m ^ (m >> 16)
+    for k in range(3):
+        hk = h
+        p = pool.copy()
+        for dst in range(4):
+            v = k ^ hk
+            hk = (hk * 0x931E8875) & _M32
+            v = (v * hk) & _M32
+            v = v ^ (v >> 16)
+            m = (0xCA01F9DD * p[dst] - 0x4973F715 * v) & _M32
+            p[dst] = m ^ (m >> 16)
+        hb = 0x8B51F9DD
+        for i in range(8):
+            v = p[i % 4] ^ hb
+            hb = (hb * 0x58F38DED) & _M32
+            v = (v * hb) & _M32
+            out[k, i] = v ^ (v >> 16)
+    return out
+
+
+def _set_streams(gens, words):
+    """Seed three PCG64 generators from :func:`_spawn_words` (``pcg64_set_seed``), in place."""
+    for g, w in zip(gens, words.tolist(), strict=True):
+        initstate = (w[1] << 96) | (w[0] << 64) | (w[3] << 32) | w[2]
+        initseq = (w[5] << 96) | (w[4] << 64) | (w[7] << 32) | w[6]
+        inc = ((initseq << 1) | 1) & _M128
+        state = ((inc + initstate) * _PCG_MULT + inc) & _M128
+        g.bit_generator.state = {
+            "bit_generator": "PCG64",
+            "state": {"state": state, "inc": inc},
+            "has_uint32": 0,
+            "uinteger": 0,
+        }
+    return gens
 
 
 class BatchCore:
@@ -301,32 +369,40 @@ class BatchCore:
         P[P_MNT : P_MNT + 9] = camera.mount_e(cam.az, cam.el)
         self.P = P
 
-        self.s = np.zeros((n, dynamics.N_STATE))
-        self.fs = np.zeros((n, N_F))
-        self.ints = np.zeros((n, N_I), dtype=np.int64)
-        self.buf = np.zeros((n, self.delay + 1, 3))  # delayed (z_x, z_y, detected)
-        self.noise = np.zeros((n, NOISE_BLOCK, 3))  # standard normal x, y; uniform
+        # component-first storage (see the composition above); (N, ...) views below
+        self.sT = np.zeros((dynamics.N_STATE, n))
+        self.fsT = np.zeros((N_F, n))
+        self.intsT = np.zeros((N_I, n), dtype=np.int64)
+        self.buf = np.zeros((self.delay + 1, 3, n))  # delayed (z_x, z_y, detected)
+        self.noise = np.zeros((3, NOISE_BLOCK, n))  # standard normal x, y; uniform
+        self.obsT = np.zeros((task.OBS_DIM, n), dtype=np.float32)
         self.geom_rng = [None] * n
         self.target_rng = [None] * n
         self.noise_rng = [None] * n
-        self.obs = np.zeros((n, task.OBS_DIM), dtype=np.float32)
+        self._words = np.zeros((3, 8), dtype=np.int64)
 
-    # views kept for readers (tests, renderer); the arrays above are the state
+    s = property(lambda self: self.sT.T, doc="Joint truth state (N, 12) (a view).")
+    fs = property(lambda self: self.fsT.T, doc="Per-env floats (N, N_F) (a view; columns W0 ... CERR).")
+    ints = property(lambda self: self.intsT.T, doc="Per-env integers (N, N_I) (a view; columns SEG ... NEED).")
+    obs = property(lambda self: self.obsT.T, doc="Observations (N, OBS_DIM) float32 (a view).")
     w = property(lambda self: self.fs[:, W0 : W1 + 1], doc="Target inputs (omega, v_c) (N, 2).")
     last_px = property(lambda self: self.fs[:, LAST_X : LAST_Y + 1], doc="Held detection [px] (N, 2).")
-    since_det = property(lambda self: self.fs[:, SINCE], doc="Time since the last detection [s] (N,).")
+    since_det = property(lambda self: self.fsT[SINCE], doc="Time since the last detection [s] (N,).")
     last_action = property(lambda self: self.fs[:, LA0 : LA1 + 1], doc="Last clipped action (N, 2).")
-    seg_left = property(lambda self: self.ints[:, SEG], doc="Frames left in the manoeuvre segment (N,).")
-    frame = property(lambda self: self.ints[:, FRAME], doc="Frames since reset (N,).")
-    lost_count = property(lambda self: self.ints[:, LOST], doc="Consecutive frames out of view (N,).")
-    noise_cursor = property(lambda self: self.ints[:, CURSOR], doc="Next frame in the noise block (N,).")
+    seg_left = property(lambda self: self.intsT[SEG], doc="Frames left in the manoeuvre segment (N,).")
+    frame = property(lambda self: self.intsT[FRAME], doc="Frames since reset (N,).")
+    lost_count = property(lambda self: self.intsT[LOST], doc="Consecutive frames out of view (N,).")
+    noise_cursor = property(lambda self: self.intsT[CURSOR], doc="Next frame in the noise block (N,).")
     backend_name = property(lambda self: self._kern.name, doc="The back end in use: 'numba' or 'numpy'.")
+
+    def _args(self):
+        return self.sT, self.fsT, self.intsT, self.buf, self.noise, self.obsT, self.P
 
     @property
     def g(self):
         """Latest ground truth of every env, as a dict of arrays (N,) (views, but ``visible``)."""
-        out = {k: self.fs[:, c] for k, c in TRUTH_KEYS.items()}
-        out["visible"] = self.fs[:, VISIBLE] > 0.5
+        out = {k: self.fsT[c] for k, c in TRUTH_KEYS.items()}
+        out["visible"] = self.fsT[VISIBLE] > 0.5
         return out
 
     def __getstate__(self):
@@ -342,15 +418,21 @@ class BatchCore:
     def reset_envs(self, idx, episode_seeds):
         """Start new episodes in envs ``idx`` (sequence of ints) from ``episode_seeds``."""
         idx = [int(i) for i in idx]
+        spawn = getattr(self._kern, "spawn_words", None)
         for i, seed in zip(idx, episode_seeds, strict=True):
-            self.geom_rng[i], self.target_rng[i], self.noise_rng[i] = _spawn_streams(int(seed))
+            seed = int(seed)
+            if spawn is not None and 0 <= seed < 2**63 and self.geom_rng[i] is not None:
+                # compiled SeedSequence hash, reusing the env's generator objects (same streams)
+                _set_streams((self.geom_rng[i], self.target_rng[i], self.noise_rng[i]), spawn(seed, self._words))
+            else:
+                self.geom_rng[i], self.target_rng[i], self.noise_rng[i] = _spawn_streams(seed)
         rows = np.asarray(idx, dtype=np.int64)
         # initial states, each redrawn from its own geometry stream until the target is in view
         pending = idx
         for _ in range(_MAX_RESAMPLE):
             for i in pending:
                 self.s[i] = scenarios.initial_state(self.config, self.geom_rng[i])
-            ok = self._kern.view_rows(np.asarray(pending, dtype=np.int64), self.s, self.P)
+            ok = self._kern.view_rows(np.asarray(pending, dtype=np.int64), self.sT, self.P)
             pending = [i for i, v in zip(pending, ok, strict=True) if not v]
             if not pending:
                 break
@@ -363,27 +445,27 @@ class BatchCore:
             raise ValueError(
                 f"the scenario parameters never start with the target in view ({_MAX_RESAMPLE} draws): {hint}"
             )
-        self.fs[rows] = 0.0
-        self.ints[rows] = 0
+        self.fsT[:, rows] = 0.0
+        self.intsT[:, rows] = 0
         for i in idx:
             if self.maneuvering:
                 self._new_segment(i)
             else:
-                self.fs[i, W0], self.fs[i, W1] = 0.0, self.s[i, TV]
-                self.ints[i, SEG] = _INT_MAX
+                self.fsT[W0, i], self.fsT[W1, i] = 0.0, self.sT[TV, i]
+                self.intsT[SEG, i] = _INT_MAX
             self._refill_noise(i)
-        self._kern.sense_rows(rows, True, self.s, self.fs, self.ints, self.buf, self.noise, self.obs, self.P)
+        self._kern.sense_rows(rows, True, *self._args())
 
     def _new_segment(self, i):
         frames, omega, v_c = dynamics.maneuver_segment(self.target_rng[i], self.config.target, 1.0 / self.dt)
-        self.fs[i, W0], self.fs[i, W1] = omega, v_c
-        self.ints[i, SEG] = frames
+        self.fsT[W0, i], self.fsT[W1, i] = omega, v_c
+        self.intsT[SEG, i] = frames
 
     def _refill_noise(self, i):
         rng = self.noise_rng[i]
-        self.noise[i, :, 0:2] = rng.standard_normal((NOISE_BLOCK, 2))
-        self.noise[i, :, 2] = rng.random(NOISE_BLOCK)
-        self.ints[i, CURSOR] = 0
+        self.noise[0:2, :, i] = rng.standard_normal((NOISE_BLOCK, 2)).T
+        self.noise[2, :, i] = rng.random(NOISE_BLOCK)
+        self.intsT[CURSOR, i] = 0
 
     # ------------------------------------------------------------------ step
     def advance(self, actions):
@@ -392,15 +474,16 @@ class BatchCore:
         Finite values are clipped to the bounds; NaN/inf raises ValueError (and nothing
         moves). Results are left in :attr:`obs`, :attr:`fs` and :attr:`ints`.
         """
-        need = self._kern.step_all(actions, self.s, self.fs, self.ints, self.buf, self.noise, self.obs, self.P)
+        need = self._kern.step_all(actions, *self._args())
         if need < 0:
             _raise_not_finite(actions)
         if need:
             # the next frame needs draws: a manoeuvre segment or a noise block
-            for i in np.flatnonzero(self.ints[:, NEED]):
-                if self.maneuvering and self.ints[i, SEG] <= 0:
+            ints = self.intsT
+            for i in np.flatnonzero(ints[NEED]):
+                if self.maneuvering and ints[SEG, i] <= 0:
                     self._new_segment(i)
-                if self.ints[i, CURSOR] >= NOISE_BLOCK:
+                if ints[CURSOR, i] >= NOISE_BLOCK:
                     self._refill_noise(i)
 
     def step(self, actions):
@@ -410,11 +493,11 @@ class BatchCore:
         reward terms (track, effort, end). ``obs`` is the core's own buffer.
         """
         self.advance(_as_actions(actions, self.n))
-        code = self.ints[:, CODE].copy()
-        terms = (self.fs[:, T_TRACK].copy(), self.fs[:, T_EFFORT].copy(), self.fs[:, T_END].copy())
+        code = self.intsT[CODE].copy()
+        terms = (self.fsT[T_TRACK].copy(), self.fsT[T_EFFORT].copy(), self.fsT[T_END].copy())
         terminated = (code > 0) & (code != task.TIME_LIMIT)
         truncated = code == task.TIME_LIMIT
-        return self.obs, self.fs[:, REWARD].copy(), terminated, truncated, code, terms
+        return self.obs, self.fsT[REWARD].copy(), terminated, truncated, code, terms
 
     # ------------------------------------------------------------------ truth
     def truth(self, i):
@@ -436,16 +519,16 @@ class BatchCore:
 
     def truth_batch(self):
         """Ground truth of every env as a dict of arrays with a leading env axis (copies)."""
-        s, f = self.s, self.fs
+        s, f = self.sT, self.fsT
         return {
-            "uav_ned": s[:, 0:3].copy(),
-            "uav_attitude": s[:, [PHI, GAMMA, CHI]],
-            "target_ned": s[:, 7:10].copy(),
-            "range": f[:, RANGE].copy(),
-            "rho": f[:, RHO].copy(),
-            "eta": f[:, ETA].copy(),
-            "xi": f[:, XI].copy(),
-            "pixel_true": f[:, [EPS_X, EPS_Y]],
-            "visible": f[:, VISIBLE] > 0.5,
-            "time": self.ints[:, FRAME] * self.dt,
+            "uav_ned": s[0:3].T.copy(),
+            "uav_attitude": s[[PHI, GAMMA, CHI]].T.copy(),
+            "target_ned": s[7:10].T.copy(),
+            "range": f[RANGE].copy(),
+            "rho": f[RHO].copy(),
+            "eta": f[ETA].copy(),
+            "xi": f[XI].copy(),
+            "pixel_true": f[[EPS_X, EPS_Y]].T.copy(),
+            "visible": f[VISIBLE] > 0.5,
+            "time": self.intsT[FRAME] * self.dt,
         }

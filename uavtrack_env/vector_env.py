@@ -1,0 +1,256 @@
+"""UAVTrackVectorEnv: N UAV tracking environments stepped at once as arrays.
+
+The same :class:`~uavtrack_env.core.BatchCore` as :class:`~uavtrack_env.env.UAVTrackEnv`
+(which is this core with N = 1), so physics, camera, sensor models, reward and episode
+end are the same functions. Env ``i`` of ``reset(seed=s)`` is the single env reset with
+``seed=s + i`` (as Gymnasium's ``SyncVectorEnv``), and every later episode of env ``i``
+draws its seed from env ``i``'s own ``np_random``, as the single env's ``reset()`` does:
+for the same seeds and actions, observations, rewards, terminations, truncations and
+infos equal those of N independent single envs.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from . import core as _core
+from . import task
+from .core import BatchCore
+from .env import action_space, build_config, observation_space
+
+_END_REASONS = np.array(task.END_REASONS, dtype=object)
+
+
+def _autoreset_mode(mode) -> AutoresetMode:
+    if isinstance(mode, AutoresetMode):
+        if mode == AutoresetMode.DISABLED:
+            raise ValueError("autoreset_mode = AutoresetMode.DISABLED is not supported; use NEXT_STEP or SAME_STEP")
+        return mode
+    for m in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
+        if isinstance(mode, str) and mode.replace("_", "").lower() in (
+            m.value.lower(),
+            m.name.replace("_", "").lower(),
+        ):
+            return m
+    raise ValueError(f"autoreset_mode = {mode!r} must be AutoresetMode.NEXT_STEP or AutoresetMode.SAME_STEP")
+
+
+class UAVTrackVectorEnv(VectorEnv):
+    """N :class:`~uavtrack_env.env.UAVTrackEnv` at once (observation, action, reward,
+    episode end and info as documented there).
+
+    Parameters
+    ----------
+    num_envs : int
+    render_mode : None
+        Rendering is per single env; the vector env does not render.
+    config, preset, **overrides
+        As :class:`~uavtrack_env.env.UAVTrackEnv`. ``max_episode_steps`` (what
+        ``gymnasium.make_vec`` may pass) sets ``time_limit_s = max_episode_steps * frame_dt``.
+    autoreset_mode : AutoresetMode or str
+        ``NEXT_STEP`` (Gymnasium's default: the step after an episode's end resets that
+        env and returns its first observation, reward 0) or ``SAME_STEP`` (the ending step
+        returns the next episode's first observation, with the last one in
+        ``infos["final_obs"]`` and its info in ``infos["final_info"]``).
+    backend : {"numba", "numpy", None}
+        The core's step implementation (None: numba when installed and not disabled by
+        ``UAVTRACK_NO_NUMBA=1``).
+
+    Infos are Gymnasium vector infos: each key of the single env's info holds an array
+    with a leading env axis and ``"_key"`` masks which envs carry it. ``end_reason`` is
+    an object array of strings, set (mask True) on the envs whose episode ended.
+    """
+
+    metadata = {"render_modes": [], "render_fps": 20, "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        render_mode: str | None = None,
+        config=None,
+        preset: str | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        backend: str | None = None,
+        max_episode_steps: int | None = None,
+        **overrides,
+    ):
+        if render_mode is not None:
+            raise ValueError(
+                f"render_mode = {render_mode!r}: UAVTrackVectorEnv does not render; use None "
+                "(render a single UAVTrackEnv instead)"
+            )
+        if max_episode_steps is not None:
+            base = build_config(preset, config, overrides)
+            config, preset, overrides = (
+                base.replace(task=base.task.replace(time_limit_s=int(max_episode_steps) * base.camera.dt)),
+                None,
+                {},
+            )
+        self.config = build_config(preset, config, overrides)
+        self.core = BatchCore(self.config, num_envs, backend)
+        self.num_envs = self.core.n
+        self.render_mode = None
+        self.autoreset_mode = _autoreset_mode(autoreset_mode)
+        self.metadata = {
+            **self.metadata,
+            "render_fps": int(round(self.config.camera.frame_rate)),
+            "autoreset_mode": self.autoreset_mode,
+        }
+        self.single_observation_space = observation_space(self.config)
+        self.single_action_space = action_space(self.config)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        cam = self.config.camera
+        self.camera_f, self.camera_M = cam.f, cam.M
+        self.camera_az, self.camera_el = cam.az, cam.el
+        self.frame_dt = cam.dt
+        self.env_rngs: list[np.random.Generator | None] = [None] * self.num_envs
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._started = False
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
+        """Reset every env (or those in ``options["reset_mask"]``); env ``i`` gets ``seed + i``."""
+        n = self.num_envs
+        if seed is None:
+            seeds = [None] * n
+        elif isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(n)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise ValueError(f"seed must be an int, None or a list of num_envs={n} seeds, got {len(seeds)}")
+        mask = np.ones(n, dtype=bool)
+        if options is not None and "reset_mask" in options:
+            mask = np.asarray(options["reset_mask"])
+            if mask.shape != (n,) or mask.dtype != np.bool_:
+                raise ValueError(f"options['reset_mask'] must be a bool array of shape ({n},), got {mask!r}")
+        if seed is not None:
+            # seeding.np_random, as gymnasium.Env.reset(seed=...) does
+            self._np_random_seed = seeds[0]
+        idx = np.flatnonzero(mask)
+        for i in idx:
+            if seeds[i] is not None or self.env_rngs[i] is None:
+                from gymnasium.utils import seeding
+
+                self.env_rngs[i], _ = seeding.np_random(seeds[i])
+        self._reset_envs(idx)
+        self._autoreset[idx] = False
+        self._started = True
+        infos = self._infos(stepped=False, mask=mask)
+        return self.core.obs.copy(), infos
+
+    def _reset_envs(self, idx):
+        rngs = self.env_rngs
+        self.core.reset_envs(idx, [int(rngs[i].integers(0, 2**63 - 1)) for i in idx])
+
+    # ------------------------------------------------------------------ step
+    def step(self, actions):
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        c = self.core
+        c.advance(_core._as_actions(actions, self.num_envs))
+        code = c.ints[:, _core.CODE]
+        done = code > 0
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            restart = np.flatnonzero(self._autoreset)
+            rewards = c.fs[:, _core.REWARD].copy()
+            terminations = done & (code != task.TIME_LIMIT)
+            truncations = code == task.TIME_LIMIT
+            infos = self._infos(stepped=True, done=done)
+            if len(restart):
+                # envs that ended last step start a new episode instead (Gymnasium NEXT_STEP)
+                self._reset_envs(restart)
+                rewards[restart] = 0.0
+                terminations[restart] = False
+                truncations[restart] = False
+                self._overwrite_with_reset_info(infos, restart)
+            self._autoreset = terminations | truncations
+            return c.obs.copy(), rewards, terminations, truncations, infos
+        # SAME_STEP
+        rewards = c.fs[:, _core.REWARD].copy()
+        terminations = done & (code != task.TIME_LIMIT)
+        truncations = code == task.TIME_LIMIT
+        infos = self._infos(stepped=True, done=done)
+        ended = np.flatnonzero(done)
+        if len(ended):
+            final_obs = np.full(self.num_envs, None, dtype=object)
+            for i in ended:
+                final_obs[i] = c.obs[i].copy()
+            final_info = _select(infos, done)
+            self._reset_envs(ended)
+            self._overwrite_with_reset_info(infos, ended)
+            infos["final_obs"], infos["_final_obs"] = final_obs, done.copy()
+            infos["final_info"], infos["_final_info"] = final_info, done.copy()
+        return c.obs.copy(), rewards, terminations, truncations, infos
+
+    # ------------------------------------------------------------------ infos
+    def _infos(self, stepped, mask=None, done=None):
+        """Vector infos of the current state (all envs; ``mask`` the envs that carry them)."""
+        c = self.core
+        n = self.num_envs
+        mask = np.ones(n, dtype=bool) if mask is None else mask
+        info = c.truth_batch()
+        info["detected"] = c.obs[:, 2] > 0.5
+        full = mask.all()
+        out = {}
+        for k, v in info.items():
+            if not full:
+                v = np.where(mask.reshape((n,) + (1,) * (v.ndim - 1)), v, np.zeros_like(v))
+            out[k], out["_" + k] = v, mask.copy()
+        if stepped:
+            f = c.fs
+            terms = {"track": f[:, _core.T_TRACK].copy(), "effort": f[:, _core.T_EFFORT].copy()}
+            terms["end"] = f[:, _core.T_END].copy()
+            for k in ("track", "effort", "end"):
+                terms["_" + k] = mask.copy()
+            out["reward_terms"], out["_reward_terms"] = terms, mask.copy()
+            if done is not None and done.any():
+                reasons = np.full(n, None, dtype=object)
+                reasons[done] = _END_REASONS[c.ints[done, _core.CODE]]
+                out["end_reason"], out["_end_reason"] = reasons, done.copy()
+        return out
+
+    def _overwrite_with_reset_info(self, infos, rows):
+        """Envs ``rows`` were just reset: their info is the reset info (Gymnasium semantics)."""
+        fresh = self._infos(stepped=False)
+        for k, v in fresh.items():
+            if not k.startswith("_"):
+                infos[k][rows] = v[rows]
+        if "reward_terms" in infos:
+            rt = infos["reward_terms"]
+            for k in ("track", "effort", "end"):
+                rt[k][rows] = 0.0
+                rt["_" + k][rows] = False
+            infos["_reward_terms"][rows] = False
+            if not infos["_reward_terms"].any():
+                del infos["reward_terms"], infos["_reward_terms"]
+        if "end_reason" in infos:
+            infos["end_reason"][rows] = None
+            infos["_end_reason"][rows] = False
+            if not infos["_end_reason"].any():
+                del infos["end_reason"], infos["_end_reason"]
+
+    def close_extras(self, **kwargs):
+        pass
+
+
+def _select(infos, mask):
+    """The part of vector ``infos`` at envs ``mask`` (zeros / None elsewhere, masks and-ed)."""
+    out = {}
+    for k, v in infos.items():
+        if k.startswith("_"):
+            continue
+        m = infos["_" + k] & mask
+        if isinstance(v, dict):
+            out[k] = _select(v, mask)
+        elif v.dtype == object:
+            out[k] = np.where(m, v, None)
+        else:
+            out[k] = np.where(m.reshape(m.shape + (1,) * (v.ndim - 1)), v, np.zeros_like(v))
+        out["_" + k] = m
+    return out
