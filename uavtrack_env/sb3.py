@@ -1,0 +1,198 @@
+"""stable-baselines3 on the batched core: :class:`UAVTrackSB3VecEnv` and :func:`make_sb3_vec_env`.
+
+SB3 trains on a ``VecEnv``; its ``DummyVecEnv`` steps N single envs in a Python loop.
+:class:`UAVTrackSB3VecEnv` is that same interface on one
+:class:`~uavtrack_env.core.BatchCore` of N envs (the physics of the single env, stepped
+as arrays), with SB3's conventions:
+
+* same-step reset: an env whose episode ends is reset inside ``step_wait``; its last
+  observation is in ``infos[i]["terminal_observation"]``;
+* ``infos[i]["TimeLimit.truncated"]`` is True when the episode was cut by the time
+  limit (not terminated), False otherwise, on every step (as ``DummyVecEnv``);
+* ``seed(s)`` gives env ``i`` the seed ``s + i`` at the next ``reset()``, like
+  ``DummyVecEnv`` of single envs, which it then equals step for step;
+* ``get_attr("config")`` (and ``camera_f``, ``camera_M``, ``camera_az``, ``camera_el``,
+  ``frame_dt``, ``observation_space``, ``action_space``) answer per env.
+
+Actions are in physical units (``action_space``: phi^c in [-phi_max, phi_max] rad,
+gamma_dot in [-gamma_dot_max, gamma_dot_max] rad/s), as the single env's; finite
+values outside are clipped. A policy that acts in [-1, 1] needs a rescaling VecEnv
+wrapper on top (``low + (a + 1) (high - low) / 2``), as for the single env.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from gymnasium.utils import seeding
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
+
+from . import ENV_IDS, task
+from . import core as _core
+from .core import BatchCore
+from .env import action_space, build_config, observation_space
+
+_ATTRS = ("config", "camera_f", "camera_M", "camera_az", "camera_el", "frame_dt", "observation_space", "action_space")
+
+
+def _preset_of(env_id: str) -> str:
+    name = env_id.split(":", 1)[1] if ":" in env_id else env_id
+    if name not in ENV_IDS:
+        raise ValueError(f"env_id = {env_id!r} must be one of {tuple(ENV_IDS)}")
+    return ENV_IDS[name]
+
+
+class UAVTrackSB3VecEnv(VecEnv):
+    """SB3 ``VecEnv`` of ``n_envs`` UAV tracking envs on one batched core (module docstring).
+
+    Parameters
+    ----------
+    n_envs : int
+    config, preset, **overrides
+        As :class:`~uavtrack_env.env.UAVTrackEnv` (``preset`` "paper", "random", "maneuver").
+    backend : {"numba", "numpy", None}
+        The core's step implementation (None: numba when installed).
+    """
+
+    def __init__(
+        self, n_envs: int = 1, config=None, preset: str | None = None, backend: str | None = None, **overrides
+    ):
+        self.config = build_config(preset, config, overrides)
+        self.core = BatchCore(self.config, n_envs, backend)
+        self.render_mode = None
+        super().__init__(self.core.n, observation_space(self.config), action_space(self.config))
+        cam = self.config.camera
+        self.camera_f, self.camera_M = cam.f, cam.M
+        self.camera_az, self.camera_el = cam.az, cam.el
+        self.frame_dt = cam.dt
+        self.env_rngs: list[np.random.Generator | None] = [None] * self.num_envs
+        self._actions = None
+        self._started = False
+
+    # ------------------------------------------------------------------ reset / step
+    def _reset_envs(self, idx):
+        self.core.reset_envs(idx, [int(self.env_rngs[i].integers(0, 2**63 - 1)) for i in idx])
+
+    def reset(self):
+        for i in range(self.num_envs):
+            if self._seeds[i] is not None or self.env_rngs[i] is None:
+                self.env_rngs[i], _ = seeding.np_random(self._seeds[i])
+        self._reset_envs(range(self.num_envs))
+        self._reset_seeds()
+        self._reset_options()
+        self._started = True
+        self.reset_infos = self._info_list(stepped=False)
+        return self.core.obs.copy()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = actions
+
+    def step_wait(self):
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        c = self.core
+        c.advance(_core._as_actions(self._actions, self.num_envs))
+        code = c.intsT[_core.CODE].copy()
+        rewards = c.fsT[_core.REWARD].astype(np.float32)
+        dones = code > 0
+        infos = self._info_list(stepped=True)
+        truncated = code == task.TIME_LIMIT
+        for i, info in enumerate(infos):
+            info["TimeLimit.truncated"] = bool(truncated[i])
+        ended = np.flatnonzero(dones)
+        if len(ended):
+            terminal = c.obs[ended].copy()
+            for j, i in enumerate(ended):
+                infos[i]["end_reason"] = task.END_REASONS[code[i]]
+                infos[i]["terminal_observation"] = terminal[j]
+            self._reset_envs(ended)
+            fresh = self._info_list(stepped=False, rows=ended)
+            for j, i in enumerate(ended):
+                self.reset_infos[i] = fresh[j]
+        return c.obs.copy(), rewards, dones, infos
+
+    def _info_list(self, stepped, rows=None):
+        """Per-env info dicts (the single env's keys)."""
+        c = self.core
+        batch = c.truth_batch()
+        batch["detected"] = c.obsT[2] > 0.5
+        rows = range(self.num_envs) if rows is None else rows
+        cols = {k: (v.tolist() if v.ndim == 1 else list(v)) for k, v in batch.items()}
+        out = [{k: v[i] for k, v in cols.items()} for i in rows]
+        if stepped:
+            tr, ef, en = (c.fsT[k].tolist() for k in (_core.T_TRACK, _core.T_EFFORT, _core.T_END))
+            for d, i in zip(out, rows, strict=True):
+                d["reward_terms"] = {"track": tr[i], "effort": ef[i], "end": en[i]}
+        return out
+
+    # ------------------------------------------------------------------ VecEnv plumbing
+    def close(self) -> None:
+        pass
+
+    def _indices(self, indices) -> Sequence[int]:
+        if indices is None:
+            return range(self.num_envs)
+        if isinstance(indices, int):
+            return [indices]
+        return indices
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        if attr_name not in _ATTRS and not hasattr(self, attr_name):
+            raise AttributeError(f"UAVTrackSB3VecEnv envs have no attribute {attr_name!r}")
+        value = getattr(self, attr_name)
+        return [value for _ in self._indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        raise AttributeError(
+            f"set_attr({attr_name!r}) is not supported: the {self.num_envs} envs share one configuration; "
+            "build a new UAVTrackSB3VecEnv instead"
+        )
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
+        raise AttributeError(f"env_method({method_name!r}) is not supported by UAVTrackSB3VecEnv")
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return [False for _ in self._indices(indices)]
+
+    def get_images(self):
+        raise NotImplementedError("UAVTrackSB3VecEnv does not render; render a single UAVTrackEnv")
+
+
+def make_sb3_vec_env(
+    env_id: str,
+    n_envs: int = 1,
+    seed: int | None = None,
+    vectorized: bool = True,
+    monitor: bool = True,
+    **overrides,
+) -> VecEnv:
+    """An SB3 VecEnv of ``n_envs`` envs of ``env_id`` (a registered UAVTrack id).
+
+    Parameters
+    ----------
+    env_id : str
+        ``"UAVTrack-Paper-v0"``, ``"UAVTrack-v0"`` or ``"UAVTrack-Maneuver-v0"`` (an
+        ``"uavtrack_env:"`` prefix is accepted).
+    n_envs : int
+    seed : int or None
+        Env ``i`` is seeded ``seed + i`` at the first reset (SB3's convention).
+    vectorized : bool
+        True: :class:`UAVTrackSB3VecEnv` (the batched core). False: SB3's
+        ``DummyVecEnv`` of single ``UAVTrackEnv`` (the same episodes, slower).
+    monitor : bool
+        Wrap in ``VecMonitor`` so that SB3 logs episode returns and lengths.
+    **overrides
+        Environment parameters (as ``gymnasium.make(env_id, **overrides)``).
+    """
+    preset = _preset_of(env_id)
+    if vectorized:
+        venv = UAVTrackSB3VecEnv(n_envs, preset=preset, **overrides)
+    else:
+        from .env import UAVTrackEnv
+
+        venv = DummyVecEnv([lambda: UAVTrackEnv(preset=preset, **overrides) for _ in range(n_envs)])
+    if seed is not None:
+        venv.seed(seed)
+    return VecMonitor(venv) if monitor else venv
