@@ -1,0 +1,294 @@
+"""Throughput benchmark: ``python -m uavtrack_env.bench [--quick] [--json out.json]``.
+
+Every figure is printed as a ratio against a reference measured in the same run, on
+the same machine, the same way (these machines are noisy; absolute rates are not
+comparable across runs):
+
+* single env steps/s through ``gymnasium.make`` (random actions pre-generated, reset
+  at episode end) vs Gymnasium's ``Pendulum-v1`` measured the same way;
+* vector env env-steps/s at N = 1, 16, 256, 4096 (``gymnasium.make_vec``, our
+  :class:`~uavtrack_env.vector_env.UAVTrackVectorEnv`) vs Gymnasium's native
+  ``CartPole-v1`` vector env at the same N;
+* PPO (default hyper-parameters, n_envs = 64, ``torch.set_num_threads(1)``) training
+  fps on :class:`~uavtrack_env.sb3.UAVTrackSB3VecEnv` vs on SB3's ``DummyVecEnv`` of
+  single envs; also the rollout (collection) fps alone;
+* the baselines' ``predict`` cost per env-step, single (one observation) and batched
+  (64 observations per call).
+
+Each rate is the best of ``--repeats`` interleaved runs (ours, reference, ours, ...).
+The JSON file holds every figure and the machine description.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+
+ENV_ID = "UAVTrack-v0"
+
+
+def _machine():
+    import gymnasium
+
+    info = {
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cpu_count": os.cpu_count(),
+        "python": sys.version.split()[0],
+        "numpy": np.__version__,
+        "gymnasium": gymnasium.__version__,
+        "UAVTRACK_NO_NUMBA": os.environ.get("UAVTRACK_NO_NUMBA", ""),
+        "UAVTRACK_THREADS": os.environ.get("UAVTRACK_THREADS", ""),
+    }
+    try:
+        with open("/proc/cpuinfo") as fh:
+            names = [ln.split(":", 1)[1].strip() for ln in fh if ln.startswith("model name")]
+        info["cpu_model"] = names[0] if names else ""
+        info["loadavg_at_start"] = os.getloadavg()
+    except OSError:
+        pass
+    for mod in ("numba", "torch", "stable_baselines3"):
+        try:
+            info[mod] = __import__(mod).__version__
+        except ImportError:
+            info[mod] = None
+    from .core import backend
+
+    info["uavtrack_backend"] = backend().name
+    return info
+
+
+def _best(fns, repeats):
+    """Interleave the callables ``repeats`` times; the best (max) rate of each."""
+    best = [0.0] * len(fns)
+    for _ in range(repeats):
+        for j, f in enumerate(fns):
+            best[j] = max(best[j], f())
+    return best
+
+
+# ---------------------------------------------------------------------- single env
+def single_env_rate(env_id, steps, seed=0):
+    """Steps/s of ``gymnasium.make(env_id)`` with pre-generated random actions."""
+    import gymnasium as gym
+
+    import uavtrack_env  # noqa: F401  (registers the ids)
+
+    env = gym.make(env_id)
+    env.action_space.seed(seed)
+    actions = [env.action_space.sample() for _ in range(steps)]
+    env.reset(seed=seed)
+    for a in actions[:10]:  # warm-up (first-step checks, compiled-code load)
+        _, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            env.reset()
+    env.reset(seed=seed)
+    step, reset = env.step, env.reset
+    t0 = time.perf_counter()
+    for a in actions:
+        _, _, term, trunc, _ = step(a)
+        if term or trunc:
+            reset()
+    rate = steps / (time.perf_counter() - t0)
+    env.close()
+    return rate
+
+
+# ---------------------------------------------------------------------- vector env
+def vector_env_rate(env_id, n, steps, seed=0):
+    """Env-steps/s of ``gymnasium.make_vec(env_id, n, vectorization_mode="vector_entry_point")``."""
+    import gymnasium as gym
+
+    import uavtrack_env  # noqa: F401
+
+    env = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
+    env.action_space.seed(seed)
+    actions = [env.action_space.sample() for _ in range(steps)]
+    env.reset(seed=seed)
+    for a in actions[:3]:
+        env.step(a)
+    step = env.step
+    t0 = time.perf_counter()
+    for a in actions:
+        step(a)
+    rate = n * steps / (time.perf_counter() - t0)
+    env.close()
+    return rate
+
+
+# ---------------------------------------------------------------------- PPO
+def ppo_fps(vectorized, n_envs, total_timesteps, ppo_kwargs, seed=0):
+    """(training fps, rollout fps) of SB3 PPO on ``n_envs`` envs of UAVTrack-v0."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from .sb3 import make_sb3_vec_env
+
+    torch.set_num_threads(1)
+
+    class RolloutClock(BaseCallback):
+        def __init__(self):
+            super().__init__()
+            self.collect, self.steps = 0.0, 0
+
+        def _on_rollout_start(self):
+            self._t, self._n = time.perf_counter(), self.model.num_timesteps
+
+        def _on_rollout_end(self):
+            self.collect += time.perf_counter() - self._t
+            self.steps += self.model.num_timesteps - self._n
+
+        def _on_step(self):
+            return True
+
+    venv = make_sb3_vec_env(ENV_ID, n_envs, seed=seed, vectorized=vectorized)
+    model = PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0, **ppo_kwargs)
+    clock = RolloutClock()
+    t0 = time.perf_counter()
+    model.learn(total_timesteps, callback=clock)
+    total = time.perf_counter() - t0
+    venv.close()
+    return model.num_timesteps / total, clock.steps / clock.collect
+
+
+# ---------------------------------------------------------------------- baselines
+def baseline_predict_cost(steps, n_batch=64, seed=0):
+    """Seconds per env-step of each baseline's predict, single and batched, or a message."""
+    try:
+        from baselines import BacksteppingPolicy, SlidingModePolicy
+    except Exception as e:  # another package, maybe not there yet
+        return f"skipped: baselines not importable ({type(e).__name__}: {e})"
+    import gymnasium as gym
+
+    import uavtrack_env  # noqa: F401
+
+    out = {}
+    for cls in (BacksteppingPolicy, SlidingModePolicy):
+        env = gym.make(ENV_ID)
+        pol = cls(env)
+        obs, _ = env.reset(seed=seed)
+        start, spent = True, 0.0
+        for _ in range(steps):
+            t0 = time.perf_counter()
+            a, _ = pol.predict(obs, episode_start=np.array([start]))
+            spent += time.perf_counter() - t0
+            obs, _, term, trunc, _ = env.step(a)
+            start = term or trunc
+            if start:
+                obs, _ = env.reset()
+        venv = gym.make_vec(ENV_ID, num_envs=n_batch, vectorization_mode="vector_entry_point")
+        pol_b = cls(venv)
+        obs, _ = venv.reset(seed=seed)
+        starts, spent_b, calls = np.ones(n_batch, dtype=bool), 0.0, max(10, steps // n_batch)
+        for _ in range(calls):
+            t0 = time.perf_counter()
+            a, _ = pol_b.predict(obs, episode_start=starts)
+            spent_b += time.perf_counter() - t0
+            obs, _, term, trunc, _ = venv.step(a)
+            starts = term | trunc
+        out[cls.__name__] = {"single_s_per_step": spent / steps, "batched_s_per_env_step": spent_b / (calls * n_batch)}
+    return out
+
+
+# ---------------------------------------------------------------------- main
+def run(quick=False, repeats=None, ppo=True, sizes=(1, 16, 256, 4096)):
+    """Run every section; returns the results dict (also printed)."""
+    repeats = repeats or (2 if quick else 3)
+    res = {"machine": _machine(), "quick": quick, "repeats": repeats}
+    print(f"uavtrack_env.bench ({'quick' if quick else 'full'}), backend {res['machine']['uavtrack_backend']}")
+    print(f"machine: {res['machine'].get('cpu_model', '')}, {res['machine']['cpu_count']} cpus, {platform.platform()}")
+
+    t0 = time.perf_counter()
+    # compile / load compiled code outside the timings
+    single_env_rate(ENV_ID, 20)
+    vector_env_rate(ENV_ID, 4, 5)
+    res["warmup_s"] = time.perf_counter() - t0
+
+    steps = 5_000 if quick else 50_000
+    ours, ref = _best([lambda: single_env_rate(ENV_ID, steps), lambda: single_env_rate("Pendulum-v1", steps)], repeats)
+    res["single"] = {"env_id": ENV_ID, "steps": steps, "uavtrack": ours, "pendulum": ref, "ratio": ours / ref}
+    print(f"\nsingle env (gymnasium.make, {steps} steps)")
+    print(f"  {ENV_ID:>20s} {ours:12,.0f} steps/s   Pendulum-v1 {ref:12,.0f} steps/s   ratio {ours / ref:5.2f}x")
+
+    budget = 200_000 if quick else 2_000_000
+    res["vector"] = []
+    print("\nvector env (gymnasium.make_vec, vector_entry_point), env-steps/s")
+    print(f"  {'N':>5s} {'UAVTrack-v0':>14s} {'CartPole-v1':>14s} {'ratio':>7s}")
+    for n in sizes:
+        T = int(max(20, min(20_000, budget // n)))
+        ours, ref = _best(
+            [lambda n=n, T=T: vector_env_rate(ENV_ID, n, T), lambda n=n, T=T: vector_env_rate("CartPole-v1", n, T)],
+            repeats,
+        )
+        res["vector"].append({"n": n, "steps": T, "uavtrack": ours, "cartpole": ref, "ratio": ours / ref})
+        print(f"  {n:5d} {ours:14,.0f} {ref:14,.0f} {ours / ref:6.2f}x")
+    v = {r["n"]: r["uavtrack"] for r in res["vector"]}
+    if 16 in v and 4096 in v:
+        res["vector_scaling_16_to_4096"] = v[4096] / v[16]
+        print(f"  scaling N=16 -> 4096: env-steps/s x{v[4096] / v[16]:.1f} (256x more envs)")
+
+    if ppo:
+        n_envs = 64
+        if quick:
+            kw, total = {"n_steps": 128, "batch_size": 512, "n_epochs": 2}, 64 * 128 * 2
+            label = "quick: n_steps=128, batch_size=512, n_epochs=2"
+        else:
+            kw, total = {}, 64 * 2048  # SB3 defaults: one rollout of n_steps=2048 per env, 10 epochs
+            label = "SB3 default hyper-parameters"
+        (ours, ours_roll), (ref, ref_roll) = ppo_fps(True, n_envs, total, kw), ppo_fps(False, n_envs, total, kw)
+        res["ppo"] = {
+            "n_envs": n_envs,
+            "total_timesteps": total,
+            "hyperparameters": label,
+            "vector_fps": ours,
+            "dummy_fps": ref,
+            "ratio": ours / ref,
+            "vector_rollout_fps": ours_roll,
+            "dummy_rollout_fps": ref_roll,
+            "rollout_ratio": ours_roll / ref_roll,
+        }
+        print(f"\nPPO, n_envs={n_envs}, {total} timesteps ({label}), torch threads 1")
+        print(f"  training fps: UAVTrackSB3VecEnv {ours:9,.0f}   DummyVecEnv {ref:9,.0f}   ratio {ours / ref:5.2f}x")
+        print(
+            f"  rollout fps:  UAVTrackSB3VecEnv {ours_roll:9,.0f}   DummyVecEnv {ref_roll:9,.0f}"
+            f"   ratio {ours_roll / ref_roll:5.2f}x"
+        )
+
+    b = baseline_predict_cost(500 if quick else 3000)
+    res["baselines"] = b
+    print("\nbaselines predict cost")
+    if isinstance(b, str):
+        print("  " + b)
+    else:
+        for name, r in b.items():
+            print(
+                f"  {name:>20s} single {r['single_s_per_step'] * 1e6:8.1f} us/step   "
+                f"batched (64) {r['batched_s_per_env_step'] * 1e6:8.1f} us/env-step"
+            )
+    return res
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="python -m uavtrack_env.bench", description=__doc__.split("\n\n")[0])
+    p.add_argument("--quick", action="store_true", help="short runs (about a minute)")
+    p.add_argument("--json", metavar="PATH", help="write the results (and machine description) here")
+    p.add_argument("--repeats", type=int, default=None, help="interleaved repeats per figure (best kept)")
+    p.add_argument("--no-ppo", action="store_true", help="skip the PPO section")
+    a = p.parse_args(argv)
+    res = run(quick=a.quick, repeats=a.repeats, ppo=not a.no_ppo)
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump(res, fh, indent=2, default=str)
+        print(f"\nwrote {a.json}")
+    return res
+
+
+if __name__ == "__main__":
+    main()
