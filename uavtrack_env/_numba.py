@@ -136,18 +136,21 @@ def _threads():
     return int(env) if env.strip() else 1
 
 
-def _step_all_auto(U, s, fs, ints, buf, noise, obs, P):
-    if s.shape[1] >= PARALLEL_MIN_ENVS and _threads() > 1:
-        numba.set_num_threads(min(_threads(), numba.config.NUMBA_NUM_THREADS))
-        return _step_all_parallel(U, s, fs, ints, buf, noise, obs, P)
-    return _step_all(U, s, fs, ints, buf, noise, obs, P)
+def _step_for(n):
+    """The step driver for a batch of ``n`` envs: threaded (see :data:`PARALLEL_MIN_ENVS`) or not."""
+    k = _threads()
+    if n >= PARALLEL_MIN_ENVS and k > 1:
+        numba.set_num_threads(min(k, numba.config.NUMBA_NUM_THREADS))
+        return _step_all_parallel
+    return _step_all
 
 
 class Kernels:
     """The compiled back end (same interface as :class:`uavtrack_env.core._NumpyKernels`)."""
 
     name = "numba"
-    step_all = staticmethod(_step_all_auto)
+    step_all = staticmethod(_step_all)
+    step_for = staticmethod(_step_for)
     sense_rows = staticmethod(_sense_rows_drv)
     view_rows = staticmethod(_view_rows_drv)
     spawn_words = staticmethod(_spawn_words)

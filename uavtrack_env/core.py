@@ -380,6 +380,7 @@ class BatchCore:
         self.target_rng = [None] * n
         self.noise_rng = [None] * n
         self._words = np.zeros((3, 8), dtype=np.int64)
+        self._bind()
 
     s = property(lambda self: self.sT.T, doc="Joint truth state (N, 12) (a view).")
     fs = property(lambda self: self.fsT.T, doc="Per-env floats (N, N_F) (a view; columns W0 ... CERR).")
@@ -398,6 +399,12 @@ class BatchCore:
     def _args(self):
         return self.sT, self.fsT, self.intsT, self.buf, self.noise, self.obsT, self.P
 
+    def _bind(self):
+        """The step driver for this batch size and the argument tuple (no per-step lookups)."""
+        step_for = getattr(self._kern, "step_for", None)
+        self._step = step_for(self.n) if step_for is not None else self._kern.step_all
+        self._argt = self._args()
+
     @property
     def g(self):
         """Latest ground truth of every env, as a dict of arrays (N,) (views, but ``visible``)."""
@@ -408,11 +415,13 @@ class BatchCore:
     def __getstate__(self):
         state = self.__dict__.copy()
         state["_kern"] = self._kern.name
+        del state["_step"], state["_argt"]
         return state
 
     def __setstate__(self, state):
         state["_kern"] = backend(state["_kern"])
         self.__dict__.update(state)
+        self._bind()
 
     # ------------------------------------------------------------------ reset
     def reset_envs(self, idx, episode_seeds):
@@ -474,7 +483,7 @@ class BatchCore:
         Finite values are clipped to the bounds; NaN/inf raises ValueError (and nothing
         moves). Results are left in :attr:`obs`, :attr:`fs` and :attr:`ints`.
         """
-        need = self._kern.step_all(actions, *self._args())
+        need = self._step(actions, *self._argt)
         if need < 0:
             _raise_not_finite(actions)
         if need:

@@ -11,7 +11,7 @@ from gymnasium import spaces
 from . import core as _core
 from . import task
 from .core import BatchCore
-from .dynamics import CHI, GAMMA, PHI
+from .dynamics import CHI, PHI
 from .params import EnvConfig, make_config
 from .presets import preset_config
 
@@ -190,7 +190,7 @@ class UAVTrackEnv(gym.Env):
         core = self.core
         core.advance(a.reshape(1, 2))  # validates (NaN/inf raise), clips, steps
         info = self._info(True)
-        code = int(core.ints[0, _core.CODE])
+        code = int(core.intsT[_core.CODE, 0])
         terminated = code > 0 and code != task.TIME_LIMIT
         truncated = code == task.TIME_LIMIT
         if code:
@@ -200,26 +200,29 @@ class UAVTrackEnv(gym.Env):
             self._history.append(core.s[0].copy())
         if self.render_mode == "human":
             self.render()
-        return core.obs[0].copy(), float(core.fs[0, _core.REWARD]), terminated, truncated, info
+        return core.obsT[:, 0].copy(), self._reward, terminated, truncated, info
 
     def _info(self, stepped):
         core = self.core
-        s, f = core.s[0], core.fs[0].tolist()
+        # two fresh arrays per call; the info arrays are views of them (nothing shared between steps)
+        s, fa = core.sT[:, 0].copy(), core.fsT[:, 0].copy()
+        f = fa.tolist()
         info = {
-            "uav_ned": s[0:3].copy(),
-            "uav_attitude": np.array((s[PHI], s[GAMMA], s[CHI])),
-            "target_ned": s[7:10].copy(),
+            "uav_ned": s[0:3],
+            "uav_attitude": s[PHI : CHI - 1 : -1],  # (phi, gamma, chi) = state indices 5, 4, 3
+            "target_ned": s[7:10],
             "range": f[_core.RANGE],
             "rho": f[_core.RHO],
             "eta": f[_core.ETA],
             "xi": f[_core.XI],
-            "pixel_true": np.array((f[_core.EPS_X], f[_core.EPS_Y])),
+            "pixel_true": fa[_core.EPS_X : _core.EPS_Y + 1],
             "visible": f[_core.VISIBLE] > 0.5,
-            "time": int(core.ints[0, _core.FRAME]) * core.dt,
-            "detected": bool(core.obs[0, 2] > 0.5),
+            "time": int(core.intsT[_core.FRAME, 0]) * core.dt,
+            "detected": bool(core.obsT[2, 0] > 0.5),
         }
         if stepped:
             info["reward_terms"] = {"track": f[_core.T_TRACK], "effort": f[_core.T_EFFORT], "end": f[_core.T_END]}
+            self._reward = f[_core.REWARD]
         return info
 
     def render(self):
