@@ -154,36 +154,36 @@ class UAVTrackVectorEnv(VectorEnv):
             raise RuntimeError("call reset() before step()")
         c = self.core
         c.advance(_core._as_actions(actions, self.num_envs))
-        code = c.ints[:, _core.CODE]
+        code = c.intsT[_core.CODE].copy()
         done = code > 0
+        rewards = c.fsT[_core.REWARD].copy()
+        terminations = done & (code != task.TIME_LIMIT)
+        truncations = code == task.TIME_LIMIT
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             restart = np.flatnonzero(self._autoreset)
-            rewards = c.fs[:, _core.REWARD].copy()
-            terminations = done & (code != task.TIME_LIMIT)
-            truncations = code == task.TIME_LIMIT
-            infos = self._infos(stepped=True, done=done)
             if len(restart):
                 # envs that ended last step start a new episode instead (Gymnasium NEXT_STEP)
                 self._reset_envs(restart)
                 rewards[restart] = 0.0
                 terminations[restart] = False
                 truncations[restart] = False
-                self._overwrite_with_reset_info(infos, restart)
+                done[restart] = False
+            infos = self._infos(stepped=True, done=done)
+            if len(restart):
+                self._unmark_stepped(infos, restart)
             self._autoreset = terminations | truncations
             return c.obs.copy(), rewards, terminations, truncations, infos
-        # SAME_STEP
-        rewards = c.fs[:, _core.REWARD].copy()
-        terminations = done & (code != task.TIME_LIMIT)
-        truncations = code == task.TIME_LIMIT
-        infos = self._infos(stepped=True, done=done)
+        # SAME_STEP: the ending step returns the next episode's first observation
         ended = np.flatnonzero(done)
         if len(ended):
             final_obs = np.full(self.num_envs, None, dtype=object)
             for i in ended:
-                final_obs[i] = c.obs[i].copy()
-            final_info = _select(infos, done)
+                final_obs[i] = c.obsT[:, i].copy()
+            final_info = self._infos(stepped=True, mask=done, done=done)
             self._reset_envs(ended)
-            self._overwrite_with_reset_info(infos, ended)
+        infos = self._infos(stepped=True)
+        if len(ended):
+            self._unmark_stepped(infos, ended)
             infos["final_obs"], infos["_final_obs"] = final_obs, done.copy()
             infos["final_info"], infos["_final_info"] = final_info, done.copy()
         return c.obs.copy(), rewards, terminations, truncations, infos
@@ -193,64 +193,38 @@ class UAVTrackVectorEnv(VectorEnv):
         """Vector infos of the current state (all envs; ``mask`` the envs that carry them)."""
         c = self.core
         n = self.num_envs
-        mask = np.ones(n, dtype=bool) if mask is None else mask
+        full = mask is None
+        mask = np.ones(n, dtype=bool) if full else mask
         info = c.truth_batch()
-        info["detected"] = c.obs[:, 2] > 0.5
-        full = mask.all()
+        info["detected"] = c.obsT[2] > 0.5
         out = {}
         for k, v in info.items():
             if not full:
                 v = np.where(mask.reshape((n,) + (1,) * (v.ndim - 1)), v, np.zeros_like(v))
             out[k], out["_" + k] = v, mask.copy()
         if stepped:
-            f = c.fs
-            terms = {"track": f[:, _core.T_TRACK].copy(), "effort": f[:, _core.T_EFFORT].copy()}
-            terms["end"] = f[:, _core.T_END].copy()
-            for k in ("track", "effort", "end"):
+            f = c.fsT
+            terms = {}
+            for k, col in (("track", _core.T_TRACK), ("effort", _core.T_EFFORT), ("end", _core.T_END)):
+                terms[k] = f[col].copy() if full else np.where(mask, f[col], 0.0)
                 terms["_" + k] = mask.copy()
             out["reward_terms"], out["_reward_terms"] = terms, mask.copy()
             if done is not None and done.any():
                 reasons = np.full(n, None, dtype=object)
-                reasons[done] = _END_REASONS[c.ints[done, _core.CODE]]
+                reasons[done] = _END_REASONS[c.intsT[_core.CODE, done]]
                 out["end_reason"], out["_end_reason"] = reasons, done.copy()
         return out
 
-    def _overwrite_with_reset_info(self, infos, rows):
-        """Envs ``rows`` were just reset: their info is the reset info (Gymnasium semantics)."""
-        fresh = self._infos(stepped=False)
-        for k, v in fresh.items():
-            if not k.startswith("_"):
-                infos[k][rows] = v[rows]
-        if "reward_terms" in infos:
-            rt = infos["reward_terms"]
-            for k in ("track", "effort", "end"):
-                rt[k][rows] = 0.0
-                rt["_" + k][rows] = False
-            infos["_reward_terms"][rows] = False
-            if not infos["_reward_terms"].any():
-                del infos["reward_terms"], infos["_reward_terms"]
-        if "end_reason" in infos:
-            infos["end_reason"][rows] = None
-            infos["_end_reason"][rows] = False
-            if not infos["_end_reason"].any():
-                del infos["end_reason"], infos["_end_reason"]
+    @staticmethod
+    def _unmark_stepped(infos, rows):
+        """Envs ``rows`` were just reset: their info is a reset info, without reward terms."""
+        rt = infos["reward_terms"]
+        for k in ("track", "effort", "end"):
+            rt[k][rows] = 0.0
+            rt["_" + k][rows] = False
+        infos["_reward_terms"][rows] = False
+        if not infos["_reward_terms"].any():
+            del infos["reward_terms"], infos["_reward_terms"]
 
     def close_extras(self, **kwargs):
         pass
-
-
-def _select(infos, mask):
-    """The part of vector ``infos`` at envs ``mask`` (zeros / None elsewhere, masks and-ed)."""
-    out = {}
-    for k, v in infos.items():
-        if k.startswith("_"):
-            continue
-        m = infos["_" + k] & mask
-        if isinstance(v, dict):
-            out[k] = _select(v, mask)
-        elif v.dtype == object:
-            out[k] = np.where(m, v, None)
-        else:
-            out[k] = np.where(m.reshape(m.shape + (1,) * (v.ndim - 1)), v, np.zeros_like(v))
-        out["_" + k] = m
-    return out
