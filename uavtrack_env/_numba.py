@@ -52,6 +52,7 @@ _JITABLE = (
     dynamics.integrate_frame_e,
     geometry.relative_v1_e,
     geometry.spherical_e,
+    geometry.rho_e,
     camera.camera_from_v1_e,
     camera.project_e,
     camera.in_view,
@@ -84,7 +85,7 @@ def _drivers(stamp):
     NEED = core.NEED
     _step_rows, _sense_rows, _view_rows = core._step_rows, core._sense_rows, core._view_rows
 
-    @numba.njit(cache=True)
+    @numba.njit(cache=True, error_model="numpy")
     def step_all(U, s, fs, ints, buf, noise, obs, P):
         n = s.shape[1]
         for i in range(n):
@@ -96,7 +97,7 @@ def _drivers(stamp):
             need += ints[NEED, i]
         return need
 
-    @numba.njit(cache=True, parallel=True)
+    @numba.njit(cache=True, parallel=True, error_model="numpy")
     def step_all_parallel(U, s, fs, ints, buf, noise, obs, P):
         n = s.shape[1]
         for i in range(n):
@@ -108,12 +109,12 @@ def _drivers(stamp):
             need += ints[NEED, i]
         return need
 
-    @numba.njit(cache=True)
+    @numba.njit(cache=True, error_model="numpy")
     def sense_rows(rows, reset, s, fs, ints, buf, noise, obs, P):
         for j in range(rows.shape[0] + 0 * stamp):
             _sense_rows(rows[j], rows[j], reset, s, fs, ints, buf, noise, obs, P)
 
-    @numba.njit(cache=True)
+    @numba.njit(cache=True, error_model="numpy")
     def view_rows(rows, s, P):
         out = np.empty(rows.shape[0] + 0 * stamp, dtype=np.bool_)
         for j in range(rows.shape[0]):

@@ -87,8 +87,9 @@ def _raise_not_finite(actions):
 
 # ---------------------------------------------------------------------- the step, once
 # Arrays are component-first: s (12, N), fs (N_F, N), ints (N_I, N), obs (OBS_DIM, N),
-# buf (k+1, 3, N), noise (3, NOISE_BLOCK, N). ``r`` is an env index (compiled back end),
-# or a slice / an int array of env indices (numpy); ``ri`` is the same as indices.
+# buf (k+1, 3, N); noise is env-major, (N, NOISE_BLOCK, 3), so that one env's draws of a
+# frame share a cache line. ``r`` is an env index (compiled back end), or a slice or an
+# int array of env indices (numpy); ``ri`` is the same as indices.
 
 
 def _state(s, r):
@@ -127,7 +128,7 @@ def _sense_rows(r, ri, reset, s, fs, ints, buf, noise, obs, P):
     # sensor noise from each env's own stream, one frame of its block per step
     cur = ints[CURSOR, r]
     zx, zy, det = camera.measure_e(
-        ex, ey, visible, noise[0, cur, ri], noise[1, cur, ri], noise[2, cur, ri], P[P_SIGMA], P[P_PMISS]
+        ex, ey, visible, noise[ri, cur, 0], noise[ri, cur, 1], noise[ri, cur, 2], P[P_SIGMA], P[P_PMISS]
     )
     ints[CURSOR, r] = cur + 1
     detf = 1.0 * det
@@ -165,7 +166,7 @@ def _sense_rows(r, ri, reset, s, fs, ints, buf, noise, obs, P):
     fs[RANGE, r] = rng
     fs[ETA, r] = eta
     fs[XI, r] = xi
-    fs[RHO, r] = x[VG] / rng
+    fs[RHO, r] = geometry.rho_e(x[VG], rng)
     fs[EPS_X, r] = ex
     fs[EPS_Y, r] = ey
     fs[VISIBLE, r] = 1.0 * visible
@@ -374,7 +375,7 @@ class BatchCore:
         self.fsT = np.zeros((N_F, n))
         self.intsT = np.zeros((N_I, n), dtype=np.int64)
         self.buf = np.zeros((self.delay + 1, 3, n))  # delayed (z_x, z_y, detected)
-        self.noise = np.zeros((3, NOISE_BLOCK, n))  # standard normal x, y; uniform
+        self.noise = np.zeros((n, NOISE_BLOCK, 3))  # standard normal x, y; uniform
         self.obsT = np.zeros((task.OBS_DIM, n), dtype=np.float32)
         self.geom_rng = [None] * n
         self.target_rng = [None] * n
@@ -472,8 +473,8 @@ class BatchCore:
 
     def _refill_noise(self, i):
         rng = self.noise_rng[i]
-        self.noise[0:2, :, i] = rng.standard_normal((NOISE_BLOCK, 2)).T
-        self.noise[2, :, i] = rng.random(NOISE_BLOCK)
+        self.noise[i, :, 0:2] = rng.standard_normal((NOISE_BLOCK, 2))
+        self.noise[i, :, 2] = rng.random(NOISE_BLOCK)
         self.intsT[CURSOR, i] = 0
 
     # ------------------------------------------------------------------ step

@@ -51,10 +51,16 @@ def spherical(d):
     return spherical_e(d[..., 0], d[..., 1], d[..., 2])
 
 
+def rho_e(V_g, r):
+    """``rho = V_g / r`` (Sec III-B), elementwise."""
+    return V_g / r
+
+
 def relative_geometry(s):
     """(r, eta, xi, rho) from the joint inertial state ``s`` (..., 12) (Sec III-B)."""
+    s = np.asarray(s, dtype=float)
     r, eta, xi = spherical(relative_v1(s))
-    return r, eta, xi, s[..., VG] / r
+    return r, eta, xi, rho_e(s[..., VG], r)
 
 
 def target_velocity_v1(s):
@@ -73,7 +79,7 @@ def range_model_rates(r, eta, xi, gamma, chi_dot, V_g):
         \\dot\\eta = \\frac{V_g c_\\gamma s_\\eta}{r c_\\xi} - \\dot\\chi,\\quad
         \\dot\\xi = \\frac{V_g}{r}(c_\\gamma c_\\eta s_\\xi - s_\\gamma c_\\xi)
     """
-    rho = V_g / r
+    rho = rho_e(V_g, r)
     eta_dot, xi_dot = bearing_model_rates(rho, eta, xi, gamma, chi_dot)
     r_dot = -V_g * (np.cos(gamma) * np.cos(eta) * np.cos(xi) + np.sin(gamma) * np.sin(xi))
     return r_dot, eta_dot, xi_dot
