@@ -9,6 +9,13 @@
 - ``agents/pretrained/<env-id>/``: committed agents with their model cards.
 """
 
-from .loading import LoadedAgent, load_agent
-
 __all__ = ["LoadedAgent", "load_agent"]
+
+
+def __getattr__(name):
+    # lazy, so that importing agents.benchmark (e.g. in a worker running only baselines) skips torch
+    if name in __all__:
+        from . import loading
+
+        return getattr(loading, name)
+    raise AttributeError(name)

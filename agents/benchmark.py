@@ -49,7 +49,7 @@ METRICS = (
     "range_err_final",
     "range_err_rms",
 )
-TABLE_METRICS = ("time_in_view_s", "frac_in_view", "rms_px", "return", "effort", "range_err_final")
+TABLE_METRICS = ("time_in_view_s", "frac_in_view", "rms_px", "return", "effort", "range_err_final", "range_err_rms")
 PAIRED_METRICS = ("time_in_view_s", "rms_px", "return", "effort")
 END_REASONS = ("crashed", "overflight", "target_lost", "time_limit")
 LABELS = {
@@ -464,7 +464,8 @@ def format_table(summary: dict, paired_results: dict) -> str:
             er = s["end_reasons"]
             ends = " / ".join(str(er.get(r, 0)) for r in END_REASONS)
             cells = [name] + [
-                _fmt(s[m], 3 if m in ("frac_in_view", "effort", "range_err_final") else 1) for m in TABLE_METRICS
+                _fmt(s[m], 3 if m in ("frac_in_view", "effort", "range_err_final", "range_err_rms") else 1)
+                for m in TABLE_METRICS
             ]
             lines.append("| " + " | ".join(cells + [ends]) + " |")
         lines.append("")

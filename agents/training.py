@@ -128,6 +128,13 @@ def fast_vec_env_available() -> bool:
     return hasattr(sb3, "make_sb3_vec_env")
 
 
+def resolve_vec_env_kind(kind: str) -> str:
+    """``"auto"`` -> ``"fast"`` when :mod:`uavtrack_env.sb3` exists, else ``"dummy"``."""
+    if kind == "auto":
+        return "fast" if fast_vec_env_available() else "dummy"
+    return kind
+
+
 def make_train_vec_env(env_id: str, n_envs: int, seed: int, kind: str = "auto", env_kwargs: dict | None = None):
     """An SB3 VecEnv of ``n_envs`` envs with unit actions (not yet normalised).
 
@@ -135,18 +142,16 @@ def make_train_vec_env(env_id: str, n_envs: int, seed: int, kind: str = "auto", 
     ``"subproc"`` SB3's wrappers of single envs, ``"auto"`` the fast one when it exists.
     """
     from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     import uavtrack_env  # noqa: F401  (registers the ids)
 
     env_kwargs = dict(env_kwargs or {})
-    if kind == "auto":
-        kind = "fast" if fast_vec_env_available() else "dummy"
+    kind = resolve_vec_env_kind(kind)
     if kind == "fast":
         from uavtrack_env.sb3 import make_sb3_vec_env
 
-        venv = make_sb3_vec_env(env_id, n_envs, seed, **env_kwargs)
-        return UnitActionVecWrapper(VecMonitor(venv))
+        return UnitActionVecWrapper(make_sb3_vec_env(env_id, n_envs, seed, monitor=True, **env_kwargs))
     cls = SubprocVecEnv if kind == "subproc" else DummyVecEnv
     return make_vec_env(
         env_id, n_envs=n_envs, seed=seed, wrapper_class=UnitActionWrapper, vec_env_cls=cls, env_kwargs=env_kwargs
@@ -257,7 +262,9 @@ def _callbacks(opts: TrainOptions, run_dir: str, env_id: str, n_envs: int, norm_
         cbs.append(SaveAgentCallback(os.path.join(run_dir, "checkpoints", "step_{step}"), opts.checkpoint_freq))
     if opts.eval_episodes > 0 and opts.eval_freq > 0:
         n_eval = min(opts.eval_episodes, 8)
-        eval_env = make_train_vec_env(env_id, n_eval, EVAL_SEED_BASE + 100 * opts.seed, "dummy", opts.env_kwargs)
+        # the same kind of env as training: EvalCallback syncs VecNormalize statistics through equal wrapper stacks
+        kind = resolve_vec_env_kind(opts.vec_env)
+        eval_env = make_train_vec_env(env_id, n_eval, EVAL_SEED_BASE + 100 * opts.seed, kind, opts.env_kwargs)
         if isinstance(train_env, VecNormalize):
             # frozen statistics: EvalCallback copies the training env's into it before every evaluation
             eval_env = VecNormalize(eval_env, training=False, norm_reward=False, **_eval_norm(norm_kwargs))
@@ -349,7 +356,7 @@ def train(opts: TrainOptions) -> dict[str, Any]:
         "git_commit": git_commit(),
         "packages": package_versions(),
         "env_config": _jsonable(_env_config(opts.env_id, opts.env_kwargs)),
-        "vec_env": opts.vec_env if opts.vec_env != "auto" else ("fast" if fast_vec_env_available() else "dummy"),
+        "vec_env": resolve_vec_env_kind(opts.vec_env),
         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
     _write_json(os.path.join(run_dir, "run.json"), record)
