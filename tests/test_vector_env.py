@@ -173,8 +173,8 @@ def test_bad_actions_raise_and_change_nothing():
 
 
 @pytest.mark.parametrize("preset", ["paper", "random", "maneuver"])
-def test_numba_and_numpy_back_ends_agree(preset):
-    pytest.importorskip("numba")
+def test_numba_and_numpy_back_ends_agree(preset, monkeypatch):
+    monkeypatch.delenv("UAVTRACK_NO_NUMBA", raising=False)  # this test wants both back ends
     n, cfg = 6, preset_config(preset).replace(task=preset_config(preset).task.replace(time_limit_s=5.0))
     a, b = BatchCore(cfg, n, "numba"), BatchCore(cfg, n, "numpy")
     assert (a.backend_name, b.backend_name) == ("numba", "numpy")
@@ -210,8 +210,9 @@ def test_no_numba_env_var_forces_numpy():
         core.backend("cuda")
 
 
-def test_compiled_seed_hash_equals_numpy_seedsequence():
+def test_compiled_seed_hash_equals_numpy_seedsequence(monkeypatch):
     """The episode streams: numpy's own SeedSequence(seed).spawn(3) is the truth."""
+    monkeypatch.delenv("UAVTRACK_NO_NUMBA", raising=False)
     from uavtrack_env import _numba
 
     rng = np.random.default_rng(0)
