@@ -14,6 +14,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
@@ -129,14 +130,10 @@ class UAVTrackVectorEnv(VectorEnv):
             mask = np.asarray(options["reset_mask"])
             if mask.shape != (n,) or mask.dtype != np.bool_:
                 raise ValueError(f"options['reset_mask'] must be a bool array of shape ({n},), got {mask!r}")
-        if seed is not None:
-            # seeding.np_random, as gymnasium.Env.reset(seed=...) does
-            self._np_random_seed = seeds[0]
         idx = np.flatnonzero(mask)
         for i in idx:
             if seeds[i] is not None or self.env_rngs[i] is None:
-                from gymnasium.utils import seeding
-
+                # env i's own np_random, as gymnasium.Env.reset(seed=...) makes it
                 self.env_rngs[i], _ = seeding.np_random(seeds[i])
         self._reset_envs(idx)
         self._autoreset[idx] = False
