@@ -3,8 +3,13 @@
 Nothing here restates an equation. The elementwise kernels of :mod:`dynamics`,
 :mod:`geometry`, :mod:`camera`, :mod:`task`, :mod:`frames` and the step composition of
 :mod:`core` are registered with :func:`numba.extending.register_jitable` (the Python
-functions stay as they are; compiled callers get compiled copies), and the three
-drivers below loop over the envs, calling the composition with one env index.
+functions stay as they are; compiled callers get compiled copies), and the drivers
+below loop over the envs, calling the composition with one env index (``step_all``,
+its threaded twin, ``sense_rows``, ``view_rows``), plus ``spawn_words``, numpy's
+SeedSequence hash compiled (:func:`uavtrack_env.core._spawn_words`).
+
+First use compiles for about 5-10 s (2-core machine) and writes the on-disk cache; later
+processes load it in well under a second.
 
 Importing this module raises ImportError when numba is missing or
 ``UAVTRACK_NO_NUMBA=1``; :func:`uavtrack_env.core.backend` then falls back to numpy.
