@@ -44,6 +44,7 @@ def publish(run_dir: str, which: str = "best", episodes: int = 100, dest_root: s
         episodes=episodes,
         out=os.path.join(run_dir, f"card_benchmark_{which}"),
         progress_bar=True,
+        workers=1,
     )
     result = run_benchmark(opts)
     opt = run["options"]
@@ -66,9 +67,10 @@ def publish(run_dir: str, which: str = "best", episodes: int = 100, dest_root: s
         f"| training wall time | {wall / 60:.1f} min at {run['fps']:.0f} env-steps/s (2 shared CPU cores) |"
         if wall
         else "| training wall time | (run stopped before the end; see run.json) |",
+        f"| training env_kwargs (reward weights) | `{run.get('train_env_kwargs', opt.get('env_kwargs'))}` |",
         f"| git commit | `{run['git_commit']}` |",
         "",
-        "Hyper-parameters (`agents/hyperparams/ppo.yml`):",
+        "Hyper-parameters (as in `agents/hyperparams/ppo.yml` when trained):",
         "",
         "```yaml",
         yaml.safe_dump({env_id: hp}, sort_keys=False).strip(),

@@ -11,6 +11,10 @@ A run folder holds::
 
 Every saved agent is a folder readable by :func:`agents.loading.load_agent`.
 
+The yaml entry's ``env_kwargs`` (rl-zoo3's key) apply to the training and evaluation
+envs only: reward weights chosen for learning. The benchmark at the end runs the
+registered env, with only the command line's ``env_kwargs``, like ``evaluate.py``.
+
 Seeds: training envs use ``seed .. seed + n_envs - 1``, the evaluation env
 ``EVAL_SEED_BASE + seed * 100 + i``; the benchmark's held-out episodes start at
 :data:`agents.benchmark.HELDOUT_SEED_BASE`, which training seeds must stay below.
@@ -104,7 +108,9 @@ def load_hyperparams(env_id: str, algo: str = "ppo", path: str | None = None) ->
 def split_hyperparams(hp: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
     """Split a zoo entry into (algorithm kwargs, setup) the way rl-zoo3 does."""
     hp = dict(hp)
-    setup = {k: hp.pop(k) for k in ("n_envs", "n_timesteps", "env_wrapper", "normalize", "policy") if k in hp}
+    keys = ("n_envs", "n_timesteps", "env_wrapper", "normalize", "policy", "env_kwargs")
+    setup = {k: hp.pop(k) for k in keys if k in hp}
+    setup["env_kwargs"] = dict(setup.get("env_kwargs") or {})
     norm = setup.get("normalize", False)
     if isinstance(norm, str):
         norm = eval(norm)  # rl-zoo3's own convention: a dict literal
@@ -234,7 +240,7 @@ def _jsonable(x):
 
 
 # --------------------------------------------------------------------------- callbacks
-def _callbacks(opts: TrainOptions, run_dir: str, env_id: str, n_envs: int, norm_kwargs, train_env):
+def _callbacks(opts: TrainOptions, run_dir: str, env_id: str, n_envs: int, norm_kwargs, train_env, train_kwargs):
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -264,7 +270,7 @@ def _callbacks(opts: TrainOptions, run_dir: str, env_id: str, n_envs: int, norm_
         n_eval = min(opts.eval_episodes, 8)
         # the same kind of env as training: EvalCallback syncs VecNormalize statistics through equal wrapper stacks
         kind = resolve_vec_env_kind(opts.vec_env)
-        eval_env = make_train_vec_env(env_id, n_eval, EVAL_SEED_BASE + 100 * opts.seed, kind, opts.env_kwargs)
+        eval_env = make_train_vec_env(env_id, n_eval, EVAL_SEED_BASE + 100 * opts.seed, kind, train_kwargs)
         if isinstance(train_env, VecNormalize):
             # frozen statistics: EvalCallback copies the training env's into it before every evaluation
             eval_env = VecNormalize(eval_env, training=False, norm_reward=False, **_eval_norm(norm_kwargs))
@@ -314,7 +320,9 @@ def train(opts: TrainOptions) -> dict[str, Any]:
     run_dir = opts.out or default_run_dir(opts)
     os.makedirs(run_dir, exist_ok=True)
 
-    venv = make_train_vec_env(opts.env_id, n_envs, opts.seed, opts.vec_env, opts.env_kwargs)
+    # training envs: the yaml's env_kwargs (reward weights for training), then the command line's
+    train_kwargs = {**setup["env_kwargs"], **opts.env_kwargs}
+    venv = make_train_vec_env(opts.env_id, n_envs, opts.seed, opts.vec_env, train_kwargs)
     norm = setup["normalize"]
     norm_kwargs = dict(norm) if norm is not False else None
     if norm_kwargs is not None and "gamma" in algo_kwargs:
@@ -355,13 +363,14 @@ def train(opts: TrainOptions) -> dict[str, Any]:
         "start_timesteps": start_steps,
         "git_commit": git_commit(),
         "packages": package_versions(),
-        "env_config": _jsonable(_env_config(opts.env_id, opts.env_kwargs)),
+        "train_env_kwargs": train_kwargs,
+        "env_config": _jsonable(_env_config(opts.env_id, train_kwargs)),
         "vec_env": resolve_vec_env_kind(opts.vec_env),
         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
     _write_json(os.path.join(run_dir, "run.json"), record)
 
-    callback = _callbacks(opts, run_dir, opts.env_id, n_envs, norm_kwargs or {}, venv)
+    callback = _callbacks(opts, run_dir, opts.env_id, n_envs, norm_kwargs or {}, venv, train_kwargs)
     t0 = time.perf_counter()
     remaining = total - start_steps
     if remaining > 0:

@@ -5,10 +5,20 @@
 # The learner acts in [-1, 1] (env_wrapper maps it to phi^c [rad], gamma_dot [rad/s]);
 # observations and rewards are normalised by VecNormalize (gamma taken from `gamma`).
 # An episode is up to 120 s = 2400 frames, so gamma = 0.995 (a 10 s horizon).
+# env_kwargs (training and evaluation envs only; the benchmark uses the registered env):
+# w_effort 0.05 -> 0.5, because with the env's default the deterministic policy drifts to
+# high-gain, chattering control as training goes on (effort 0.013 -> 0.050, RMS pixel error
+# 35 -> 58 px from 300k to 1.1M steps on 100 validation episodes); 0.5 keeps it smooth.
+# w_center_frac 0.5 -> 1.0, because with 0.5 the agent holds a steady ~25 px offset (RMS
+# 36 px vs GL_range's 23 px at 300k steps); with 1.0 it centres better than GL_range
+# (RMS 20-28 px). n_timesteps: about 5 min at ~1500-2000 env-steps/s on 2 shared cores.
 UAVTrack-v0: &uavtrack
   n_envs: 8
-  n_timesteps: !!float 6e5
+  n_timesteps: !!float 4e5
   policy: 'MlpPolicy'
+  env_kwargs:
+    w_effort: 0.5
+    w_center_frac: 1.0
   env_wrapper:
     - agents.wrappers.UnitActionWrapper
   normalize: "{'norm_obs': True, 'norm_reward': True}"
