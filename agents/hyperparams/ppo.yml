@@ -11,10 +11,11 @@
 # 35 -> 58 px from 300k to 1.1M steps on 100 validation episodes); 0.5 keeps it smooth.
 # w_center_frac 0.5 -> 1.0, because with 0.5 the agent holds a steady ~25 px offset (RMS
 # 36 px vs GL_range's 23 px at 300k steps); with 1.0 it centres better than GL_range
-# (RMS 20-28 px). n_timesteps: about 5 min at ~1500-2000 env-steps/s on 2 shared cores.
+# (RMS 20-28 px). n_timesteps: the pretrained agents' budgets; PPO trains at ~4,600 env-steps/s
+# on the batched vector env (~3,800 with DummyVecEnv), so `python train.py` takes a few minutes.
 UAVTrack-v0: &uavtrack
   n_envs: 8
-  n_timesteps: !!float 4e5
+  n_timesteps: !!float 7e5
   policy: 'MlpPolicy'
   env_kwargs:
     w_effort: 0.5
@@ -36,6 +37,7 @@ UAVTrack-v0: &uavtrack
 
 UAVTrack-Maneuver-v0:
   <<: *uavtrack
+  n_timesteps: !!float 4e5
 
 UAVTrack-Paper-v0:
   <<: *uavtrack
