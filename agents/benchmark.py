@@ -71,6 +71,9 @@ class BenchmarkOptions:
 
     ``policies`` empty: every agent in ``agents/pretrained/`` (on its own env id) and
     both baselines. ``env_ids`` empty: the env ids of those pretrained agents.
+    ``batch`` episodes run at once through the vector env; ``workers`` > 1 runs the
+    (env id, policy) jobs in that many processes (same results; each process pays its
+    own imports and numba compilation, so it helps only for many long jobs).
     """
 
     policies: list[str] = field(default_factory=list)
@@ -85,7 +88,7 @@ class BenchmarkOptions:
     n_boot: int = 10_000
     n_perm: int = 10_000
     traj_episode: int = 0
-    workers: int = field(default_factory=lambda: min(2, os.cpu_count() or 1))
+    workers: int = 1
     env_kwargs: dict[str, Any] = field(default_factory=dict)
 
     def validate(self):
