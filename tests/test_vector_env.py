@@ -14,7 +14,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 import uavtrack_env
-from uavtrack_env import core
+from uavtrack_env import core, dynamics
 from uavtrack_env.core import BatchCore
 from uavtrack_env.env import UAVTrackEnv
 from uavtrack_env.presets import preset_config
@@ -225,3 +225,94 @@ def test_compiled_seed_hash_equals_numpy_seedsequence(monkeypatch):
             for spawn in (core._spawn_words, _numba.Kernels.spawn_words):
                 core._set_streams(gens, spawn(seed, words))
                 assert [g.bit_generator.state for g in gens] == truth, seed
+
+
+def test_compiled_sin_cos_tan_within_an_ulp_of_the_c_library(monkeypatch):
+    """The compiled back end's branch-free sin/cos/tan (SIMD across envs) against numpy's libm."""
+    monkeypatch.delenv("UAVTRACK_NO_NUMBA", raising=False)
+    import numba
+
+    from uavtrack_env import _numba, _ops
+
+    @numba.njit
+    def run(x, out):
+        for i in range(x.shape[0]):
+            out[0, i], out[1, i], out[2, i] = _ops.sin(x[i]), _ops.cos(x[i]), _ops.tan(x[i])
+
+    rng = np.random.default_rng(3)
+    k = np.arange(-20000, 20000, 7, dtype=float)
+    x = np.concatenate(
+        [
+            rng.uniform(-4.0, 4.0, 20000),
+            rng.uniform(-1e4, 1e4, 20000),
+            rng.uniform(-_numba.ANGLE_LIMIT, _numba.ANGLE_LIMIT, 20000),
+            k * (np.pi / 2),  # next to the multiples of pi/2: the argument reduction's hard case
+            rng.uniform(-1e-9, 1e-9, 100),
+            [0.0, -0.0, 1e-300, np.inf, -np.inf, np.nan],
+        ]
+    )
+    out = np.empty((3, x.size))
+    run(x, out)
+    with np.errstate(invalid="ignore"):
+        truth = np.sin(x), np.cos(x), np.tan(x)
+    for got, want, max_ulp in zip(out, truth, (1.0, 1.0, 3.0), strict=True):
+        np.testing.assert_array_equal(np.isnan(got), np.isnan(want))
+        ok = np.isfinite(want)
+        ulps = np.abs(got[ok] - want[ok]) / np.spacing(np.abs(want[ok]))
+        assert ulps.max() <= max_ulp, ulps.max()
+    assert np.signbit(out[0, x.size - 5])  # sin(-0.0) = -0.0
+
+
+def test_angles_beyond_the_compiled_range_step_with_numpy(monkeypatch):
+    """An angle past _numba.ANGLE_LIMIT: the numba core takes the numpy step (same numbers)."""
+    monkeypatch.delenv("UAVTRACK_NO_NUMBA", raising=False)
+    cfg = preset_config("maneuver")
+    a, b = BatchCore(cfg, 4, "numba"), BatchCore(cfg, 4, "numpy")
+    for c in (a, b):
+        c.reset_envs(range(4), [5, 6, 7, 8])
+        c.sT[dynamics.CHI, 1] += 2 * np.pi * 1e11  # same course, 6e11 rad on the clock
+        c.sT[dynamics.TH, 2] -= 2 * np.pi * 1e11
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        u = np.stack([rng.uniform(-0.5, 0.5, 4), rng.uniform(-0.2, 0.2, 4)], axis=1)
+        ra, rb = a.step(u), b.step(u)
+        for x, y in zip(ra[:5], rb[:5], strict=True):
+            np.testing.assert_allclose(x, y, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(a.sT, b.sT, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("substeps", [1, 2])
+def test_simd_driver_equals_one_env_at_a_time(substeps, monkeypatch):
+    """Batches of >= SIMD_MIN_ENVS envs step through the vectorised driver: same numbers as N = 1 cores."""
+    monkeypatch.delenv("UAVTRACK_NO_NUMBA", raising=False)
+    from uavtrack_env import _numba
+
+    n = _numba.SIMD_MIN_ENVS + 5
+    base = preset_config("maneuver")
+    cfg = base.replace(task=base.task.replace(time_limit_s=3.0, rk4_substeps=substeps))
+    big = BatchCore(cfg, n, "numba")
+    assert big._step is _numba._step_all
+    ones = [BatchCore(cfg, 1, "numba") for _ in range(n)]
+    assert ones[0]._step is _numba._step_all_scalar
+    seeds = iter(range(50, 5000))
+    first = [next(seeds) for _ in range(n)]
+    big.reset_envs(range(n), first)
+    for c, sd in zip(ones, first, strict=True):
+        c.reset_envs([0], [sd])
+    rng = np.random.default_rng(4)
+    resets = 0
+    for t in range(80):
+        u = hard_actions(rng, n, t).astype(np.float64)
+        rb = big.step(u)
+        for i, c in enumerate(ones):
+            r1 = c.step(u[i : i + 1])
+            for x, y in zip(rb[:5], r1[:5], strict=True):
+                np.testing.assert_allclose(x[i], y[0], rtol=0, atol=1e-9)
+            np.testing.assert_allclose(big.sT[:, i], c.sT[:, 0], rtol=0, atol=1e-9)
+        done = np.flatnonzero(rb[4] > 0)
+        for i in done:
+            sd = next(seeds)
+            big.reset_envs([i], [sd])
+            ones[i].reset_envs([0], [sd])
+            resets += 1
+    assert resets >= 3

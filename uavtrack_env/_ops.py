@@ -17,6 +17,21 @@ def where(cond, a, b):
     return np.where(cond, a, b)
 
 
+def sin(x):
+    """``np.sin(x)`` (the compiled path uses a branch-free kernel SIMD can vectorise, see :mod:`._numba`)."""
+    return np.sin(x)
+
+
+def cos(x):
+    """``np.cos(x)`` (compiled: as :func:`sin`)."""
+    return np.cos(x)
+
+
+def tan(x):
+    """``np.tan(x)`` (compiled: ``sin / cos`` of one shared argument reduction)."""
+    return np.tan(x)
+
+
 def clip(x, lo, hi):
     """``x`` clipped to ``[lo, hi]`` elementwise (same values as ``np.clip``)."""
     return np.minimum(np.maximum(x, lo), hi)

@@ -19,6 +19,8 @@ elementwise physics kernels (``*_e`` in :mod:`dynamics`, :mod:`geometry`,
 :mod:`camera`, :mod:`task`); ``rows`` is an index array on the numpy back end (all envs
 at once, broadcasting) and one env index on the compiled back end
 (:mod:`uavtrack_env._numba` compiles these very functions and loops over the envs).
+The compiled back end splits the step into :func:`_advance_rows` (the RK4 frame, a SIMD
+loop over the envs) and :func:`_finish_rows` (sensing, reward, end code).
 The back end is numba when it is installed, numpy otherwise or with the environment
 variable ``UAVTRACK_NO_NUMBA=1``; both give the same numbers (to rounding).
 
@@ -93,16 +95,19 @@ def _raise_not_finite(actions):
 
 
 def _state(s, r):
-    """The component-first joint state of envs ``r``: a 12-tuple of ``s[k, r]``."""
+    """The component-first joint state of envs ``r``: a 12-tuple of ``s[k][r]``.
+
+    ``s`` is the (12, N) array, or (compiled SIMD loop) a tuple of its 12 rows.
+    """
     return (
-        s[0, r], s[1, r], s[2, r], s[3, r], s[4, r], s[5, r],
-        s[6, r], s[7, r], s[8, r], s[9, r], s[10, r], s[11, r],
+        s[0][r], s[1][r], s[2][r], s[3][r], s[4][r], s[5][r],
+        s[6][r], s[7][r], s[8][r], s[9][r], s[10][r], s[11][r],
     )  # fmt: skip
 
 
 def _store_state(s, r, x):
-    for k in range(12):
-        s[k, r] = x[k]
+    s[0][r], s[1][r], s[2][r], s[3][r], s[4][r], s[5][r] = x[0], x[1], x[2], x[3], x[4], x[5]
+    s[6][r], s[7][r], s[8][r], s[9][r], s[10][r], s[11][r] = x[6], x[7], x[8], x[9], x[10], x[11]
 
 
 def _mount(P):
@@ -174,24 +179,40 @@ def _sense_rows(r, ri, reset, s, fs, ints, buf, noise, obs, P):
 
 
 def _step_rows(r, ri, U, s, fs, ints, buf, noise, obs, P):
-    """Advance envs ``r`` one frame with the (finite) actions ``U[r]``; flag the next draws."""
-    u0 = clip(U[r, 0], -P[P_PHIMAX], P[P_PHIMAX])
-    u1 = clip(U[r, 1], -P[P_GDMAX], P[P_GDMAX])
-    fs[LA0, r] = u0
-    fs[LA1, r] = u1
-    ints[SEG, r] = ints[SEG, r] - 1
+    """Advance envs ``r`` one frame with the (finite) actions ``U[:, r]``; flag the next draws."""
+    _advance_rows(r, U, s, fs, ints, P, int(P[P_SUB]))
+    _finish_rows(r, ri, s, fs, ints, buf, noise, obs, P)
+
+
+def _advance_rows(r, U, s, fs, ints, P, substeps):
+    """First half of :func:`_step_rows`: clip the actions, integrate the truth over the frame.
+
+    ``U`` is component-first (2, N). Arrays are indexed ``a[k][r]``, so that the compiled
+    driver can pass tuples of rows instead and run this as one SIMD loop over the envs.
+    """
+    u0 = clip(U[0][r], -P[P_PHIMAX], P[P_PHIMAX])
+    u1 = clip(U[1][r], -P[P_GDMAX], P[P_GDMAX])
+    fs[LA0][r] = u0
+    fs[LA1][r] = u1
+    ints[SEG][r] = ints[SEG][r] - 1
     x = dynamics.integrate_frame_e(
-        _state(s, r), u0, u1, fs[W0, r], fs[W1, r],
-        P[P_DT], int(P[P_SUB]), P[P_ALPHA], P[P_G], P[P_GMAX], P[P_TAU],
+        _state(s, r), u0, u1, fs[W0][r], fs[W1][r],
+        P[P_DT], substeps, P[P_ALPHA], P[P_G], P[P_GMAX], P[P_TAU],
     )  # fmt: skip
     _store_state(s, r, x)
-    frame = ints[FRAME, r] + 1
-    ints[FRAME, r] = frame
+    ints[FRAME][r] = ints[FRAME][r] + 1
+
+
+def _finish_rows(r, ri, s, fs, ints, buf, noise, obs, P):
+    """Second half of :func:`_step_rows`: sensing, observation, end code and reward terms."""
+    frame = ints[FRAME, r]
+    u0 = fs[LA0, r]
+    u1 = fs[LA1, r]
     _sense_rows(r, ri, False, s, fs, ints, buf, noise, obs, P)
     visible = fs[VISIBLE, r] > 0.5
     lost = where(visible, 0, ints[LOST, r] + 1)
     ints[LOST, r] = lost
-    code = task.end_code_e(-x[PD], fs[RANGE, r], lost, frame, P[P_FLOOR], P[P_MINR], P[P_LOSTF], P[P_MAXF])
+    code = task.end_code_e(-s[PD, r], fs[RANGE, r], lost, frame, P[P_FLOOR], P[P_MINR], P[P_LOSTF], P[P_MAXF])
     track, effort, end = task.reward_terms_e(
         visible, fs[CERR, r], u0, u1, code, P[P_WVIEW], P[P_WCF], P[P_WEFF],
         P[P_PCRASH], P[P_POVER], P[P_PLOST], P[P_PHIMAX], P[P_GDMAX],
@@ -213,7 +234,7 @@ class _NumpyKernels:
     def step_all(U, s, fs, ints, buf, noise, obs, P):
         if not np.all(np.isfinite(U)):
             return -1
-        _step_rows(slice(None), np.arange(s.shape[1]), U, s, fs, ints, buf, noise, obs, P)
+        _step_rows(slice(None), np.arange(s.shape[1]), U.T, s, fs, ints, buf, noise, obs, P)
         return int(np.count_nonzero(ints[NEED]))
 
     @staticmethod
@@ -404,7 +425,8 @@ class BatchCore:
         """The step driver for this batch size and the argument tuple (no per-step lookups)."""
         step_for = getattr(self._kern, "step_for", None)
         self._step = step_for(self.n) if step_for is not None else self._kern.step_all
-        self._argt = self._args()
+        bind = getattr(self._kern, "bind", None)
+        self._argt = bind(self._args()) if bind is not None else self._args()
 
     @property
     def g(self):
@@ -485,6 +507,9 @@ class BatchCore:
         moves). Results are left in :attr:`obs`, :attr:`fs` and :attr:`ints`.
         """
         need = self._step(actions, *self._argt)
+        if need == -2:
+            # an angle beyond the compiled sin/cos range (_numba.ANGLE_LIMIT): the numpy step
+            need = _NumpyKernels.step_all(actions, *self._args())
         if need < 0:
             _raise_not_finite(actions)
         if need:

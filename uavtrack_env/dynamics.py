@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._ops import clip, stack_last, where
+from ._ops import clip, cos, sin, stack_last, tan, where
 
 PN, PE, PD, CHI, GAMMA, PHI, VG, TN, TE, TD, TH, TV = range(12)
 N_STATE = 12
@@ -39,13 +39,13 @@ def uav_rates_e(x, phi_c, gamma_dot, alpha_phi, g, gamma_max):
     or arrays of one shape (numpy path).
     """
     chi, gamma, phi, V = x[CHI], x[GAMMA], x[PHI], x[VG]
-    cg = np.cos(gamma)
+    cg = cos(gamma)
     at_limit = ((gamma >= gamma_max) & (gamma_dot > 0)) | ((gamma <= -gamma_max) & (gamma_dot < 0))
     return (
-        V * np.cos(chi) * cg,  # (3)
-        V * np.sin(chi) * cg,  # (4)
-        -V * np.sin(gamma),  # (5)
-        g / V * np.tan(phi),  # (6), ERRATA 3
+        V * cos(chi) * cg,  # (3)
+        V * sin(chi) * cg,  # (4)
+        -V * sin(gamma),  # (5)
+        g / V * tan(phi),  # (6), ERRATA 3
         where(at_limit, 0.0, gamma_dot),  # ERRATA 5: gamma_dot applied directly
         alpha_phi * (phi_c - phi),  # (9)
         0.0,  # ERRATA 4
@@ -78,7 +78,7 @@ def uav_rates(x, phi_c, gamma_dot, alpha_phi, g, gamma_max=np.inf):
 
 def target_rates_e(h, v, omega, v_c, tau_speed):
     """Ground-target unicycle rates, elementwise: (t_n', t_e', t_d', h', v') (see :func:`target_rates`)."""
-    return (v * np.cos(h), v * np.sin(h), 0.0, omega, (v_c - v) / tau_speed)
+    return (v * cos(h), v * sin(h), 0.0, omega, (v_c - v) / tau_speed)
 
 
 def target_rates(y, omega, v_c, tau_speed):
@@ -170,8 +170,10 @@ def rk4_step(s, u, w, dt, alpha_phi, g, gamma_max, tau_speed):
 def integrate_frame_e(s, u0, u1, w0, w1, frame_dt, substeps, alpha_phi, g, gamma_max, tau_speed):
     """:func:`integrate_frame` on a component-first 12-tuple (elementwise)."""
     h = frame_dt / substeps
-    for _ in range(substeps):
-        s = rk4_step_e(s, u0, u1, w0, w1, h, alpha_phi, g, gamma_max, tau_speed)
+    s = rk4_step_e(s, u0, u1, w0, w1, h, alpha_phi, g, gamma_max, tau_speed)
+    if substeps > 1:  # (no loop at substeps = 1: the compiled driver runs that case as SIMD)
+        for _ in range(1, substeps):
+            s = rk4_step_e(s, u0, u1, w0, w1, h, alpha_phi, g, gamma_max, tau_speed)
     return s
 
 

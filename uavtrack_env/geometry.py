@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._ops import stack_last
+from ._ops import cos, sin, stack_last
 from .dynamics import CHI, PD, PE, PN, TD, TE, TH, TN, TV, VG
 
 
@@ -22,7 +22,7 @@ def relative_v1_e(s):
     dn = s[TN] - s[PN]
     de = s[TE] - s[PE]
     dd = s[TD] - s[PD]
-    c, sn = np.cos(s[CHI]), np.sin(s[CHI])
+    c, sn = cos(s[CHI]), sin(s[CHI])
     return c * dn + sn * de, -sn * dn + c * de, dd
 
 
