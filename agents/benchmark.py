@@ -32,7 +32,7 @@ import os
 import time
 import warnings
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -75,6 +75,23 @@ class BenchmarkOptions:
     (env id, policy) jobs in that many processes (same results; each process pays its
     own imports and numba compilation, so it helps only for many long jobs).
     """
+
+    HELP: ClassVar[dict[str, str]] = {
+        "policies": "baseline names (gl_range, gl_sliding) and agent folders, optionally label=path",
+        "env_ids": "env ids to run on",
+        "episodes": "episodes per (policy, env id); episode i uses seed seed_base + i",
+        "seed_base": "seed of episode 0 (the default is the held-out benchmark seeds)",
+        "batch": "episodes run at once through the vector env",
+        "out": "output folder; None: runs/benchmark/<time>",
+        "plots": "write box plots, pixel error over time and trajectories",
+        "progress_bar": "show a progress bar",
+        "backend": "auto | vector | single",
+        "n_boot": "bootstrap resamples for the 95 %% confidence intervals",
+        "n_perm": "sign flips for the paired tests",
+        "traj_episode": "episode whose trajectories are plotted",
+        "workers": "processes over (env id, policy) jobs",
+        "env_kwargs": "env overrides for every env id",
+    }
 
     policies: list[str] = field(default_factory=list)
     env_ids: list[str] = field(default_factory=list)

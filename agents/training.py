@@ -31,7 +31,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from importlib import metadata
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import yaml
@@ -54,6 +54,25 @@ class TrainOptions:
     ``timesteps`` is the total budget of the run: a resumed run trains until the
     model's timestep count reaches it. ``None`` takes ``n_timesteps`` from the yaml.
     """
+
+    HELP: ClassVar[dict[str, str]] = {
+        "env_id": "registered env id to train on",
+        "algo": "algorithm (hyper-parameters from agents/hyperparams/<algo>.yml)",
+        "timesteps": "total timesteps of the run; None: the yaml's n_timesteps",
+        "n_envs": "parallel training envs; None: the yaml's n_envs",
+        "seed": "run seed in [0, 1000): training envs use seed..seed+n_envs-1",
+        "out": "run folder; None: runs/<env>-<algo>-s<seed>-<time>",
+        "resume": "checkpoint folder to resume from (model + normalisation stats)",
+        "eval_episodes": "episodes per periodic evaluation (keeps the best model); 0: none",
+        "eval_freq": "timesteps between periodic evaluations",
+        "checkpoint_freq": "timesteps between checkpoints; 0: none",
+        "bench_episodes": "episodes of the final benchmark against both baselines; 0: skip",
+        "vec_env": "auto | fast (native vector env) | dummy | subproc",
+        "progress_bar": "show a progress bar",
+        "hyperparams": "a yaml file to read instead of agents/hyperparams/<algo>.yml",
+        "verbose": "SB3 verbosity",
+        "env_kwargs": "env overrides for training, on top of the yaml's env_kwargs",
+    }
 
     env_id: str = "UAVTrack-v0"
     algo: str = "ppo"

@@ -130,3 +130,17 @@ def test_corrupt_files_name_the_path(saved, tmp_path):
         z.writestr("hello.txt", "hi")
     with pytest.raises(ValueError, match="model.zip"):
         load_agent(folder)
+
+
+def test_cli_help_describes_every_option():
+    import dataclasses
+
+    from agents.benchmark import BenchmarkOptions
+    from agents.cli import build_parser
+    from agents.training import TrainOptions
+
+    for cls in (TrainOptions, BenchmarkOptions):
+        text = build_parser(cls, "x").format_help()  # raises on a bad %-format in a help string
+        for f in dataclasses.fields(cls):
+            assert f.name in cls.HELP, f"{cls.__name__}.{f.name} has no help text"
+            assert "--" + f.name.replace("_", "-") in text
