@@ -173,6 +173,22 @@ for _fn in _JITABLE:
     register_jitable(_fn)
 
 
+@register_jitable(inline="always")
+def _batch_status(U, s):
+    """0: the batch may step; -1: a NaN/inf action; -2: an angle (chi, gamma, phi or the
+    target heading) beyond :data:`ANGLE_LIMIT` or NaN. Nothing moves in either error case."""
+    big = 0.0
+    for i in range(s.shape[1]):
+        if not (np.isfinite(U[i, 0]) and np.isfinite(U[i, 1])):
+            return -1
+        a = max(
+            max(abs(s[dynamics.CHI, i]), abs(s[dynamics.GAMMA, i])),
+            max(abs(s[dynamics.PHI, i]), abs(s[dynamics.TH, i])),
+        )
+        big = max(big, a)
+    return 0 if big <= ANGLE_LIMIT else -2
+
+
 def _source_hash():
     h = hashlib.sha256()
     for m in (*_MODULES, __import__(__name__, fromlist=["_"])):
@@ -186,8 +202,7 @@ def _drivers(stamp):
     NEED = core.NEED
     _step_rows, _sense_rows, _view_rows = core._step_rows, core._sense_rows, core._view_rows
     _advance_rows, _finish_rows = core._advance_rows, core._finish_rows
-    CHI, GAMMA, PHI, TH, P_SUB = dynamics.CHI, dynamics.GAMMA, dynamics.PHI, dynamics.TH, core.P_SUB
-    LIM = ANGLE_LIMIT
+    P_SUB = core.P_SUB
 
     @numba.njit(cache=True, error_model="numpy")
     def step_all(U, s, fs, ints, buf, noise, obs, P, s_rows, fs_rows, ints_rows, U_rows):
@@ -195,21 +210,15 @@ def _drivers(stamp):
         # ``*_rows``: tuples of the rows of s, fs, ints and of a (2, N) scratch for the actions,
         # separate arrays to LLVM, so that the integration loop vectorises (SIMD over the envs)
         n = s.shape[1]
-        bad = False
-        big = 0.0
+        status = _batch_status(U, s)
+        if status != 0:
+            return status + 0 * stamp
         ua, ub = U_rows
         for i in range(n):
-            a0, a1 = U[i, 0], U[i, 1]
-            bad |= not (np.isfinite(a0) and np.isfinite(a1))
-            ua[i] = a0
-            ub[i] = a1
-            a = max(max(abs(s[CHI, i]), abs(s[GAMMA, i])), max(abs(s[PHI, i]), abs(s[TH, i])))
-            big = max(big, a)
-        if bad:
-            return -1 - 0 * stamp
-        if not big <= LIM:
-            return -2
+            ua[i] = U[i, 0]
+            ub[i] = U[i, 1]
         sub = int(P[P_SUB])
+        # the literal 1 lets LLVM drop the substep loop, which the vectoriser needs
         if sub == 1:
             for i in range(n):
                 _advance_rows(i, U_rows, s_rows, fs_rows, ints_rows, P, 1)
@@ -226,14 +235,9 @@ def _drivers(stamp):
     def step_all_scalar(U, s, fs, ints, buf, noise, obs, P):
         # small batches: one env at a time (fewer arguments to unbox per call); same numbers
         n = s.shape[1]
-        big = 0.0
-        for i in range(n):
-            if not (np.isfinite(U[i, 0]) and np.isfinite(U[i, 1])):
-                return -1 - 0 * stamp
-            a = max(max(abs(s[CHI, i]), abs(s[GAMMA, i])), max(abs(s[PHI, i]), abs(s[TH, i])))
-            big = max(big, a)
-        if not big <= LIM:
-            return -2
+        status = _batch_status(U, s)
+        if status != 0:
+            return status + 0 * stamp
         UT = U.T
         need = 0
         for i in range(n):
@@ -244,14 +248,9 @@ def _drivers(stamp):
     @numba.njit(cache=True, parallel=True, error_model="numpy")
     def step_all_parallel(U, s, fs, ints, buf, noise, obs, P, s_rows, fs_rows, ints_rows, U_rows):
         n = s.shape[1]
-        big = 0.0
-        for i in range(n):
-            if not (np.isfinite(U[i, 0]) and np.isfinite(U[i, 1])):
-                return -1 - 0 * stamp
-            a = max(max(abs(s[CHI, i]), abs(s[GAMMA, i])), max(abs(s[PHI, i]), abs(s[TH, i])))
-            big = max(big, a)
-        if not big <= LIM:
-            return -2
+        status = _batch_status(U, s)
+        if status != 0:
+            return status + 0 * stamp
         UT = U.T
         need = 0
         for i in numba.prange(n):
