@@ -122,7 +122,7 @@ class BacksteppingPolicy(GuidancePolicy):
             substeps=ekf_substeps,
         )
         self.ekf = RangeEKF(1, **self._ekf_kwargs)  # validates the options now
-        self._u_prev = None
+        self._u_prev = None  # observed (phi, gamma) of the last call (n, 2)
         self._rho_oracle = None
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True, *, rho=None):
@@ -147,11 +147,9 @@ class BacksteppingPolicy(GuidancePolicy):
 
     def _command(self, obs, starts, eta_m, xi_m):
         n = obs.shape[0]
-        if self.ekf.n != n or self._u_prev is None:
+        if self.ekf.n != n:  # a new batch size: every row starts (GuidancePolicy.predict), so reset() sets all rows
             self.ekf = RangeEKF(n, **self._ekf_kwargs)
-            self._u_prev = np.zeros((n, 2))
-            starts = np.ones(n, dtype=bool)
-        u = obs[:, [OBS_PHI, OBS_GAMMA]]
+        u = obs[:, [OBS_PHI, OBS_GAMMA]]  # a copy (fancy indexing)
         z = np.stack([eta_m, xi_m], axis=-1)
         detected = obs[:, OBS_DETECTED] > 0.5
         run = ~starts
@@ -160,7 +158,7 @@ class BacksteppingPolicy(GuidancePolicy):
             self.ekf.update(z, detected & run)  # discrete: only with a fresh detection
         if starts.any():
             self.ekf.reset(z[starts], np.flatnonzero(starts))
-        self._u_prev = u.copy()
+        self._u_prev = u
         eta = np.where(detected, eta_m, self.ekf.x[:, 1])
         xi = np.where(detected, xi_m, self.ekf.x[:, 2])
         rho = self.ekf.x[:, 0] if self._rho_oracle is None else np.broadcast_to(self._rho_oracle, (n,))

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from uavtrack_env.dynamics import wrap_angle
 from uavtrack_env.geometry import bearing_model_rates, rho_model_rate
 from uavtrack_env.params import CameraParams, G
 
@@ -108,11 +109,6 @@ def jacobian(x, u):
     A[..., 2, 1] = -rho * cg * se * sx
     A[..., 2, 2] = rho * closing
     return A
-
-
-def wrap(a):
-    """Wrap angles to [-pi, pi)."""
-    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
 
 
 class RangeEKF:
@@ -245,7 +241,7 @@ class RangeEKF:
         """ERRATA safeguards: clip rho_hat, cap var(rho_hat), keep P symmetric; wrap eta_hat."""
         lo, hi = self.rho_bounds
         np.clip(self.x[:, 0], lo, hi, out=self.x[:, 0])
-        self.x[:, 1] = wrap(self.x[:, 1])
+        self.x[:, 1] = wrap_angle(self.x[:, 1])
         P = 0.5 * (self.P + np.swapaxes(self.P, -1, -2))  # P = (P + P^T) / 2
         over = P[:, 0, 0] > self.var_rho_max
         if over.any():
@@ -275,11 +271,12 @@ class RangeEKF:
         u0 = np.broadcast_to(np.asarray(u0, dtype=float), (self.n, 2))
         u1 = u0 if u1 is None else np.broadcast_to(np.asarray(u1, dtype=float), (self.n, 2))
         h = dt / self.substeps
+        du = u1 - u0
         x, P = self.x, self.P
         for i in range(self.substeps):
-            ua = u0 + (u1 - u0) * (i / self.substeps)
-            um = u0 + (u1 - u0) * ((i + 0.5) / self.substeps)
-            ub = u0 + (u1 - u0) * ((i + 1.0) / self.substeps)
+            ua = u0 + du * (i / self.substeps)
+            um = u0 + du * ((i + 0.5) / self.substeps)
+            ub = u0 + du * ((i + 1.0) / self.substeps)
             k1x, k1P = self._rates(x, P, ua)
             k2x, k2P = self._rates(x + 0.5 * h * k1x, P + 0.5 * h * k1P, um)
             k3x, k3P = self._rates(x + 0.5 * h * k2x, P + 0.5 * h * k2P, um)
@@ -303,7 +300,7 @@ class RangeEKF:
             return
         x, P = self.x[mask], self.P[mask]
         y = z[mask] - x[:, 1:]  # y = z - h(x-), h(x) = C x = (eta, xi)
-        y[:, 0] = wrap(y[:, 0])
+        y[:, 0] = wrap_angle(y[:, 0])
         PCt = P[:, :, 1:]  # P C^T (n, 3, 2)
         S = PCt[:, 1:, :] + self.R  # S = C P C^T + R (n, 2, 2)
         K = np.linalg.solve(S, np.swapaxes(PCt, -1, -2))  # K^T = S^-1 C P  (S, P symmetric)

@@ -200,13 +200,15 @@ def observability_series(log):
 
 
 # ---------------------------------------------------------------------------- figures
-def _fig(plt, *args, **kw):
-    fig, ax = plt.subplots(*args, **kw)
-    return fig, ax
+def _save(plt, fig, path):
+    """Lay out, write (80 dpi) and close a figure."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
 
 
 def plot_topdown(plt, log, title, path):
-    fig, ax = _fig(plt, figsize=(5, 4.5))
+    fig, ax = plt.subplots(figsize=(5, 4.5))
     ax.plot(log["uav"][:, 1], log["uav"][:, 0], "b-", label="UAV")
     ax.plot(log["target"][:, 1], log["target"][:, 0], "r--", label="target")
     ax.plot(log["uav"][0, 1], log["uav"][0, 0], "bo", ms=4)
@@ -217,13 +219,11 @@ def plot_topdown(plt, log, title, path):
     ax.set_title(f"{title}: top-down view ({log['end_reason']} at {log['t'][-1]:.1f} s)", fontsize=9)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
+    _save(plt, fig, path)
 
 
 def plot_inputs(plt, log, title, path):
-    fig, ax = _fig(plt, 2, 1, figsize=(6, 4.5), sharex=True)
+    fig, ax = plt.subplots(2, 1, figsize=(6, 4.5), sharex=True)
     t = log["t"]
     ax[0].plot(t, np.degrees(log["action"][:, 0]), "b-", label=r"$\phi^c$ (command)")
     ax[0].plot(t, np.degrees(log["att"][:, 0]), "c--", label=r"$\phi$")
@@ -237,13 +237,11 @@ def plot_inputs(plt, log, title, path):
     for a in ax:
         a.grid(alpha=0.3)
     ax[0].set_title(f"{title}: control inputs", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
+    _save(plt, fig, path)
 
 
 def plot_camera(plt, log, title, path, M):
-    fig, ax = _fig(plt, 1, 2, figsize=(9, 4))
+    fig, ax = plt.subplots(1, 2, figsize=(9, 4))
     px = log["px_true"]
     h = 0.5 * M
     ax[0].plot([-h, h, h, -h, -h], [-h, -h, h, h, -h], "k-", lw=0.8)
@@ -268,13 +266,11 @@ def plot_camera(plt, log, title, path, M):
     ax[1].legend(fontsize=8)
     ax[1].grid(alpha=0.3)
     ax[1].set_title("(b) pixel coordinates (noise-free)", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
+    _save(plt, fig, path)
 
 
 def plot_range(plt, log, passive, at_rest, path):
-    fig, ax = _fig(plt, 2, 1, figsize=(6, 5), sharex=False)
+    fig, ax = plt.subplots(2, 1, figsize=(6, 5), sharex=False)
     t = log["t"]
     ax[0].plot(t, log["range"], "b-", label="true range")
     ax[0].plot(t, log["range_hat"], "r--", label=r"EKF $\hat r = V_g / \hat\rho$")
@@ -298,13 +294,11 @@ def plot_range(plt, log, passive, at_rest, path):
     ax[1].legend(fontsize=8)
     for a in ax:
         a.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
+    _save(plt, fig, path)
 
 
 def plot_observability(plt, logs, obs_series, path):
-    fig, ax = _fig(plt, 3, 1, figsize=(6.5, 7), sharex=True)
+    fig, ax = plt.subplots(3, 1, figsize=(6.5, 7), sharex=True)
     colors = {"GL_range": "r", "GL_sliding": "g", "GL_range, target at rest": "b"}
     for name, log in logs.items():
         s, c, t = obs_series[name], colors[name], log["t"]
@@ -324,9 +318,7 @@ def plot_observability(plt, logs, obs_series, path):
     ax[0].set_title(
         "Observability of the range along the paper-scenario runs (EKF's stationary-target model)", fontsize=9
     )
-    fig.tight_layout()
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
+    _save(plt, fig, path)
 
 
 def main(argv=None):

@@ -84,16 +84,19 @@ class SlidingModePolicy(GuidancePolicy):
     """
 
     name = "gl_sliding"
+    _GAIN_NAMES = ("rho_max", "B_phi", "B_gamma", "delta_eta", "delta_gamma")
 
     def __init__(self, env, rho_max=0.3, B_phi=0.1, B_gamma=0.1, delta_eta=0.1, delta_gamma=0.1):
         super().__init__(env)
-        gains = dict(rho_max=rho_max, B_phi=B_phi, B_gamma=B_gamma, delta_eta=delta_eta, delta_gamma=delta_gamma)
-        for name, v in gains.items():
+        for name, v in zip(self._GAIN_NAMES, (rho_max, B_phi, B_gamma, delta_eta, delta_gamma), strict=True):
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"SlidingModePolicy.{name} = {v!r} must be finite and > 0")
-        self.gains = {k: float(v) for k, v in gains.items()}
-        self.rho_max, self.B_phi, self.B_gamma = self.gains["rho_max"], self.gains["B_phi"], self.gains["B_gamma"]
-        self.delta_eta, self.delta_gamma = self.gains["delta_eta"], self.gains["delta_gamma"]
+            setattr(self, name, float(v))
+
+    @property
+    def gains(self):
+        """The gain attributes as keyword arguments of :func:`sliding_mode_command`."""
+        return {name: getattr(self, name) for name in self._GAIN_NAMES}
 
     def _command(self, obs, starts, eta, xi):
         phi_c, gamma_dot = sliding_mode_command(eta, xi, obs[:, OBS_GAMMA], self.k.V_g, self.k.g, **self.gains)

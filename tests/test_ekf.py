@@ -27,7 +27,7 @@ def test_jacobian_matches_central_differences():
     A = jacobian(x, u)
     fd = np.empty_like(A)
     for j in range(3):
-        h = 1e-6 * max(1.0, 1.0)
+        h = 1e-6
         dx = np.zeros(3)
         dx[j] = h
         fd[:, :, j] = (model_rates(x + dx, u, V_G, G) - model_rates(x - dx, u, V_G, G)) / (2 * h)
