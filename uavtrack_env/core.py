@@ -61,26 +61,21 @@ N_P = P_MNT + 9
 TRUTH_KEYS = {"range": RANGE, "eta": ETA, "xi": XI, "rho": RHO, "eps_x": EPS_X, "eps_y": EPS_Y, "centre_error": CERR}
 
 
-def validate_actions(actions, n, low, high):
-    """Check shape (n, 2) and finiteness; return the actions clipped to [low, high].
+def _as_actions(actions, n, single=False):
+    """The actions as a C-contiguous float64 array (n, 2), or ValueError on a wrong type or shape.
 
-    Raises ValueError on a wrong shape or a NaN/inf entry. Finite values outside the
-    bounds are clipped (Gymnasium Box convention, as ``ClipAction`` does).
+    ``single``: ``actions`` is one env's action, shape (2,) (returned as (1, 2)). NaN/inf are
+    rejected, and finite values clipped to the bounds (Gymnasium Box convention, as
+    ``ClipAction`` does), by the step itself.
     """
-    a = _as_actions(actions, n)
-    if not np.all(np.isfinite(a)):
-        _raise_not_finite(actions)
-    return np.clip(a, low, high)
-
-
-def _as_actions(actions, n):
     try:
         a = np.ascontiguousarray(actions, dtype=np.float64)
     except (TypeError, ValueError):
         raise ValueError(f"action must be finite numbers (phi_c, gamma_dot), got {actions!r}") from None
-    if a.shape != (n, 2):
-        raise ValueError(f"action must have shape {(n, 2) if n > 1 else (2,)}, got {np.shape(actions)}")
-    return a
+    want = (2,) if single else (n, 2)
+    if a.shape != want:
+        raise ValueError(f"action must have shape {want}, got {np.shape(actions)}")
+    return a.reshape(1, 2) if single else a
 
 
 def _raise_not_finite(actions):

@@ -181,14 +181,8 @@ class UAVTrackEnv(gym.Env):
     def step(self, action):
         if self._needs_reset:
             raise RuntimeError("call reset() before step() (and after an episode ends)")
-        try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(f"action must be 2 finite numbers (phi_c, gamma_dot), got {action!r}") from None
-        if a.shape != (2,):
-            raise ValueError(f"action must have shape (2,), got {a.shape}")
         core = self.core
-        core.advance(a.reshape(1, 2))  # validates (NaN/inf raise), clips, steps
+        core.advance(_core._as_actions(action, 1, single=True))  # the step rejects NaN/inf and clips
         info = self._info(True)
         code = int(core.intsT[_core.CODE, 0])
         terminated = code > 0 and code != task.TIME_LIMIT
