@@ -530,25 +530,10 @@ class BatchCore:
         return self.obs, self.fsT[REWARD].copy(), terminated, truncated, code, terms
 
     # ------------------------------------------------------------------ truth
-    def truth(self, i):
-        """Ground truth of env ``i`` as the documented ``info`` dict (copies)."""
-        s = self.s[i]
-        f = self.fs[i].tolist()
-        return {
-            "uav_ned": s[0:3].copy(),
-            "uav_attitude": np.array((s[PHI], s[GAMMA], s[CHI])),
-            "target_ned": s[7:10].copy(),
-            "range": f[RANGE],
-            "rho": f[RHO],
-            "eta": f[ETA],
-            "xi": f[XI],
-            "pixel_true": np.array((f[EPS_X], f[EPS_Y])),
-            "visible": f[VISIBLE] > 0.5,
-            "time": float(self.ints[i, FRAME] * self.dt),
-        }
-
     def truth_batch(self):
-        """Ground truth of every env as a dict of arrays with a leading env axis (copies)."""
+        """Ground truth of every env as a dict of arrays with a leading env axis (copies): the
+        keys of the single env's ``info`` (:meth:`UAVTrackEnv._info` builds the same for N = 1
+        without the batch copies; the vector-env tests check that the two agree)."""
         s, f = self.sT, self.fsT
         return {
             "uav_ned": s[0:3].T.copy(),
@@ -561,4 +546,10 @@ class BatchCore:
             "pixel_true": f[[EPS_X, EPS_Y]].T.copy(),
             "visible": f[VISIBLE] > 0.5,
             "time": self.intsT[FRAME] * self.dt,
+            "detected": self.obsT[2] > 0.5,
         }
+
+    def reward_terms_batch(self):
+        """The last step's reward terms of every env, as arrays (copies)."""
+        f = self.fsT
+        return {"track": f[T_TRACK].copy(), "effort": f[T_EFFORT].copy(), "end": f[T_END].copy()}

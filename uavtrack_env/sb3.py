@@ -117,14 +117,13 @@ class UAVTrackSB3VecEnv(VecEnv):
         """Per-env info dicts (the single env's keys)."""
         c = self.core
         batch = c.truth_batch()
-        batch["detected"] = c.obsT[2] > 0.5
         rows = range(self.num_envs) if rows is None else rows
         cols = {k: (v.tolist() if v.ndim == 1 else list(v)) for k, v in batch.items()}
         out = [{k: v[i] for k, v in cols.items()} for i in rows]
         if stepped:
-            tr, ef, en = (c.fsT[k].tolist() for k in (_core.T_TRACK, _core.T_EFFORT, _core.T_END))
+            terms = {k: v.tolist() for k, v in c.reward_terms_batch().items()}
             for d, i in zip(out, rows, strict=True):
-                d["reward_terms"] = {"track": tr[i], "effort": ef[i], "end": en[i]}
+                d["reward_terms"] = {k: v[i] for k, v in terms.items()}
         return out
 
     # ------------------------------------------------------------------ VecEnv plumbing

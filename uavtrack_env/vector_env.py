@@ -193,17 +193,15 @@ class UAVTrackVectorEnv(VectorEnv):
         full = mask is None
         mask = np.ones(n, dtype=bool) if full else mask
         info = c.truth_batch()
-        info["detected"] = c.obsT[2] > 0.5
         out = {}
         for k, v in info.items():
             if not full:
                 v = np.where(mask.reshape((n,) + (1,) * (v.ndim - 1)), v, np.zeros_like(v))
             out[k], out["_" + k] = v, mask.copy()
         if stepped:
-            f = c.fsT
             terms = {}
-            for k, col in (("track", _core.T_TRACK), ("effort", _core.T_EFFORT), ("end", _core.T_END)):
-                terms[k] = f[col].copy() if full else np.where(mask, f[col], 0.0)
+            for k, v in c.reward_terms_batch().items():
+                terms[k] = v if full else np.where(mask, v, 0.0)
                 terms["_" + k] = mask.copy()
             out["reward_terms"], out["_reward_terms"] = terms, mask.copy()
             if done is not None and done.any():
