@@ -233,12 +233,12 @@ class _VectorBatch:
     def reset(self, seeds):
         obs, info = self.env.reset(seed=[int(s) for s in seeds])
         self.obs = np.array(obs)
-        return self.obs.copy(), _vector_truth(info, self.n)
+        return self.obs.copy(), _vector_truth(info)
 
     def step(self, actions, active):
         obs, rew, term, trunc, info = self.env.step(np.asarray(actions, dtype=np.float32))
         done = np.asarray(term) | np.asarray(trunc)
-        truth = _vector_truth(info, self.n)
+        truth = _vector_truth(info)
         reasons = [""] * self.n
         er = info.get("end_reason")
         if er is not None:
@@ -246,7 +246,7 @@ class _VectorBatch:
             for i in np.flatnonzero(mask & done):
                 reasons[i] = str(er[i])
         if self.same_step and np.any(done) and "final_info" in info:
-            fin = _vector_truth(info["final_info"], self.n)
+            fin = _vector_truth(info["final_info"])
             for k in truth:
                 truth[k][done] = fin[k][done]
             if "final_obs" in info:
@@ -267,7 +267,7 @@ def _stack_truth(infos) -> dict[str, np.ndarray]:
     return {k: np.array([info[k] for info in infos]) for k in _TRUTH_KEYS}
 
 
-def _vector_truth(info, n) -> dict[str, np.ndarray]:
+def _vector_truth(info) -> dict[str, np.ndarray]:
     out = {}
     for k in _TRUTH_KEYS:
         if k not in info:
@@ -329,7 +329,7 @@ def _run_chunk(target, env_id, seeds, first, env_kwargs, backend, traj_episodes,
     n = len(seeds)
     envs = make_batch(env_id, n, env_kwargs, backend)
     try:
-        cfg = _env_config(env_id, env_kwargs)
+        cfg = envs.unwrapped.config
         policy = make_policy(target, cfg, cache)
         low = np.array([-cfg.aircraft.phi_max, -cfg.aircraft.gamma_dot_max])
         high = -low
@@ -342,9 +342,10 @@ def _run_chunk(target, env_id, seeds, first, env_kwargs, backend, traj_episodes,
         ret, effort, in_view = np.zeros(n), np.zeros(n), np.zeros(n, np.int64)
         sq_px = np.zeros(n)
         rerr_sq, rerr_n, rerr_last = np.zeros(n), np.zeros(n, np.int64), np.full(n, np.nan)
-        px_series = [[] for _ in range(n)]
-        want = {i for i in range(n) if first + i in set(traj_episodes)}
-        traj = {i: {"uav": [truth["uav_ned"][i].copy()], "target": [truth["target_ned"][i].copy()]} for i in want}
+        # per frame, for every row: the pixel error (NaN out of view) and the positions of the rows in traj_episodes;
+        # a row is active for its first steps[i] frames, so its series is the first steps[i] entries
+        tw = np.array([i for i in range(n) if first + i in set(traj_episodes)], dtype=np.int64)
+        px_hist, uav_hist, tgt_hist = [], [truth["uav_ned"][tw]], [truth["target_ned"][tw]]
         reasons = [""] * n
         while active.any():
             action, state = policy.predict(obs, state=state, episode_start=episode_start, deterministic=True)
@@ -366,21 +367,21 @@ def _run_chunk(target, env_id, seeds, first, env_kwargs, backend, traj_episodes,
             vis = truth["visible"].astype(bool)
             e = np.hypot(truth["pixel_true"][:, 0], truth["pixel_true"][:, 1])
             u = a / high
+            seen = active & vis
             ret += np.where(active, rew, 0.0)
             effort += np.where(active, 0.5 * (u[:, 0] ** 2 + u[:, 1] ** 2), 0.0)
-            in_view += active & vis
-            sq_px += np.where(active & vis, e**2, 0.0)
+            in_view += seen
+            sq_px += np.where(seen, e**2, 0.0)
             steps += active
-            for i in np.flatnonzero(active):
-                px_series[i].append(float(e[i]) if vis[i] else np.nan)
-                if i in traj:
-                    traj[i]["uav"].append(truth["uav_ned"][i].copy())
-                    traj[i]["target"].append(truth["target_ned"][i].copy())
+            px_hist.append(np.where(vis, e, np.nan))
+            if tw.size:
+                uav_hist.append(truth["uav_ned"][tw])
+                tgt_hist.append(truth["target_ned"][tw])
             done = active & (np.asarray(term) | np.asarray(trunc))
             for i in np.flatnonzero(done):
                 reasons[i] = why[i] or ("time_limit" if trunc[i] else "terminated")
-                if progress is not None:
-                    progress.update(1)
+            if progress is not None and done.any():
+                progress.update(int(done.sum()))
             active &= ~done
         out = []
         for i in range(n):
@@ -399,7 +400,13 @@ def _run_chunk(target, env_id, seeds, first, env_kwargs, backend, traj_episodes,
                     "end_reason": reasons[i],
                 }
             )
-        trajs = {first + i: {k: np.array(v) for k, v in traj[i].items()} for i in traj}
+        px = np.array(px_hist)  # (frames, n)
+        px_series = [px[: steps[i], i].tolist() for i in range(n)]
+        uav, tgt = np.array(uav_hist), np.array(tgt_hist)  # (frames + 1, len(tw), 3)
+        trajs = {
+            first + int(i): {"uav": uav[: steps[i] + 1, j].copy(), "target": tgt[: steps[i] + 1, j].copy()}
+            for j, i in enumerate(tw)
+        }
         return out, px_series, trajs
     finally:
         envs.close()
@@ -518,6 +525,13 @@ def make_plots(out: str, episodes: dict, series: dict, traj_episode: int) -> lis
     import matplotlib.pyplot as plt
 
     paths = []
+
+    def save(fig, name):
+        fig.tight_layout()
+        paths.append(os.path.join(out, name))
+        fig.savefig(paths[-1], dpi=90)
+        plt.close(fig)
+
     for env_id, per_policy in episodes.items():
         names = list(per_policy)
         tag = env_id.replace("/", "_")
@@ -533,10 +547,7 @@ def make_plots(out: str, episodes: dict, series: dict, traj_episode: int) -> lis
             ax.set_title(LABELS[m])
             ax.grid(alpha=0.3)
         fig.suptitle(f"{env_id}: per-episode metrics ({len(per_policy[names[0]])} episodes)")
-        fig.tight_layout()
-        paths.append(os.path.join(out, f"box_{tag}.png"))
-        fig.savefig(paths[-1], dpi=90)
-        plt.close(fig)
+        save(fig, f"box_{tag}.png")
 
         fig, axes = plt.subplots(1, 2, figsize=(14, 5))
         for p in names:
@@ -562,10 +573,7 @@ def make_plots(out: str, episodes: dict, series: dict, traj_episode: int) -> lis
             ax.set_ylabel("|pixel error| [px]")
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8)
-        fig.tight_layout()
-        paths.append(os.path.join(out, f"pixel_error_{tag}.png"))
-        fig.savefig(paths[-1], dpi=90)
-        plt.close(fig)
+        save(fig, f"pixel_error_{tag}.png")
 
         fig, ax = plt.subplots(figsize=(8, 8))
         for p in names:
@@ -585,10 +593,7 @@ def make_plots(out: str, episodes: dict, series: dict, traj_episode: int) -> lis
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
         ax.set_title(f"{env_id}: episode {traj_episode} (seed {per_policy[names[0]][traj_episode]['seed']})")
-        fig.tight_layout()
-        paths.append(os.path.join(out, f"trajectories_{tag}.png"))
-        fig.savefig(paths[-1], dpi=90)
-        plt.close(fig)
+        save(fig, f"trajectories_{tag}.png")
     return paths
 
 
@@ -658,9 +663,10 @@ def run_benchmark(opts: BenchmarkOptions) -> dict:
         if progress is not None:
             progress.close()
     episodes, series = {}, {}
+    frame_dt = {e: env_config(e, opts.env_kwargs).camera.dt for e in env_ids}
     for env_id, label, _ in jobs:
         m, s = results[(env_id, label)]
-        s["dt"] = _frame_dt(env_id, opts.env_kwargs)
+        s["dt"] = frame_dt[env_id]
         episodes.setdefault(env_id, {})[label] = m
         series.setdefault(env_id, {})[label] = s
     wall = time.perf_counter() - t0
@@ -712,7 +718,7 @@ def run_benchmark(opts: BenchmarkOptions) -> dict:
     }
 
 
-def _env_config(env_id: str, env_kwargs: dict):
+def env_config(env_id: str, env_kwargs: dict):
     """The :class:`~uavtrack_env.params.EnvConfig` of ``env_id`` with ``env_kwargs`` applied."""
     import gymnasium as gym
 
@@ -722,7 +728,3 @@ def _env_config(env_id: str, env_kwargs: dict):
     cfg = env.unwrapped.config
     env.close()
     return cfg
-
-
-def _frame_dt(env_id: str, env_kwargs: dict) -> float:
-    return _env_config(env_id, env_kwargs).camera.dt

@@ -36,14 +36,14 @@ from typing import Any, ClassVar
 import numpy as np
 import yaml
 
+from .benchmark import HELDOUT_SEED_BASE, env_config
+from .loading import AGENT_FILE, MODEL_FILE, resolve_agent_files
 from .wrappers import VECNORMALIZE_FILE, UnitActionVecWrapper, UnitActionWrapper
 
 HYPERPARAMS_DIR = os.path.join(os.path.dirname(__file__), "hyperparams")
 ALGOS = ("ppo", "sac")
 EVAL_SEED_BASE = 500_000
 """First seed of the periodic-evaluation episodes (disjoint from training and held-out seeds)."""
-AGENT_FILE = "agent.json"
-MODEL_FILE = "model.zip"
 _REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
@@ -92,8 +92,6 @@ class TrainOptions:
     env_kwargs: dict[str, Any] = field(default_factory=dict)
 
     def validate(self):
-        from .benchmark import HELDOUT_SEED_BASE
-
         if self.algo not in ALGOS:
             raise ValueError(f"algo = {self.algo!r} must be one of {ALGOS}")
         if self.timesteps is not None and self.timesteps < 1:
@@ -328,8 +326,6 @@ def train(opts: TrainOptions) -> dict[str, Any]:
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from .loading import resolve_agent_files
-
     opts.validate()
     algo_cls = {"ppo": PPO, "sac": SAC}[opts.algo]
     hp = load_hyperparams(opts.env_id, opts.algo, opts.hyperparams)
@@ -383,7 +379,7 @@ def train(opts: TrainOptions) -> dict[str, Any]:
         "git_commit": git_commit(),
         "packages": package_versions(),
         "train_env_kwargs": train_kwargs,
-        "env_config": _jsonable(_env_config(opts.env_id, train_kwargs)),
+        "env_config": _jsonable(env_config(opts.env_id, train_kwargs)),
         "vec_env": resolve_vec_env_kind(opts.vec_env),
         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
@@ -438,17 +434,6 @@ def _final_benchmark(opts: TrainOptions, run_dir: str, final_dir: str):
     result = benchmark.run_benchmark(cfg)
     print(result["table"])
     return result["summary"]
-
-
-def _env_config(env_id: str, env_kwargs: dict):
-    import gymnasium as gym
-
-    import uavtrack_env  # noqa: F401
-
-    env = gym.make(env_id, **env_kwargs)
-    cfg = env.unwrapped.config
-    env.close()
-    return cfg
 
 
 def _write_json(path: str, obj):

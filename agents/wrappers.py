@@ -9,8 +9,6 @@ saved beside the model (``vecnormalize.pkl``) and frozen at evaluation.
 
 from __future__ import annotations
 
-import os
-
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
@@ -39,6 +37,13 @@ def physical_to_unit(a, low, high):
     return 2.0 * (a - low) / (high - low) - 1.0
 
 
+def _physical_bounds(box, who: str):
+    """(low, high) float64 of a bounded Box; ValueError naming ``who`` otherwise."""
+    if not isinstance(box, spaces.Box) or not np.all(np.isfinite(box.low)) or not np.all(np.isfinite(box.high)):
+        raise ValueError(f"{who} needs a bounded Box action space, got {box}")
+    return box.low.astype(np.float64), box.high.astype(np.float64)
+
+
 class UnitActionWrapper(gym.ActionWrapper):
     """Expose a ``Box(-1, 1)`` action space; forward physical-unit actions to the env.
 
@@ -48,12 +53,8 @@ class UnitActionWrapper(gym.ActionWrapper):
 
     def __init__(self, env: gym.Env):
         super().__init__(env)
-        box = env.action_space
-        if not isinstance(box, spaces.Box) or not np.all(np.isfinite(box.low)) or not np.all(np.isfinite(box.high)):
-            raise ValueError(f"UnitActionWrapper needs a bounded Box action space, got {box}")
-        self.phys_low = box.low.astype(np.float64)
-        self.phys_high = box.high.astype(np.float64)
-        self.action_space = spaces.Box(-1.0, 1.0, shape=box.shape, dtype=np.float32)
+        self.phys_low, self.phys_high = _physical_bounds(env.action_space, "UnitActionWrapper")
+        self.action_space = spaces.Box(-1.0, 1.0, shape=env.action_space.shape, dtype=np.float32)
 
     def action(self, action):
         a = np.asarray(action, dtype=np.float64)
@@ -62,22 +63,12 @@ class UnitActionWrapper(gym.ActionWrapper):
         return unit_to_physical(a, self.phys_low, self.phys_high).astype(self.env.action_space.dtype)
 
 
-def vecnormalize_path(model_path: str) -> str:
-    """The statistics file beside ``model_path`` (a ``.zip`` or its folder)."""
-    folder = model_path if os.path.isdir(model_path) else os.path.dirname(os.path.abspath(model_path))
-    return os.path.join(folder, VECNORMALIZE_FILE)
-
-
 class UnitActionVecWrapper(VecEnvWrapper):
     """The SB3 ``VecEnv`` counterpart of :class:`UnitActionWrapper` (for batched envs)."""
 
     def __init__(self, venv):
-        box = venv.action_space
-        if not isinstance(box, spaces.Box) or not np.all(np.isfinite(box.low)) or not np.all(np.isfinite(box.high)):
-            raise ValueError(f"UnitActionVecWrapper needs a bounded Box action space, got {box}")
-        self.phys_low = box.low.astype(np.float64)
-        self.phys_high = box.high.astype(np.float64)
-        super().__init__(venv, action_space=spaces.Box(-1.0, 1.0, shape=box.shape, dtype=np.float32))
+        self.phys_low, self.phys_high = _physical_bounds(venv.action_space, "UnitActionVecWrapper")
+        super().__init__(venv, action_space=spaces.Box(-1.0, 1.0, shape=venv.action_space.shape, dtype=np.float32))
 
     def step_async(self, actions):
         a = np.asarray(actions, dtype=np.float64)
