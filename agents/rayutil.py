@@ -80,5 +80,7 @@ def init_ray(address: str | None = None, num_cpus: int | None = None, what: str 
     try:
         ray.init(**kwargs)
     except ConnectionError as e:
-        raise ValueError(f"--ray-address {address}: no Ray cluster there ({e}); start one with `ray start --head`") from None
+        raise ValueError(
+            f"--ray-address {address}: no Ray cluster there ({e}); start one with `ray start --head`"
+        ) from None
     return ray
