@@ -65,6 +65,7 @@ def check_inputs(opts) -> None:
     from .benchmark import default_policies, parse_spec, pretrained_agents
     from .episodes import is_import_spec, is_registered, resolve_import_spec
     from .loading import load_agent, resolve_agent_files
+    from .rllib import is_rllib_target, load_rllib_policy
 
     opts.validate()
     loaded = set()
@@ -80,6 +81,8 @@ def check_inputs(opts) -> None:
                 continue
             if is_import_spec(target):
                 resolve_import_spec(target)  # ValueError naming the module or attribute
+            elif is_rllib_target(target):
+                load_rllib_policy(target)  # an RLlib run: its safe export (needs Ray), naming the path
             else:
                 resolve_agent_files(target)  # FileNotFoundError / ValueError naming the path; pickles are refused
                 load_agent(target)  # a corrupt model or statistics file, or spaces that do not fit

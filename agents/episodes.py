@@ -1,7 +1,8 @@
 """Policies on batches of seeded episodes: policy resolution, env batches, the episode loop.
 
 Policies are given as strings: a registered policy by name (any key of
-:data:`baselines.POLICIES`), a saved agent by path, or your own policy as
+:data:`baselines.POLICIES`), a saved agent by path (an SB3 agent folder, or an RLlib run folder of
+:mod:`agents.rllib`), or your own policy as
 ``package.module:factory`` (:func:`is_import_spec`), each optionally labelled ``label=...``
 (:func:`parse_spec`). A factory (a class works) is called with a gymnasium env of the
 episodes' id and env kwargs, ``factory(env)``, and returns the policy; the module is imported
@@ -184,7 +185,8 @@ def parse_spec(spec: str) -> tuple[str, str]:
 
 def make_policy(target: str | Policy | Callable[[Any], Policy], env, cache: dict | None = None) -> Policy:
     """A registered policy (by name, built from ``env``), a factory named ``package.module:factory``
-    (imported once per ``cache``, called ``factory(env)``), a saved agent (by path, cached), or
+    (imported once per ``cache``, called ``factory(env)``), a saved agent (by path, cached; an RLlib
+    run, policy export or checkpoint folder loads through :func:`agents.rllib.load_rllib_policy`), or
     ``target`` itself if it already has a ``predict`` method (or is a callable ``env -> policy``).
 
     ``env``: what the policy is built from; :func:`run_episodes` passes a gymnasium env of the
@@ -214,10 +216,11 @@ def make_policy(target: str | Policy | Callable[[Any], Policy], env, cache: dict
     if is_registered(target):
         return _registry()[target](env)
     from .loading import load_agent
+    from .rllib import is_rllib_target, load_rllib_policy
 
     if cache is not None and target in cache:
         return cache[target]
-    agent = load_agent(target)
+    agent = load_rllib_policy(target) if is_rllib_target(target) else load_agent(target)
     if cache is not None:
         cache[target] = agent
     return agent

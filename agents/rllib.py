@@ -839,6 +839,42 @@ def check_rllib_target(path: str) -> None:
     raise FileNotFoundError(f"no RLlib policy at {path}")
 
 
+def rllib_origin(path: str) -> dict[str, Any]:
+    """Where an RLlib policy came from, for the benchmark's provenance (``summary.json``); needs no Ray.
+
+    Parameters
+    ----------
+    path : str
+        An RLlib run, policy export or checkpoint folder (:func:`is_rllib_target`).
+
+    Returns
+    -------
+    dict
+        ``kind`` ``"rllib-agent"``, ``path``, ``policy`` (policy.json), ``files`` (sha256 of policy.json and
+        weights.pt) and ``run`` (git commit, seed, hyper-parameters, env steps, packages of its run.json).
+    """
+    from .results import sha256
+
+    export, ckpt = _resolve(path)
+    if export is None:
+        return {"kind": "rllib-checkpoint", "path": os.path.abspath(ckpt or path)}
+    meta = read_policy_json(export)
+    out: dict[str, Any] = {
+        "kind": "rllib-agent",
+        "path": os.path.abspath(path),
+        "policy": meta,
+        "files": {f: sha256(os.path.join(export, f)) for f in (POLICY_FILE, WEIGHTS_FILE)},
+    }
+    run_json = os.path.join(os.path.dirname(export), RUN_FILE)
+    if os.path.isfile(run_json):
+        with open(run_json) as f:
+            run = json.load(f)
+        out["run"] = {k: run[k] for k in ("git_commit", "hyperparams", "env_steps", "packages") if k in run}
+        out["run"]["seed"] = (run.get("options") or {}).get("seed")
+        out["run"]["path"] = os.path.abspath(run_json)
+    return out
+
+
 # --------------------------------------------------------------------------- the command
 DOC = "Train RLlib PPO on a uavtrack env (Ray: local, or a cluster with --address); writes a run folder."
 
