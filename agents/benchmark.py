@@ -103,7 +103,9 @@ class BenchmarkOptions:
     ``env_ids`` empty: the env ids of those pretrained agents.
     ``batch`` episodes run at once through the vector env; ``workers`` > 1 runs the
     (env id, policy) jobs in that many processes (same results; each process pays its
-    own imports and numba compilation, so it helps only for many long jobs).
+    own imports and numba compilation, so it helps only for many long jobs);
+    ``ray_address`` runs every chunk of ``batch`` episodes as a Ray task, on this machine or
+    a cluster (same results; :mod:`agents.rayeval`).
     """
 
     policies: list[str] = field(
@@ -132,6 +134,17 @@ class BenchmarkOptions:
     n_perm: int = field(default=10_000, metadata={"help": "sign flips for the paired tests"})
     traj_episode: int = field(default=0, metadata={"help": "episode whose trajectories are plotted"})
     workers: int = field(default=1, metadata={"help": "processes over (env id, policy) jobs"})
+    ray_address: str | None = field(
+        default=None,
+        metadata={
+            "help": "run the episode chunks (--batch episodes each) as Ray tasks: local (start Ray here), auto "
+            "(this host's cluster), <head>:6379 or ray://<head>:10001; same results as a local run. Needs the "
+            'extra: pip install -e ".[ray]"'
+        },
+    )
+    ray_cpus: int | None = field(
+        default=None, metadata={"help": "CPUs of the Ray instance --ray-address local starts; None: all of them"}
+    )
     env_kwargs: dict[str, Any] = field(default_factory=dict, metadata={"help": "env overrides for every env id"})
     append_results: str | None = field(
         default=None,
@@ -151,6 +164,18 @@ class BenchmarkOptions:
             raise ValueError(f"backend = {self.backend!r} must be one of auto, vector, single")
         if self.workers < 1:
             raise ValueError(f"workers = {self.workers} must be >= 1")
+        if self.ray_address is not None and self.workers > 1:
+            raise ValueError(
+                f"workers = {self.workers} and ray_address = {self.ray_address!r}: choose one (Ray schedules chunks)"
+            )
+        if self.ray_address is not None and not self.ray_address.strip():
+            raise ValueError("ray_address is empty: give local, auto, <head>:6379 or ray://<head>:10001")
+        if self.ray_address is not None:
+            from .rayutil import require_ray
+
+            require_ray("evaluate.py --ray-address")  # MissingExtraError: one line with the install command
+        if self.ray_cpus is not None and (self.ray_cpus < 1 or self.ray_address != "local"):
+            raise ValueError(f"ray_cpus = {self.ray_cpus}: must be >= 1, and only with ray_address local")
         if not 0 <= self.traj_episode < self.episodes:
             raise ValueError(f"traj_episode = {self.traj_episode} must be in [0, episodes = {self.episodes})")
         if self.append_results is not None:
@@ -192,7 +217,11 @@ def _run_jobs(jobs, seeds: list[int], opts: BenchmarkOptions) -> dict[tuple[str,
     kw = dict(batch=opts.batch, env_kwargs=opts.env_kwargs, backend=opts.backend, traj_episodes=(opts.traj_episode,))
     results = {}
     try:
-        if opts.workers > 1 and len(jobs) > 1:
+        if opts.ray_address is not None:  # episode chunks as Ray tasks (agents.rayeval), same results
+            from .rayeval import run_jobs_on_ray
+
+            results = run_jobs_on_ray(jobs, seeds, opts, progress)
+        elif opts.workers > 1 and len(jobs) > 1:
             # one process per (env id, policy) job; each job is deterministic, so results do not depend on workers
             import multiprocessing as mp
             from concurrent.futures import ProcessPoolExecutor, as_completed

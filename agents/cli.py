@@ -89,8 +89,8 @@ def user_errors() -> tuple[type[BaseException], ...]:
     """The exceptions :func:`run_main` reports as bad input: the library raises these for bad
     options, parameters and files (ValueError, including JSON errors and the refusals of
     :mod:`agents.loading` and :mod:`agents.training`; OSError for missing or unwritable paths;
-    a bad zip; yaml and Gymnasium errors; a missing optional extra, :class:`agents.rayutil.MissingExtraError`)."""
-    from .rayutil import MissingExtraError
+    a bad zip; yaml and Gymnasium errors; a missing optional extra, :class:`agents.errors.MissingExtraError`)."""
+    from .errors import MissingExtraError
 
     errors: list[type[BaseException]] = [ValueError, OSError, zipfile.BadZipFile, MissingExtraError]
     try:

@@ -358,6 +358,7 @@ def run_episodes(
     traj_episodes: Iterable[int] = (0,),
     cache: dict | None = None,
     progress=None,
+    first: int = 0,
 ) -> tuple[list[dict], dict[str, Any]]:
     """Run policy ``target`` on the episodes ``seeds`` of ``env_id``.
 
@@ -365,7 +366,9 @@ def run_episodes(
     factory ``env -> policy`` (see :func:`make_policy`; a factory or name builds a fresh policy per
     batch, from a gymnasium env of ``env_id`` with ``env_kwargs``, closed once the policy is built).
     ``backend``: ``auto``, ``vector`` or ``single`` (:func:`make_batch`); ``cache``: loaded
-    agents by path, shared between calls; ``progress``: a tqdm bar, advanced per finished episode.
+    agents by path, shared between calls; ``progress``: a tqdm bar, advanced per finished episode;
+    ``first``: the episode index of ``seeds[0]`` (a slice of a longer run: its rows' ``episode``
+    and the keys of ``traj`` count from there, ``traj_episodes`` are indices of the whole run).
 
     A privileged policy (:func:`is_privileged`) gets ``observe_truth(truth)`` before every
     ``predict`` (module docstring).
@@ -382,7 +385,9 @@ def run_episodes(
     metrics, pixel_err, trajs = [], [], {}
     for start in range(0, len(seeds), batch):
         chunk = seeds[start : start + batch]
-        m, px, tr = _run_chunk(target, env_id, chunk, start, env_kwargs, backend, traj_episodes, cache, progress)
+        m, px, tr = _run_chunk(
+            target, env_id, chunk, first + start, env_kwargs, backend, traj_episodes, cache, progress
+        )
         metrics += m
         pixel_err += px
         trajs.update(tr)

@@ -19,15 +19,15 @@ from __future__ import annotations
 
 import os
 
+from .errors import MissingExtraError
+
+__all__ = ["RAY_EXTRA", "RAY_PIN", "MissingExtraError", "init_ray", "require_module", "require_ray"]
+
 RAY_EXTRA = 'pip install -e ".[ray]"'
 """The install command the missing-extra errors print."""
 
 RAY_PIN = "ray[rllib,tune]==2.60.0"
 """What the extra installs (pyproject.toml ``[project.optional-dependencies] ray``)."""
-
-
-class MissingExtraError(ImportError):
-    """An optional dependency is not installed; the message says how to install it (one line)."""
 
 
 def require_ray(what: str):
