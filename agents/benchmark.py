@@ -201,7 +201,7 @@ def _jobs(opts: BenchmarkOptions, env_ids: list[str]) -> list[tuple[str, str, st
                 resolve_import_spec(target)  # fail early, naming the module or attribute
             elif not is_registered(target):
                 from .loading import resolve_agent_files
-                from .rllib import check_rllib_target, is_rllib_target
+                from .rllib_policy import check_rllib_target, is_rllib_target
 
                 if is_rllib_target(target):
                     check_rllib_target(target)  # an RLlib run: its safe export, naming the path

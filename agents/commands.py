@@ -65,7 +65,7 @@ def check_inputs(opts) -> None:
     from .benchmark import default_policies, parse_spec, pretrained_agents
     from .episodes import is_import_spec, is_registered, resolve_import_spec
     from .loading import load_agent, resolve_agent_files
-    from .rllib import is_rllib_target, load_rllib_policy
+    from .rllib_policy import is_rllib_target, load_rllib_policy
 
     opts.validate()
     loaded = set()

@@ -186,7 +186,7 @@ def parse_spec(spec: str) -> tuple[str, str]:
 def make_policy(target: str | Policy | Callable[[Any], Policy], env, cache: dict | None = None) -> Policy:
     """A registered policy (by name, built from ``env``), a factory named ``package.module:factory``
     (imported once per ``cache``, called ``factory(env)``), a saved agent (by path, cached; an RLlib
-    run, policy export or checkpoint folder loads through :func:`agents.rllib.load_rllib_policy`), or
+    run, policy export or checkpoint folder loads through :func:`agents.rllib_policy.load_rllib_policy`), or
     ``target`` itself if it already has a ``predict`` method (or is a callable ``env -> policy``).
 
     ``env``: what the policy is built from; :func:`run_episodes` passes a gymnasium env of the
@@ -216,7 +216,7 @@ def make_policy(target: str | Policy | Callable[[Any], Policy], env, cache: dict
     if is_registered(target):
         return _registry()[target](env)
     from .loading import load_agent
-    from .rllib import is_rllib_target, load_rllib_policy
+    from .rllib_policy import is_rllib_target, load_rllib_policy
 
     if cache is not None and target in cache:
         return cache[target]

@@ -79,7 +79,7 @@ def policy_origin(target) -> dict[str, Any]:
     if is_import_spec(target):
         return {"kind": "factory", "spec": target, "factory": qualname(resolve_import_spec(target))}
     if isinstance(target, str):
-        from .rllib import is_rllib_target, rllib_origin
+        from .rllib_policy import is_rllib_target, rllib_origin
 
         return rllib_origin(target) if is_rllib_target(target) else _agent_origin(target)
     return {"kind": "object", "class": qualname(target if isinstance(target, type) else type(target))}
