@@ -42,7 +42,9 @@ UAVTrack-Persistent-v0:
   minibatch_size: 2048
   num_epochs: 4
   fcnet_hiddens: [128, 128]
-  num_env_runners: 1
+  # 0: sample in the driver, fastest on this 2-core machine (3 iterations: 5,400 env steps/s with 0 runners,
+  # 3,200 with 1, 4,400 with 2); on a cluster raise it with --num-env-runners (and --address auto)
+  num_env_runners: 0
   num_envs_per_env_runner: 32
   vectorize_mode: vector_entry_point
   env_kwargs:
