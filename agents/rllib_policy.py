@@ -317,7 +317,7 @@ def _load_export(folder: str) -> RLlibPolicy:
 
     import torch
 
-    require_module("ray.rllib", WHAT)
+    require_module("ray.rllib", f"the RLlib policy {folder}")
     from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
     meta = read_policy_json(folder)
