@@ -52,10 +52,16 @@ class TaskMetricsCallback(BaseCallback):
         Timesteps between evaluations (checked at rollout ends).
     action_low, action_high : arrays
         The physical action bounds (the learner acts in [-1, 1]).
+    env_kwargs : dict, optional
+        The env overrides of the evaluation episodes (the training ones).
+    report : callable, optional
+        Called with a copy of each periodic evaluation's dict (``timesteps`` and the metric
+        means, :data:`agents.metrics.METRIC_TABLE` names), e.g. to report to a tuner.
     """
 
-    def __init__(self, env_id, seeds, every, action_low, action_high, env_kwargs=None, verbose=0):
+    def __init__(self, env_id, seeds, every, action_low, action_high, env_kwargs=None, verbose=0, report=None):
         super().__init__(verbose)
+        self.report = report
         self.env_id, self.seeds, self.every = env_id, [int(s) for s in seeds], int(every)
         self.env_kwargs = dict(env_kwargs or {})
         self.low, self.high = np.asarray(action_low), np.asarray(action_high)
@@ -68,7 +74,9 @@ class TaskMetricsCallback(BaseCallback):
     def _on_rollout_end(self) -> None:
         if self.num_timesteps >= self._next:
             self._next = self.num_timesteps + self.every
-            self.evaluate()
+            out = self.evaluate()
+            if self.report is not None:
+                self.report(dict(out))
 
     def evaluate(self) -> dict:
         """Run the evaluation episodes now; record and return the metric means."""
@@ -107,9 +115,11 @@ def _callbacks(
     train_kwargs,
     history: dict | None = None,
     stop=None,
+    report=None,
 ):
     """The run's callbacks. ``history``: the evaluations to continue (:func:`_eval_history`);
-    ``stop``: a :class:`~agents.runfolder.StopRequest` whose request ends training at the next env step."""
+    ``stop``: a :class:`~agents.runfolder.StopRequest` whose request ends training at the next env step;
+    ``report``: called with each task-metric evaluation (:class:`TaskMetricsCallback`)."""
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -181,7 +191,7 @@ def _callbacks(
 
         box = action_space(env_config(env_id, train_kwargs))
         seeds = [EVAL_SEED_BASE + 100 * opts.seed + i for i in range(opts.task_episodes)]
-        cbs.append(TaskMetricsCallback(env_id, seeds, opts.eval_freq, box.low, box.high, train_kwargs))
+        cbs.append(TaskMetricsCallback(env_id, seeds, opts.eval_freq, box.low, box.high, train_kwargs, report=report))
     return CallbackList(cbs)
 
 

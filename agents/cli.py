@@ -45,6 +45,13 @@ def json_object(text: str) -> dict:
     return value
 
 
+class MissingExtraError(ImportError):
+    """An optional dependency is not installed; the message says how to install it (one line).
+
+    Raised by :mod:`agents.rayutil` (which re-exports it); defined here, below it, so that the
+    error handling of the commands needs no import of the optional-extra helpers."""
+
+
 def build_parser(cls: type, description: str, prog: str | None = None) -> argparse.ArgumentParser:
     """One ``--flag`` per field of dataclass ``cls`` (``env_id`` -> ``--env-id``).
 
@@ -89,9 +96,7 @@ def user_errors() -> tuple[type[BaseException], ...]:
     """The exceptions :func:`run_main` reports as bad input: the library raises these for bad
     options, parameters and files (ValueError, including JSON errors and the refusals of
     :mod:`agents.loading` and :mod:`agents.training`; OSError for missing or unwritable paths;
-    a bad zip; yaml and Gymnasium errors; a missing optional extra, :class:`agents.rayutil.MissingExtraError`)."""
-    from .rayutil import MissingExtraError
-
+    a bad zip; yaml and Gymnasium errors; a missing optional extra, :class:`MissingExtraError`)."""
     errors: list[type[BaseException]] = [ValueError, OSError, zipfile.BadZipFile, MissingExtraError]
     try:
         import yaml

@@ -111,6 +111,35 @@ def parse_literal(text: str, where: str = "hyper-parameter"):
     return walk(tree.body)
 
 
+SETUP_KEYS = ("n_envs", "n_timesteps", "env_wrapper", "normalize", "policy", "env_kwargs", "residual")
+"""The keys of a yaml entry that set up the run rather than the algorithm (:func:`split_hyperparams`)."""
+
+
+def hyperparam_names(algo: str = "ppo") -> list[str]:
+    """The names a yaml entry or ``--hp`` may set for ``algo``: the algorithm's constructor
+    arguments (those ``train`` does not set itself) and the setup keys (:data:`SETUP_KEYS`)."""
+    import inspect
+
+    from stable_baselines3 import PPO, SAC
+
+    cls = {"ppo": PPO, "sac": SAC}[algo]
+    own = {"self", "policy", "env", "seed", "device", "verbose", "tensorboard_log", "_init_setup_model"}
+    return sorted({*inspect.signature(cls.__init__).parameters} - own | set(SETUP_KEYS))
+
+
+def apply_overrides(hp: dict[str, Any], overrides: dict[str, Any], algo: str, source: str) -> dict[str, Any]:
+    """The yaml entry ``hp`` with ``overrides`` on top (each replaces the entry's value), checked
+    like the yaml: unknown names raise ValueError naming ``source`` and the allowed names, and the
+    result goes through :func:`split_hyperparams` (ValueError on a bad value)."""
+    allowed = hyperparam_names(algo)
+    unknown = sorted(set(map(str, overrides)) - set(allowed))
+    if unknown:
+        raise ValueError(f"{source}: unknown hyper-parameter(s) {unknown} for {algo} (allowed: {allowed})")
+    merged = {**hp, **overrides}
+    split_hyperparams(merged, source)
+    return merged
+
+
 def split_hyperparams(hp: dict[str, Any], source: str = "hyper-parameters") -> tuple[dict[str, Any], dict[str, Any]]:
     """Split a zoo entry into (algorithm kwargs, setup) the way rl-zoo3 does.
 
@@ -119,8 +148,7 @@ def split_hyperparams(hp: dict[str, Any], source: str = "hyper-parameters") -> t
     names the entry in its errors.
     """
     hp = dict(hp)
-    keys = ("n_envs", "n_timesteps", "env_wrapper", "normalize", "policy", "env_kwargs", "residual")
-    setup = {k: hp.pop(k) for k in keys if k in hp}
+    setup = {k: hp.pop(k) for k in SETUP_KEYS if k in hp}
     setup["env_kwargs"] = dict(setup.get("env_kwargs") or {})
     norm = setup.get("normalize", False)
     if isinstance(norm, str):

@@ -19,15 +19,13 @@ from __future__ import annotations
 
 import os
 
+from .cli import TORCH_THREADS_ENV, MissingExtraError  # noqa: F401  (MissingExtraError re-exported)
+
 RAY_EXTRA = 'pip install -e ".[ray]"'
 """The install command the missing-extra errors print."""
 
 RAY_PIN = "ray[rllib,tune]==2.60.0"
 """What the extra installs (pyproject.toml ``[project.optional-dependencies] ray``)."""
-
-
-class MissingExtraError(ImportError):
-    """An optional dependency is not installed; the message says how to install it (one line)."""
 
 
 def require_ray(what: str):
@@ -60,8 +58,6 @@ def init_ray(address: str | None = None, num_cpus: int | None = None, what: str 
     ``OMP_NUM_THREADS`` through the runtime environment, so every torch in the job runs on the
     thread count the entry point chose. ``ray.init`` is called only here, by entry points.
     """
-    from .cli import TORCH_THREADS_ENV
-
     ray = require_ray(what)
     if ray.is_initialized():
         return ray

@@ -38,16 +38,21 @@ point's choice (``train.py`` sets it, see :func:`agents.cli.set_torch_threads`).
 
 from __future__ import annotations
 
+import json
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
 from .benchmark import HELDOUT_SEED_BASE, env_config
-from .callbacks import EVAL_SEED_BASE, _callbacks  # noqa: F401  (EVAL_SEED_BASE re-exported)
+from .callbacks import EVAL_SEED_BASE, TaskMetricsCallback, _callbacks  # noqa: F401  (EVAL_SEED_BASE re-exported)
 from .hparams import (  # noqa: F401  (re-exported: the training API)
     ALGOS,
     HYPERPARAMS_DIR,
+    SETUP_KEYS,
+    apply_overrides,
+    hyperparam_names,
     hyperparams_path,
     load_hyperparams,
     parse_literal,
@@ -59,6 +64,7 @@ from .loading import (
     load_weights,
     resolve_agent_files,
 )
+from .metrics import METRICS
 from .runfolder import (
     RunFolderError,
     RunLock,
@@ -127,6 +133,13 @@ class TrainOptions:
     env_kwargs: dict[str, Any] = field(
         default_factory=dict, metadata={"help": "env overrides for training, on top of the yaml's env_kwargs"}
     )
+    hp: dict[str, Any] = field(
+        default_factory=dict,
+        metadata={
+            "help": "hyper-parameter overrides on top of the yaml entry, e.g. '{\"learning_rate\": 1e-4}' "
+            "(same names and rules as the yaml; recorded in run.json)"
+        },
+    )
 
     def validate(self):
         if self.algo not in ALGOS:
@@ -148,6 +161,8 @@ class TrainOptions:
             raise ValueError("eval_freq, checkpoint_freq and task_episodes must be >= 0")
         if not isinstance(self.env_kwargs, dict):
             raise ValueError(f"env_kwargs = {self.env_kwargs!r} must be a dict (a JSON object)")
+        if not isinstance(self.hp, dict):
+            raise ValueError(f"hp = {self.hp!r} must be a dict (a JSON object) of hyper-parameters")
         _check_env_id(self.env_id)
 
 
@@ -197,8 +212,16 @@ def _resume_point(opts: TrainOptions, total: int) -> dict:
     }
 
 
-def train(opts: TrainOptions) -> dict[str, Any]:
+def train(opts: TrainOptions, report: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
     """Train an agent as ``opts`` says; return a summary (run folder, timesteps, fps, benchmark).
+
+    ``report`` (optional, e.g. a Ray Tune reporter) is called with a dict of the task metrics
+    (:data:`agents.metrics.METRIC_TABLE` names, the evaluation episodes' means) and
+    ``timesteps`` after each periodic task-metric evaluation; and once at the end of a
+    finished run with the final agent's task metrics (evaluated now unless the last
+    evaluation was at the final step), ``"benchmark"``: the final agent's benchmark means
+    ``{metric: mean}`` (if ``bench_episodes`` > 0), ``"run_dir"`` and ``"final"`` (the agent
+    folder) and ``"done": True``.
 
     Everything is validated before the run folder is created: ValueError on bad options,
     hyper-parameters, env kwargs or a resume checkpoint that does not fit; FileNotFoundError
@@ -214,6 +237,9 @@ def train(opts: TrainOptions) -> dict[str, Any]:
     algo_cls = {"ppo": PPO, "sac": SAC}[opts.algo]
     hp_source = f"{hyperparams_path(opts.algo, opts.hyperparams)}: {opts.env_id}"
     hp = load_hyperparams(opts.env_id, opts.algo, opts.hyperparams)
+    if opts.hp:
+        hp_source += f" with --hp {json.dumps(_jsonable(opts.hp))}"
+        hp = apply_overrides(hp, opts.hp, opts.algo, hp_source)
     algo_kwargs, setup = split_hyperparams(hp, hp_source)
     try:
         n_envs = int(opts.n_envs or setup.get("n_envs", 1))
@@ -283,9 +309,8 @@ def train(opts: TrainOptions) -> dict[str, Any]:
             raise
         if opts.overwrite and not into:
             clear_run_dir(run_dir)
-        return _train_locked(
-            opts, model, venv, run_dir, into, history, resumed_from, hp, n_envs, total, train_kwargs, norm_kwargs
-        )
+        args = (model, venv, run_dir, into, history, resumed_from, hp, n_envs, total, train_kwargs, norm_kwargs)
+        return _train_locked(opts, *args, report)
     finally:
         if lock is not None:
             lock.release()
@@ -293,7 +318,7 @@ def train(opts: TrainOptions) -> dict[str, Any]:
 
 
 def _train_locked(
-    opts, model, venv, run_dir, into, history, resumed_from, hp, n_envs, total, train_kwargs, norm_kwargs
+    opts, model, venv, run_dir, into, history, resumed_from, hp, n_envs, total, train_kwargs, norm_kwargs, report=None
 ):
     """The part of :func:`train` that runs with the run folder locked."""
     start_steps = int(model.num_timesteps)
@@ -314,6 +339,7 @@ def _train_locked(
     record = {
         "options": _jsonable(opts),
         "hyperparams": _jsonable(hp),
+        "hp_overrides": _jsonable(opts.hp),
         "n_envs": n_envs,
         "total_timesteps": total,
         "seed": opts.seed,
@@ -337,7 +363,9 @@ def _train_locked(
     remaining = total - start_steps
     status = "finished"
     try:
-        callback = _callbacks(opts, run_dir, opts.env_id, n_envs, norm_kwargs or {}, venv, train_kwargs, history, stop)
+        callback = _callbacks(
+            opts, run_dir, opts.env_id, n_envs, norm_kwargs or {}, venv, train_kwargs, history, stop, report
+        )
         with stop:
             model.learn(
                 remaining,
@@ -360,6 +388,7 @@ def _train_locked(
             if hasattr(cb, "eval_env"):
                 cb.eval_env.close()
     wall = time.perf_counter() - t0
+    task_cb = next((cb for cb in (callback.callbacks if callback else []) if isinstance(cb, TaskMetricsCallback)), None)
     which = "final" if status == "finished" else "interrupted"
     saved = save_agent(
         os.path.join(run_dir, which), model, opts.env_id, opts.algo, model.get_vec_normalize_env(), train_kwargs
@@ -378,15 +407,30 @@ def _train_locked(
     record.pop("resume_command", None)
     _write_json(os.path.join(run_dir, "run.json"), record)
     summary["final"] = saved
+    final_metrics = {}
+    if report is not None and task_cb is not None:  # the final agent's task metrics on the evaluation episodes
+        last = task_cb.history[-1] if task_cb.history else {}
+        final_metrics = last if last.get("timesteps") == model.num_timesteps else task_cb.evaluate()
     if opts.bench_episodes > 0:
         summary["benchmark"] = _final_benchmark(opts, run_dir, saved)
+    if report is not None:
+        message = {**final_metrics, "timesteps": int(model.num_timesteps), "run_dir": run_dir, "final": saved}
+        if "benchmark" in summary:
+            agent = summary["benchmark"][opts.env_id][final_label(opts.algo)]
+            message["benchmark"] = {m: agent[m]["mean"] for m in METRICS if m in agent}
+        report({**message, "done": True})
     return summary
+
+
+def final_label(algo: str) -> str:
+    """The final agent's label in the run's benchmark (``ppo_final``)."""
+    return f"{algo}_final"
 
 
 def _final_benchmark(opts: TrainOptions, run_dir: str, final_dir: str):
     from . import benchmark
 
-    agents = {"ppo_final" if opts.algo == "ppo" else f"{opts.algo}_final": final_dir}
+    agents = {final_label(opts.algo): final_dir}
     best = os.path.join(run_dir, "best")
     if os.path.exists(os.path.join(best, MODEL_FILE)):
         agents[f"{opts.algo}_best"] = best
