@@ -19,7 +19,9 @@ from __future__ import annotations
 
 import os
 
-from .cli import TORCH_THREADS_ENV, MissingExtraError  # noqa: F401  (MissingExtraError re-exported)
+from .errors import MissingExtraError
+
+__all__ = ["RAY_EXTRA", "RAY_PIN", "MissingExtraError", "init_ray", "require_module", "require_ray"]
 
 RAY_EXTRA = 'pip install -e ".[ray]"'
 """The install command the missing-extra errors print."""
@@ -58,6 +60,8 @@ def init_ray(address: str | None = None, num_cpus: int | None = None, what: str 
     ``OMP_NUM_THREADS`` through the runtime environment, so every torch in the job runs on the
     thread count the entry point chose. ``ray.init`` is called only here, by entry points.
     """
+    from .cli import TORCH_THREADS_ENV
+
     ray = require_ray(what)
     if ray.is_initialized():
         return ray
