@@ -158,12 +158,11 @@ def run_trial(config: dict, spec: dict, trials_dir: str) -> None:
 
 
 # --------------------------------------------------------------------------- the sweep
-def _prepare_out(opts: SweepOptions, spec: SweepSpec) -> str:
-    """The sweep folder (absolute), checked: a non-empty one only with --overwrite (cleared) or --resume
-    (its spec.json must equal the spec)."""
+def _prepare_out(opts: SweepOptions, spec: SweepSpec, out: str, locked: bool = False) -> None:
+    """Check the sweep folder ``out``: a non-empty one only with --overwrite (cleared once ``locked``) or
+    --resume (its spec.json must equal the spec)."""
     from .runfolder import RunFolderError, clear, contents
 
-    out = os.path.abspath(opts.out or os.path.join("runs", f"sweep-{time.strftime('%Y%m%d-%H%M%S')}"))
     held = contents(out)
     if opts.resume:
         saved = os.path.join(out, "spec.json")
@@ -172,16 +171,15 @@ def _prepare_out(opts: SweepOptions, spec: SweepSpec) -> str:
         with open(saved) as f:
             if json.load(f) != spec.as_dict():
                 raise RunFolderError(f"--resume: --config differs from the spec the sweep in {out} was started with")
-        return out
+        return
     if held and not opts.overwrite:
         shown = ", ".join(held[:5]) + (", ..." if len(held) > 5 else "")
         raise RunFolderError(
             f"--out {out} is not empty ({shown}); pass --resume to continue that sweep, --overwrite to replace it, "
             "or choose another --out"
         )
-    if held:
+    if held and locked:
         clear(out)
-    return out
 
 
 def _tuner(opts: SweepOptions, spec: SweepSpec, out: str):
@@ -233,7 +231,7 @@ def _trial_records(grid, spec: SweepSpec, out: str) -> list[dict]:
                 "setting": config.get("setting", {}).get("tag"),
                 "hp": config.get("setting", {}).get("hp"),
                 "status": "ok" if done else "error" if result.error is not None else "incomplete",
-                "error": None if result.error is None else " ".join(str(result.error).split())[:2000],
+                "error": None if result.error is None else _error_line(result.error),
                 "metric": _number(metrics.get(spec.metric)),
                 "metrics": metrics,
                 "run_dir": os.path.join(out, "trials", trial_name(config)) if config else None,
@@ -242,6 +240,12 @@ def _trial_records(grid, spec: SweepSpec, out: str) -> list[dict]:
             }
         )
     return sorted(rows, key=lambda r: r["trial"])
+
+
+def _error_line(error) -> str:
+    """A trial's error as one line: the exception's own line (the last of Ray's traceback), at most 500 chars."""
+    lines = [line.strip() for line in str(error).splitlines() if line.strip()]
+    return (lines[-1] if lines else type(error).__name__)[:500]
 
 
 def _number(x) -> float | None:
@@ -378,16 +382,19 @@ def run_sweep(opts: SweepOptions, spec: SweepSpec) -> dict[str, Any]:
     from .runfolder import RunLock
     from .saving import _write_json
 
-    require_module("ray.tune", "uavtrack-sweep")
-    out = _prepare_out(opts, spec)
     ray = require_module("ray", "uavtrack-sweep")
-    started = not ray.is_initialized()
-    init_ray(opts.address, opts.num_cpus, what="uavtrack-sweep")
+    require_module("ray.tune", "uavtrack-sweep")
+    out = os.path.abspath(opts.out or os.path.join("runs", f"sweep-{time.strftime('%Y%m%d-%H%M%S')}"))
+    _prepare_out(opts, spec, out)
     os.makedirs(out, exist_ok=True)
     lock = RunLock(out)
-    lock.acquire()
+    lock.acquire()  # RunFolderError if another sweep or run holds the folder
+    started = False
     t0 = time.perf_counter()
     try:
+        _prepare_out(opts, spec, out, locked=True)  # again, now that no other process can start in it
+        started = not ray.is_initialized()
+        init_ray(opts.address, opts.num_cpus, what="uavtrack-sweep")
         if not opts.resume:
             _write_json(os.path.join(out, "spec.json"), spec.as_dict())
         grid = _tuner(opts, spec, out).fit()

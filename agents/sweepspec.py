@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import json
 import os
 import re
 from dataclasses import dataclass, field
@@ -118,7 +119,9 @@ def load_spec(path: str) -> SweepSpec:
         raise FileNotFoundError(f"no sweep spec {path}")
     try:
         with open(path) as f:
-            raw = yaml.safe_load(f)
+            raw = json.load(f) if path.endswith(".json") else yaml.safe_load(f)
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{path} is not valid JSON: {e}") from None
     except yaml.YAMLError as e:
         raise ValueError(f"{path} is not valid YAML: {' '.join(str(e).split())}") from None
     if not isinstance(raw, dict):

@@ -220,8 +220,8 @@ def train(opts: TrainOptions, report: Callable[[dict[str, Any]], None] | None = 
     ``timesteps`` after each periodic task-metric evaluation; and once at the end of a
     finished run with the final agent's task metrics (evaluated now unless the last
     evaluation was at the final step), ``"benchmark"``: the final agent's benchmark means
-    ``{metric: mean}`` (if ``bench_episodes`` > 0), ``"run_dir"`` and ``"final"`` (the agent
-    folder) and ``"done": True``.
+    ``{metric: mean}`` (if ``bench_episodes`` > 0), ``"fps"`` (of this segment), ``"run_dir"``,
+    ``"final"`` (the agent folder) and ``"done": True``.
 
     Everything is validated before the run folder is created: ValueError on bad options,
     hyper-parameters, env kwargs or a resume checkpoint that does not fit; FileNotFoundError
@@ -414,7 +414,8 @@ def _train_locked(
     if opts.bench_episodes > 0:
         summary["benchmark"] = _final_benchmark(opts, run_dir, saved)
     if report is not None:
-        message = {**final_metrics, "timesteps": int(model.num_timesteps), "run_dir": run_dir, "final": saved}
+        message = {**final_metrics, "timesteps": int(model.num_timesteps), "fps": fps, "run_dir": run_dir}
+        message["final"] = saved
         if "benchmark" in summary:
             agent = summary["benchmark"][opts.env_id][final_label(opts.algo)]
             message["benchmark"] = {m: agent[m]["mean"] for m in METRICS if m in agent}

@@ -100,6 +100,20 @@ def test_two_trial_sweep_writes_train_py_run_folders_the_best_agent_and_a_summar
     assert [t["metric"] for t in again["trials"]] == [t["metric"] for t in record["trials"]]
 
 
+def test_failed_trials_are_recorded_and_the_command_exits_1_in_one_line(tmp_path, local_ray, capsys):
+    # valid names and values for the spec, refused by PPO when the trial builds the model: both trials fail at once
+    config = _write(tmp_path, hyperparams={"batch_size": [1]}, seeds=[0, 1])
+    out = tmp_path / "sweep"
+    assert main(["--config", config, "--out", str(out), "--no-progress"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no trial of UAVTrack-v0 (2 trials) finished" in err[0] and "batch_size" in err[0], err
+    record = json.loads((out / "sweep.json").read_text())
+    assert [t["status"] for t in record["trials"]] == ["error", "error"]
+    assert all("refused the hyper-parameters" in t["error"] for t in record["trials"]), record["trials"]
+    assert record["best"] == {"UAVTrack-v0": None} and not (out / "best").exists()
+    assert (out / "summary.md").read_text().count("| error: ") == 2  # shown, not hidden
+
+
 def _write(tmp_path, **changes) -> str:
     spec = {**SPEC, **changes}
     spec = {k: v for k, v in spec.items() if v is not None}
@@ -147,7 +161,14 @@ def test_bad_spec_exits_2_before_ray_or_any_folder(tmp_path, capsys):
 def test_the_example_spec_is_valid():
     spec = load_spec(os.path.join(REPO, "agents", "hyperparams", "sweep_persistent.yml"))
     assert spec.env_ids == ["UAVTrack-Persistent-v0"] and spec.n_trials == len(spec.seeds) * len(settings(spec)) > 2
-    assert check_spec(spec.as_dict()).as_dict() == spec.as_dict()  # spec.json reads back as the same spec
+    assert check_spec(spec.as_dict()).as_dict() == spec.as_dict()
+
+
+def test_spec_json_reads_back_as_the_same_spec(tmp_path):
+    spec = load_spec(_write(tmp_path, hyperparams={"learning_rate": [1.0e-5, 3.0e-4]}))
+    path = tmp_path / "spec.json"
+    path.write_text(json.dumps(spec.as_dict()))  # as the sweep writes it (1e-05: a string to YAML 1.1, not to JSON)
+    assert load_spec(str(path)).as_dict() == spec.as_dict()
 
 
 def test_without_ray_the_command_says_how_to_install_it_in_one_line(tmp_path):

@@ -81,7 +81,7 @@ def test_report_gets_the_task_metrics_each_evaluation_and_the_benchmark_at_the_e
     for c in periodic:
         assert "frac_in_view" in c and "rms_px" in c and set(c) - {"timesteps"} <= names
     assert last["done"] is True and last["timesteps"] == 384
-    assert last["run_dir"] == str(out) and last["final"] == summary["final"]
+    assert last["run_dir"] == str(out) and last["final"] == summary["final"] and last["fps"] == summary["fps"]
     assert last["frac_in_view"] == periodic[-1]["frac_in_view"]  # the final model was evaluated at 384 already
     agent = summary["benchmark"]["UAVTrack-v0"]["ppo_final"]
     assert last["benchmark"] == {m: agent[m]["mean"] for m in METRICS}
