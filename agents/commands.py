@@ -1,12 +1,14 @@
 """The command-line programs, as functions: the console scripts of the installed package.
 
-=====================  ==========================  ==============================================
-console script         in the repository           function
-=====================  ==========================  ==============================================
-``uavtrack-train``     ``python train.py``         :func:`train_main`
-``uavtrack-evaluate``  ``python evaluate.py``      :func:`evaluate_main`
-``uavtrack-paper``     ``python -m baselines.paper``  :func:`paper_main`
-=====================  ==========================  ==============================================
+=====================  ================================  =============================================
+console script         in the repository                 function
+=====================  ================================  =============================================
+``uavtrack-train``     ``python train.py``               :func:`train_main`
+``uavtrack-evaluate``  ``python evaluate.py``            :func:`evaluate_main`
+``uavtrack-paper``     ``python -m baselines.paper``     :func:`paper_main`
+``uavtrack-sweep``     ``python -m agents.sweep``        :func:`agents.sweep.main` (the ``ray`` extra)
+``uavtrack-rllib``     ``python -m agents.rllib_train``  :func:`agents.rllib.main` (the ``ray`` extra)
+=====================  ================================  =============================================
 
 Every output goes under the working directory unless a flag says otherwise: training runs
 into ``runs/<env>-<algo>-s<seed>-<time>/``, benchmarks into ``runs/benchmark/<time>/``,

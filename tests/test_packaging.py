@@ -69,7 +69,7 @@ def test_console_scripts_name_functions_that_exist():
     import importlib
 
     scripts = _pyproject()["project"]["scripts"]
-    assert set(scripts) == {"uavtrack-train", "uavtrack-evaluate", "uavtrack-paper"}
+    assert set(scripts) == {"uavtrack-train", "uavtrack-evaluate", "uavtrack-paper", "uavtrack-sweep", "uavtrack-rllib"}
     for target in scripts.values():
         module, func = target.split(":")
         assert callable(getattr(importlib.import_module(module), func))
