@@ -89,7 +89,10 @@ def resolve_agent_files(path: str, trust: bool = False) -> tuple[str, str | None
         elif "best_model.zip" in zips:
             model_zip = os.path.join(path, "best_model.zip")
         else:
-            raise FileNotFoundError(f"no agent at {path}: expected {MODEL_FILE} in the folder (found {zips or 'none'})")
+            raise FileNotFoundError(
+                f"no agent at {path}: expected {MODEL_FILE} in the folder (found {zips or 'none'}), "
+                "or an RLlib run folder of uavtrack-rllib (policy/policy.json)"
+            )
     else:
         if not os.path.exists(path) and os.path.exists(path + ".zip"):
             path = path + ".zip"

@@ -173,7 +173,7 @@ class BenchmarkOptions:
         if self.ray_address is not None:
             from .rayutil import require_ray
 
-            require_ray("evaluate.py --ray-address")  # MissingExtraError: one line with the install command
+            require_ray("--ray-address")  # MissingExtraError: one line with the install command
         if self.ray_cpus is not None and (self.ray_cpus < 1 or self.ray_address != "local"):
             raise ValueError(f"ray_cpus = {self.ray_cpus}: must be >= 1, and only with ray_address local")
         if not 0 <= self.traj_episode < self.episodes:

@@ -56,7 +56,7 @@ def run_jobs_on_ray(jobs, seeds: list[int], opts, progress=None) -> dict[tuple[s
     progress : tqdm or None
         Advanced by a chunk's episodes when it returns.
     """
-    ray = init_ray(opts.ray_address, opts.ray_cpus, what="evaluate.py --ray-address")
+    ray = init_ray(opts.ray_address, opts.ray_cpus, what="--ray-address")
     task = ray.remote(num_cpus=1)(_chunk_task)
     traj = (opts.traj_episode,)
     pending, parts = {}, {}

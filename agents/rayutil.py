@@ -23,8 +23,8 @@ from .errors import MissingExtraError
 
 __all__ = ["RAY_EXTRA", "RAY_PIN", "MissingExtraError", "init_ray", "require_module", "require_ray"]
 
-RAY_EXTRA = 'pip install -e ".[ray]"'
-"""The install command the missing-extra errors print."""
+RAY_EXTRA = 'pip install -e ".[ray]" in a checkout, pip install "uavtrack[ray]" otherwise'
+"""The install commands the missing-extra errors print."""
 
 RAY_PIN = "ray[rllib,tune]==2.60.0"
 """What the extra installs (pyproject.toml ``[project.optional-dependencies] ray``)."""

@@ -328,6 +328,13 @@ def _prepare_out(opts: RLlibTrainOptions) -> str:
     return out
 
 
+def _remove_empty_logdir(logdir) -> None:
+    """Remove the ``~/ray_results/<time>`` folder an Algorithm outside Tune creates for itself (Ray's
+    ``Trainable`` log dir; our run folder holds everything), if it stayed empty."""
+    if logdir and os.path.isdir(logdir) and not os.listdir(logdir):
+        os.rmdir(logdir)
+
+
 def train_rllib(opts: RLlibTrainOptions) -> dict[str, Any]:
     """Train RLlib PPO on ``opts.env_id`` into a run folder (the command ``python -m agents.rllib_train``).
 
@@ -413,6 +420,7 @@ def train_rllib(opts: RLlibTrainOptions) -> dict[str, Any]:
         )
     finally:
         algo.stop()
+        _remove_empty_logdir(getattr(algo, "logdir", None))
     steps = sum(h["env_steps"] for h in history)
     packages = package_versions()
     packages["ray"] = ray.__version__
@@ -473,7 +481,7 @@ def main(argv=None, prog: str = WHAT) -> int:
             f"{summary['env_steps']} env steps in {summary['wall_time_s']:.1f} s"
             + (f" ({fps:.0f} env steps/s)" if fps else "")
         )
-        print(f"benchmark it: python evaluate.py --policies rllib={summary['run_dir']} --env-ids {opts.env_id}")
+        print(f"benchmark it: uavtrack-evaluate --policies rllib={summary['run_dir']} --env-ids {opts.env_id}")
         return 0
 
     return run_main(prog, run)

@@ -255,6 +255,9 @@ def test_adapter_matches_rllibs_env_runner_and_reloads_bitwise(ray_local, tiny_y
             loaded.predict(obs[:, :5])
     finally:
         algo.stop()
+        from agents.rllib import _remove_empty_logdir
+
+        _remove_empty_logdir(algo.logdir)  # the ~/ray_results/<time> folder an Algorithm outside Tune makes
 
 
 def test_run_policy_and_checkpoint_folders_load_the_same_export(run_dir):
