@@ -183,7 +183,7 @@ def load_agent(path: str, env_id: str | None = None, trust: bool = False) -> Loa
         if meta.get("residual") is not None:  # the network sees the observation + the baseline's command and mode
             from .residual import residual_space
 
-            obs_space = residual_space(obs_space)
+            obs_space = residual_space(obs_space, meta["residual"])
         if tuple(model.observation_space.shape) != tuple(obs_space.shape):
             raise ValueError(
                 f"agent {model_zip} observes shape {tuple(model.observation_space.shape)} but {meta['env_id']} "

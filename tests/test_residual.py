@@ -137,3 +137,65 @@ def test_train_py_command_line_on_the_persistent_id_with_the_shipped_yaml(tmp_pa
     a1 = [ag.predict(o, episode_start=np.array([t == 0]))[0] for t, o in enumerate(obs)]
     a2 = [load_agent(str(out / "final")).predict(obs[0], episode_start=np.array([True]))[0]]
     np.testing.assert_array_equal(a1[0], a2[0])
+
+
+def test_the_clock_counts_frames_since_each_rows_episode_start():
+    from agents.residual import residual_space
+
+    env = UAVTrackVectorEnv(2, preset="persistent")
+    obs, _ = env.reset(seed=5)
+    res = Residual(env, {"base": "supervised_gl_sliding", "scale": 0.25, "clock": True})
+    T = preset_config("persistent").frame_steps
+    seen = []
+    for t in range(4):
+        feats, a_b = res.features(obs, np.array([t == 0, t in (0, 2)]))  # row 1 restarts at frame 2
+        assert feats.shape == (2, 11 + 2 + 5 + 1)
+        seen.append(feats[:, -1] * T)
+        obs, *_ = env.step(a_b)
+    np.testing.assert_allclose(seen, [[0, 0], [1, 1], [2, 0], [3, 1]], atol=1e-3)
+    np.testing.assert_allclose(res.terminal_features(obs[0], a_b[0], 0)[-1] * T, 4, atol=1e-3)
+    assert residual_space(env.single_observation_space, res.spec).shape == (19,)
+    assert check_spec({"base": "supervised_gl_sliding", "scale": 0.25, "clock": False}) == {
+        "base": "supervised_gl_sliding", "scale": 0.25}  # fmt: skip
+    with pytest.raises(ValueError, match="residual clock"):
+        check_spec({"base": "supervised_gl_sliding", "scale": 0.25, "clock": "yes"})
+
+
+def test_a_clock_agent_trains_loads_and_acts_on_the_elapsed_time(tmp_path):
+    hp = tmp_path / "ppo.yml"
+    hp.write_text(YAML.replace("'scale': 0.5}", "'scale': 0.5, 'clock': True}"))
+    opts = TrainOptions(
+        env_id="UAVTrack-Persistent-v0", out=str(tmp_path / "run"), hyperparams=str(hp), eval_episodes=0,
+        task_episodes=0, bench_episodes=0, progress_bar=False, env_kwargs={"time_limit_s": 5.0},
+    )  # fmt: skip
+    final = train(opts)["final"]
+    ag = load_agent(final)
+    assert ag.meta["residual"]["clock"] is True and ag.model.observation_space.shape == (19,)
+    o = _episode_obs(1)[0]
+    # the same observation at every frame: the baseline restarts each time, only the clock moves
+    acts = [ag.predict(o, episode_start=np.array([True]))[0] for _ in range(2)]
+    np.testing.assert_array_equal(acts[0], acts[1])
+    # the network reads the clock: the same features but the elapsed share give another action
+    feats, _ = ag.residual.features(o[None], np.array([True]))
+    assert feats[0, -1] == 0.0
+    late = feats.copy()
+    late[:, -1] = 0.9
+    u0, _ = ag.model.predict(ag.normalize(feats), deterministic=True)
+    u1, _ = ag.model.predict(ag.normalize(late), deterministic=True)
+    assert np.abs(u1 - u0).max() > 1e-6
+
+
+def test_with_the_clock_the_time_limit_is_a_true_end_for_the_learner():
+    from agents.vecenvs import make_train_vec_env
+
+    for clock, expect in ((False, True), (True, False)):
+        spec = {"base": "supervised_gl_sliding", "scale": 0.25, **({"clock": True} if clock else {})}
+        venv = make_train_vec_env("UAVTrack-Persistent-v0", 2, 0, "fast", {"time_limit_s": 0.5}, spec)
+        venv.reset()
+        for _ in range(30):
+            _, _, dones, infos = venv.step(np.zeros((2, 2), np.float32))
+            if dones.any():
+                break
+        assert dones.all() and all(info.get("TimeLimit.truncated") is expect for info in infos)
+        assert infos[0]["terminal_observation"].shape == ((19,) if clock else (18,))
+        venv.close()
