@@ -135,6 +135,17 @@ def resolve_agent_files(path: str, trust: bool = False) -> tuple[str, str | None
     return model_zip, stats, meta
 
 
+def check_observation(observation, dim: int) -> np.ndarray:
+    """``observation`` (dim,) or (batch, dim) as float32, for a saved agent's ``predict``; ValueError on
+    another shape or a NaN/inf entry."""
+    obs = np.asarray(observation, dtype=np.float32)
+    if obs.shape[-1:] != (dim,) or obs.ndim not in (1, 2):
+        raise ValueError(f"observation must have shape ({dim},) or (batch, {dim}), got {obs.shape}")
+    if not np.all(np.isfinite(obs)):
+        raise ValueError(f"observation must be finite, got {obs.tolist()}")
+    return obs
+
+
 def _box_json(box) -> dict:
     return {
         "shape": [int(n) for n in box.shape],

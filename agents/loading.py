@@ -42,6 +42,7 @@ from .agentfiles import (  # noqa: F401  (re-exported: the loading API)
     MODEL_FILE,
     STATS_FORMAT,
     UntrustedFileError,
+    check_observation,
     resolve_agent_files,
 )
 from .normstats import convert_stats, load_vec_normalize, read_vec_normalize, save_vec_normalize  # noqa: F401
@@ -91,12 +92,8 @@ class LoadedAgent:
 
         Raises ValueError on a wrong shape or a NaN/inf observation.
         """
-        obs = np.asarray(observation, dtype=np.float32)
         dim = self.observation_space.shape[0]
-        if obs.shape[-1:] != (dim,) or obs.ndim not in (1, 2):
-            raise ValueError(f"observation must have shape ({dim},) or (batch, {dim}), got {obs.shape}")
-        if not np.all(np.isfinite(obs)):
-            raise ValueError(f"observation must be finite, got {obs.tolist()}")
+        obs = check_observation(observation, dim)
         if self.residual is not None:
             batch = obs.reshape(-1, dim)
             starts = None if episode_start is None else np.asarray(episode_start, bool).reshape(len(batch))

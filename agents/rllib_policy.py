@@ -22,13 +22,12 @@ import dataclasses
 import hashlib
 import json
 import os
-import shutil
 import warnings
 from typing import Any
 
 import numpy as np
 
-from .agentfiles import UntrustedFileError
+from .agentfiles import UntrustedFileError, _box_json, check_observation
 from .rayutil import require_module
 
 WHAT = "uavtrack-rllib"
@@ -51,15 +50,6 @@ MODULE_CLASSES = {
     ),
 }
 """The RLModule classes a ``policy.json`` may name (RLlib's own; no other class is imported from a file)."""
-
-
-def _space_json(space) -> dict:
-    return {
-        "shape": [int(n) for n in space.shape],
-        "dtype": str(space.dtype),
-        "low": [float(v) for v in np.ravel(space.low)],
-        "high": [float(v) for v in np.ravel(space.high)],
-    }
 
 
 def _space_from_json(d: dict, where: str):
@@ -92,7 +82,7 @@ def export_policy(
     :data:`MODULE_CLASSES`, ``inference_only``, the model config, the observation and action spaces) and the
     action post-processing of RLlib's env runner (``normalize_actions``, ``clip_actions``); ``weights.pt``
     is ``torch.save(module.state_dict())``, plain tensors. Both go into a temporary folder beside
-    ``folder`` which then replaces it (:func:`agents.runfolder.replace_dir`).
+    ``folder`` which then replaces it (:func:`agents.runfolder.write_folder`).
 
     Parameters
     ----------
@@ -116,7 +106,7 @@ def export_policy(
     """
     import torch
 
-    from .runfolder import replace_dir
+    from .runfolder import write_folder
     from .saving import _jsonable
 
     cls = f"{type(module).__module__}.{type(module).__qualname__}"
@@ -134,28 +124,21 @@ def export_policy(
         "module_class": cls,
         "inference_only": bool(module.inference_only),
         "model_config": _jsonable(dict(model_config or {})),
-        "observation_space": _space_json(module.observation_space),
-        "action_space": _space_json(module.action_space),
+        "observation_space": _box_json(module.observation_space),
+        "action_space": _box_json(module.action_space),
         "normalize_actions": bool(normalize_actions),
         "clip_actions": bool(clip_actions),
         "ray_version": require_module("ray", WHAT).__version__,
         **_jsonable(dict(extra or {})),
     }
     state = {k: v.detach().cpu().clone() for k, v in module.state_dict().items()}
-    parent, name = os.path.split(os.path.abspath(folder))
-    os.makedirs(parent, exist_ok=True)
-    tmp = os.path.join(parent, f".{name}.tmp-{os.getpid()}")
-    shutil.rmtree(tmp, ignore_errors=True)
-    os.makedirs(tmp)
-    try:
+
+    def write(tmp: str) -> None:
         torch.save(state, os.path.join(tmp, WEIGHTS_FILE))
         with open(os.path.join(tmp, POLICY_FILE), "w") as f:
             json.dump(meta, f, indent=2)
-        replace_dir(tmp, os.path.join(parent, name))
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return folder
+
+    return write_folder(folder, write)
 
 
 # --------------------------------------------------------------------------- the policy adapter
@@ -243,12 +226,8 @@ class RLlibPolicy:
         from ray.rllib.core.columns import Columns
         from ray.rllib.utils.spaces.space_utils import clip_action, unsquash_action
 
-        obs = np.asarray(observation, dtype=np.float32)
         dim = self.observation_space.shape[0]
-        if obs.shape[-1:] != (dim,) or obs.ndim not in (1, 2):
-            raise ValueError(f"observation must have shape ({dim},) or (batch, {dim}), got {obs.shape}")
-        if not np.all(np.isfinite(obs)):
-            raise ValueError(f"observation must be finite, got {obs.tolist()}")
+        obs = check_observation(observation, dim)
         batch = {Columns.OBS: torch.from_numpy(np.ascontiguousarray(obs.reshape(-1, dim)))}
         with torch.no_grad():
             if deterministic:

@@ -161,6 +161,24 @@ def replace_dir(tmp: str, target: str) -> None:
     shutil.rmtree(old, ignore_errors=True)
 
 
+def write_folder(folder: str, write) -> str:
+    """Create ``folder`` atomically: ``write(tmp)`` fills a temporary folder beside it, which then
+    replaces ``folder`` (:func:`replace_dir`), so a reader never sees it half-written. On an error the
+    temporary folder is removed and ``folder`` is left as it was. Returns ``folder``."""
+    parent, name = os.path.split(os.path.abspath(folder))
+    os.makedirs(parent, exist_ok=True)
+    tmp = os.path.join(parent, f".{name}.tmp-{os.getpid()}")
+    shutil.rmtree(tmp, ignore_errors=True)
+    os.makedirs(tmp)
+    try:
+        write(tmp)
+        replace_dir(tmp, os.path.join(parent, name))
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return folder
+
+
 def write_json(path: str, obj) -> None:
     """Write ``obj`` (JSON-able) to ``path`` atomically (a temporary file beside it, then ``os.replace``)."""
     tmp = f"{path}.tmp-{os.getpid()}"

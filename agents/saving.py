@@ -5,7 +5,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import shutil
 import subprocess
 from importlib import metadata
 from typing import Any
@@ -13,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from .loading import AGENT_FILE, MODEL_FILE, policy_kwargs_to_json, save_vec_normalize
-from .runfolder import replace_dir, write_json
+from .runfolder import write_folder, write_json
 from .wrappers import VECNORMALIZE_FILE
 
 _REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -67,26 +66,19 @@ def save_agent(folder: str, model, env_id: str, algo: str, vec_normalize=None, e
     """Save ``model.zip``, ``vecnormalize.json`` (if any) and ``agent.json`` into ``folder``, atomically.
 
     The three files are written into a temporary folder beside ``folder``, which then
-    replaces it (:func:`agents.runfolder.replace_dir`): a reader never sees a half-written agent.
+    replaces it (:func:`agents.runfolder.write_folder`): a reader never sees a half-written agent.
     ``env_kwargs``: the training env's overrides of ``env_id`` (they set the saved action bounds).
     """
-    parent, name = os.path.split(os.path.abspath(folder))
-    os.makedirs(parent, exist_ok=True)
-    tmp = os.path.join(parent, f".{name}.tmp-{os.getpid()}")
-    shutil.rmtree(tmp, ignore_errors=True)
-    os.makedirs(tmp)
-    try:
+
+    def write(tmp: str) -> None:
         model.save(os.path.join(tmp, MODEL_FILE))
         if vec_normalize is not None:
             save_vec_normalize(vec_normalize, os.path.join(tmp, VECNORMALIZE_FILE))
         meta = agent_metadata(model, env_id, algo, vec_normalize, env_kwargs)
         with open(os.path.join(tmp, AGENT_FILE), "w") as f:
             json.dump(meta, f, indent=2)
-        replace_dir(tmp, os.path.join(parent, name))
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return folder
+
+    return write_folder(folder, write)
 
 
 def git_commit(repo: str = _REPO) -> str | None:

@@ -1,4 +1,4 @@
-"""Shared helpers for the environment tests."""
+"""Shared helpers of the tests."""
 
 from __future__ import annotations
 
@@ -25,3 +25,21 @@ def centre_law():
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+@pytest.fixture
+def tiny_hp(tmp_path):
+    """The repo's UAVTrack-v0 and UAVTrack-Maneuver-v0 yaml entries with a tiny rollout (a yaml path), so
+    in-process training runs take seconds."""
+    import yaml
+
+    from agents.hparams import load_hyperparams
+
+    table = {}
+    for env_id in ("UAVTrack-v0", "UAVTrack-Maneuver-v0"):
+        hp = load_hyperparams(env_id)
+        hp.update(n_envs=2, n_steps=64, batch_size=64, n_epochs=1)
+        table[env_id] = hp
+    path = tmp_path / "tiny.yml"
+    path.write_text(yaml.safe_dump(table))
+    return str(path)

@@ -411,17 +411,6 @@ def test_load_agent_checks_spaces_bounds_and_statistics(agent_copy):
 
 
 # --------------------------------------------------------------------------- run folders
-@pytest.fixture
-def tiny_hp(tmp_path):
-    """The repo's entries with a tiny rollout, for both env ids, so in-process runs take seconds."""
-    table = {}
-    for env_id in ("UAVTrack-v0", "UAVTrack-Maneuver-v0"):
-        hp = load_hyperparams(env_id)
-        hp.update(n_envs=2, n_steps=64, batch_size=64, n_epochs=1)
-        table[env_id] = hp
-    path = tmp_path / "tiny.yml"
-    path.write_text(yaml.safe_dump(table))
-    return str(path)
 
 
 def _tiny(tiny_hp, **kw):

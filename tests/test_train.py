@@ -27,16 +27,6 @@ REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PY = sys.executable
 
 
-@pytest.fixture
-def tiny_hp(tmp_path):
-    """The repo's UAVTrack-v0 entry with a tiny rollout, so in-process runs take seconds."""
-    hp = load_hyperparams("UAVTrack-v0")
-    hp.update(n_envs=2, n_steps=64, batch_size=64, n_epochs=1)
-    path = tmp_path / "ppo.yml"
-    path.write_text(yaml.safe_dump({"UAVTrack-v0": hp}))
-    return str(path)
-
-
 def test_train_py_end_to_end_leaves_a_loadable_model(tmp_path):
     out = tmp_path / "run"
     cmd = [PY, "train.py", "--timesteps", "2048", "--out", str(out), "--n-envs", "2", "--eval-freq", "1024"]

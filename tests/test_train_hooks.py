@@ -8,22 +8,11 @@ import subprocess
 import sys
 
 import pytest
-import yaml
 
 from agents.metrics import METRIC_TABLE, METRICS
-from agents.training import TrainOptions, hyperparam_names, load_hyperparams, train
+from agents.training import TrainOptions, hyperparam_names, train
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-
-
-@pytest.fixture
-def tiny_hp(tmp_path):
-    """The repo's UAVTrack-v0 entry with a tiny rollout, so in-process runs take seconds."""
-    hp = load_hyperparams("UAVTrack-v0")
-    hp.update(n_envs=2, n_steps=64, batch_size=64, n_epochs=1)
-    path = tmp_path / "ppo.yml"
-    path.write_text(yaml.safe_dump({"UAVTrack-v0": hp}))
-    return str(path)
 
 
 def test_hp_overrides_reach_the_model_and_run_json(tmp_path, tiny_hp, monkeypatch):
