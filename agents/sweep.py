@@ -338,7 +338,8 @@ def _summary_md(spec: SweepSpec, rows, spread, best, bench, wall: float) -> str:
         f"# Sweep: {len(rows)} trials, {wall / 60:.1f} min",
         "",
         f"metric `{spec.metric}` ({spec.mode}) of each trial's final agent on its {spec.task_episodes} "
-        f"evaluation episodes; budget {spec.timesteps or 'the yaml n_timesteps'} timesteps per trial.",
+        f"evaluation episodes; budget {spec.timesteps or 'the yaml n_timesteps'} timesteps per trial (rounded up "
+        "to whole rollouts of n_envs x n_steps: the trials' timesteps column is what each trained).",
         "",
         f"| trial | env id | seed | setting | status | {spec.metric} | timesteps | fps |",
         "|---|---|---|---|---|---|---|---|",
@@ -369,6 +370,16 @@ def _summary_md(spec: SweepSpec, rows, spread, best, bench, wall: float) -> str:
     for env_id, res in bench.items():
         lines += ["", f"## Benchmark on {env_id} ({res['out']})", "", "```", res["table"], "```"]
     return "\n".join(lines) + "\n"
+
+
+def _previous_segments(out: str) -> list[float]:
+    """The wall times of the earlier invocations of the sweep in ``out`` (from its sweep.json; none if absent)."""
+    path = os.path.join(out, "sweep.json")
+    if not os.path.isfile(path):
+        return []
+    with open(path) as f:
+        old = json.load(f)
+    return [float(x) for x in old.get("wall_time_segments_s", [old.get("wall_time_s", 0.0)])]
 
 
 def run_sweep(opts: SweepOptions, spec: SweepSpec) -> dict[str, Any]:
@@ -403,12 +414,16 @@ def run_sweep(opts: SweepOptions, spec: SweepSpec) -> dict[str, Any]:
         spread = seed_spread(rows, spec)
         copied = _copy_best(best, out)
         bench = _benchmark(copied, spec, opts, out) if opts.bench_episodes > 0 else {}
-        wall = time.perf_counter() - t0
+        segment = time.perf_counter() - t0
+        previous = _previous_segments(out) if opts.resume else []
+        segments = [*previous, segment]  # one wall time per invocation (a resumed sweep keeps the earlier ones)
+        wall = float(sum(segments))
         record = {
             "spec": spec.as_dict(),
             "options": dataclasses.asdict(opts),
             "out": out,
             "wall_time_s": wall,
+            "wall_time_segments_s": segments,
             "trials": rows,
             "best": {
                 e: None if r is None else {**r, "agent": copied.get(e), "benchmark": bench.get(e, {}).get("out")}

@@ -98,6 +98,9 @@ def test_two_trial_sweep_writes_train_py_run_folders_the_best_agent_and_a_summar
     assert main(["--out", str(out), "--resume", "--bench-episodes", "2", "--no-progress"]) == 0
     again = json.loads((out / "sweep.json").read_text())
     assert [t["metric"] for t in again["trials"]] == [t["metric"] for t in record["trials"]]
+    first = record["wall_time_segments_s"]
+    assert len(first) == 1 and again["wall_time_segments_s"][0] == first[0]  # the first run's time is kept
+    assert len(again["wall_time_segments_s"]) == 2 and again["wall_time_s"] > first[0]
 
 
 def test_failed_trials_are_recorded_and_the_command_exits_1_in_one_line(tmp_path, local_ray, capsys):
