@@ -111,13 +111,18 @@ class UAVTrackSB3VecEnv(CameraConstants, VecEnv):
     def _info_list(self, stepped, rows=None):
         """Per-env info dicts (the single env's keys)."""
         batch = state.info_batch(self.core, stepped)
-        terms = {k: v.tolist() for k, v in batch.pop("reward_terms", {}).items()}
-        rows = range(self.num_envs) if rows is None else rows
-        cols = {k: (v.tolist() if v.ndim == 1 else list(v)) for k, v in batch.items()}
-        out = [{k: v[i] for k, v in cols.items()} for i in rows]
-        for d, i in zip(out, rows, strict=True):
-            if terms:
-                d["reward_terms"] = {k: v[i] for k, v in terms.items()}
+        terms = batch.pop("reward_terms", {})
+        if rows is not None:  # only these rows (the freshly reset ones)
+            rows = np.asarray(rows)
+            batch = {k: v[rows] for k, v in batch.items()}
+            terms = {k: v[rows] for k, v in terms.items()}
+        # one list per key, then one dict per row (scalars as Python numbers, vectors as row views)
+        keys, cols = list(batch), [v.tolist() if v.ndim == 1 else list(v) for v in batch.values()]
+        out = [dict(zip(keys, vals, strict=True)) for vals in zip(*cols, strict=True)]
+        if terms:
+            tkeys, tcols = list(terms), [v.tolist() for v in terms.values()]
+            for d, vals in zip(out, zip(*tcols, strict=True), strict=True):
+                d["reward_terms"] = dict(zip(tkeys, vals, strict=True))
         return out
 
     # ------------------------------------------------------------------ VecEnv plumbing
