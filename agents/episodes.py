@@ -115,10 +115,15 @@ def pretrained_agents(root: str = PRETRAINED_DIR) -> dict[str, str]:
 
 
 def default_policies(env_id: str, env_kwargs: dict | None = None) -> list[str]:
-    """The committed agent of ``env_id`` (labelled ``ppo_pretrained``), if any, every baseline and,
-    on the persistent ids (:func:`agents.metrics.is_persistent`), the privileged references."""
+    """The committed agent of ``env_id`` (labelled ``ppo_pretrained``), if any, the learned turn-back
+    rule of ``env_id`` (``turnback``, :mod:`agents.turnback`), if any, every baseline and, on the
+    persistent ids (:func:`agents.metrics.is_persistent`), the privileged references."""
+    from .turnback import pretrained_env_ids
+
     agents = pretrained_agents()
     specs = [f"ppo_pretrained={agents[env_id]}"] if env_id in agents else []
+    if env_id in pretrained_env_ids():
+        specs.append("turnback=agents.turnback:pretrained")
     refs = privileged_references() if is_persistent(env_config(env_id, env_kwargs or {})) else []
     return specs + available_baselines() + refs
 

@@ -256,6 +256,9 @@ class Supervisor:
         self.c = Constants.from_config(config)
         self.nav = Navigator(self.c, self.p.tracker_q)
         self.n = None
+        self.turn_back = None
+        """Optional bool rows (n,) set by a caller before :meth:`step`: REPOSITION ends there at once
+        (turn back to REACQUIRE now, e.g. a horizon rule of a policy with a clock). None: never."""
 
     def _allocate(self, n):
         self.n = n
@@ -314,7 +317,10 @@ class Supervisor:
         # REPOSITION -> REACQUIRE (at the standoff point, or beyond it)
         behind = np.einsum("ni,ni->n", -rel, self.away)  # distance from the target toward the standoff side
         wp_dist = np.hypot(*(self.away * p.standoff - (-rel)).T)
-        new[(mode == REPOSITION) & ((behind >= p.standoff) | (wp_dist < p.waypoint_radius) | ~has)] = REACQUIRE
+        back = (behind >= p.standoff) | (wp_dist < p.waypoint_radius) | ~has
+        if self.turn_back is not None:
+            back = back | self.turn_back
+        new[(mode == REPOSITION) & back] = REACQUIRE
         # the standoff direction, frozen when BREAK-OFF starts: against the target's motion, or
         # (slow target) back along the approach
         brk = (new == BREAK_OFF) & (mode != BREAK_OFF)
