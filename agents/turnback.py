@@ -102,3 +102,12 @@ def pretrained(env) -> TurnBackPolicy:
     env_id = env.spec.id if getattr(env, "spec", None) is not None else None
     theta = load_theta(env_id)
     return TurnBackPolicy(env, theta["a"], theta["b"])
+
+
+HAND_SET = {"a": 0.0, "b": 1.0}
+"""The rule by hand, for comparison: turn back when the time left is one approach at ``V_g``."""
+
+
+def hand_set(env) -> TurnBackPolicy:
+    """The harness factory of :data:`HAND_SET` (the ablation of the learned values)."""
+    return TurnBackPolicy(env, HAND_SET["a"], HAND_SET["b"])
