@@ -19,6 +19,7 @@ from .privileged import RacetrackPlanner
 from .sliding_mode import SlidingModePolicy, sliding_mode_command
 from .supervised import SupervisedGLRange, SupervisedGLSliding
 from .target_ekf import TargetEKF
+from .turnback import SupervisedGLSlidingClock, TurnBackPolicy
 
 POLICIES = {
     "gl_range": BacksteppingPolicy,
@@ -26,6 +27,7 @@ POLICIES = {
     "gl_excite": ExcitationPolicy,
     "supervised_gl_sliding": SupervisedGLSliding,
     "supervised_gl_range": SupervisedGLRange,
+    "supervised_gl_sliding_clock": SupervisedGLSlidingClock,  # + an onboard clock, the hand-set turn-back rule
     "privileged_racetrack": RacetrackPlanner,  # PRIVILEGED (reads the truth): a ceiling, never a baseline
 }
 """Policy name -> class (constructed as ``POLICIES[name](env)``); a class with ``privileged = True``
@@ -42,7 +44,9 @@ __all__ = [
     "SlidingModePolicy",
     "SupervisedGLRange",
     "SupervisedGLSliding",
+    "SupervisedGLSlidingClock",
     "TargetEKF",
+    "TurnBackPolicy",
     "backstepping_command",
     "sliding_mode_command",
 ]

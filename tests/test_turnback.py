@@ -90,7 +90,9 @@ def test_the_pretrained_rules_load_and_run_in_the_harness():
     assert "turnback=agents.turnback:pretrained" in default_policies(ENV_ID)  # python evaluate.py's rows
     assert not any(p.startswith("turnback=") for p in default_policies("UAVTrack-v0"))
     assert policy_role("agents.turnback:pretrained") == "agent"  # paired against the baselines
-    from agents.turnback import HAND_SET, hand_set
+    from agents.episodes import is_baseline
+    from baselines import POLICIES
 
     env = UAVTrackVectorEnv(1, preset="persistent")
-    assert (hand_set(env).a, hand_set(env).b) == (HAND_SET["a"], HAND_SET["b"])
+    clock = POLICIES["supervised_gl_sliding_clock"](env)  # the hand-set rule, a baseline
+    assert (clock.a, clock.b) == (0.0, 1.0) and is_baseline("supervised_gl_sliding_clock")
