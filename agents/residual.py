@@ -25,6 +25,8 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
+from baselines.policy import episode_starts
+
 N_MODES = 5
 """One-hot width of the baseline's mode (:mod:`baselines.supervised`: track, break-off,
 reposition, reacquire, search)."""
@@ -89,8 +91,7 @@ class Residual:
         if self.clock:
             if self.t is None or len(self.t) != n:
                 self.t = np.zeros(n, dtype=np.int64)
-            if starts is not None:
-                self.t[starts] = 0
+            self.t[episode_starts(len(self.t), n, starts)] = 0  # the protocol's one episode-start rule
             parts.append(self.clock_feature()[:, None])
             self.t += 1
         return np.concatenate(parts, axis=1), a_b

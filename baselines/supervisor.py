@@ -67,6 +67,10 @@ class SupervisorParams:
     field of view; SEARCH's cone test too), ``waypoint_radius`` [m], ``guard_rate``
     (fraction of gamma_dot_max the guard's pull-out plans with; the rest is the guard's
     feedback authority), ``guard_gain`` [1/s].
+    The horizon rule (off unless ``clock``; :mod:`baselines.turnback`): with an onboard clock
+    (frames since the episode start), REPOSITION also ends once the time left is about one
+    approach long, ``T - t < turn_back_a + turn_back_b * r_hat / V_g`` (``turn_back_a`` [s],
+    ``r_hat`` the track's slant range at the previous frame, ``T`` the episode's time limit).
     """
 
     cruise_altitude: float = 60.0
@@ -85,6 +89,9 @@ class SupervisorParams:
     waypoint_radius: float = 50.0
     guard_rate: float = 0.9
     guard_gain: float = 2.0
+    clock: bool = False
+    turn_back_a: float = 0.0
+    turn_back_b: float = 1.0
 
     def __post_init__(self):
         for name, v in self.__dict__.items():
@@ -109,13 +116,14 @@ class Constants:
     floor: float
     ceiling: float
     detection_range: float
+    horizon: float = math.inf  # [s] the episode's time limit (the horizon rule's T)
 
     @classmethod
     def from_config(cls, config):
         cam, ac, tk = config.camera, config.aircraft, config.task
         half_fov = math.atan(0.5 * cam.M / cam.f)
         ac_ = (ac.V_g, ac.g, cam.dt, cam.f, half_fov, ac.phi_max, ac.gamma_max, ac.gamma_dot_max)
-        return cls(*ac_, tk.altitude_floor, tk.altitude_ceiling, config.sensor.detection_range)
+        return cls(*ac_, tk.altitude_floor, tk.altitude_ceiling, config.sensor.detection_range, tk.time_limit_s)
 
     @property
     def guard_margin(self) -> float:
@@ -256,9 +264,6 @@ class Supervisor:
         self.c = Constants.from_config(config)
         self.nav = Navigator(self.c, self.p.tracker_q)
         self.n = None
-        self.turn_back = None
-        """Optional bool rows (n,) set by a caller before :meth:`step`: REPOSITION ends there at once
-        (turn back to REACQUIRE now, e.g. a horizon rule of a policy with a clock). None: never."""
 
     def _allocate(self, n):
         self.n = n
@@ -269,6 +274,8 @@ class Supervisor:
         self.reacquisitions = np.zeros(n, dtype=np.int64)
         self.breakoffs = np.zeros(n, dtype=np.int64)
         self.searches = np.zeros(n, dtype=np.int64)
+        self.frames = np.zeros(n, dtype=np.int64)  # the clock: frames since each row's episode start
+        self._geom = None  # the navigation geometry of the last step (none yet)
 
     def hold_limit(self, h):
         """The deepest depression [rad] the camera can hold at altitude ``h``: the guard's steepest dive + FOV/2."""
@@ -283,6 +290,8 @@ class Supervisor:
             starts = np.ones(n, dtype=bool)
         p, c, nav = self.p, self.c, self.nav
         mode = self.mode
+        self.frames[starts] = 0
+        turn_back = self._turn_back()  # from the clock and the previous frame's track (before nav.step)
         nav.step(obs, starts, restart=mode == SEARCH)
         h = obs[:, OBS_ALT]
         has = nav.tracker.initialised
@@ -317,9 +326,7 @@ class Supervisor:
         # REPOSITION -> REACQUIRE (at the standoff point, or beyond it)
         behind = np.einsum("ni,ni->n", -rel, self.away)  # distance from the target toward the standoff side
         wp_dist = np.hypot(*(self.away * p.standoff - (-rel)).T)
-        back = (behind >= p.standoff) | (wp_dist < p.waypoint_radius) | ~has
-        if self.turn_back is not None:
-            back = back | self.turn_back
+        back = (behind >= p.standoff) | (wp_dist < p.waypoint_radius) | ~has | turn_back
         new[(mode == REPOSITION) & back] = REACQUIRE
         # the standoff direction, frozen when BREAK-OFF starts: against the target's motion, or
         # (slow target) back along the approach
@@ -339,7 +346,19 @@ class Supervisor:
         self.reacquisitions += entering & ~starts
         self.searches += (new == SEARCH) & (mode != SEARCH)
         self.mode = new
+        self.frames += 1
         return entering
+
+    def _turn_back(self):
+        """The horizon rule's rows (n,) (``SupervisorParams.clock``): ``T - t < a + b r_hat / V_g``, ``t`` this
+        frame's clock, ``r_hat`` the track's slant range at the previous frame (0 without a track); False
+        without the clock or before the first frame's geometry."""
+        p, c = self.p, self.c
+        if not p.clock or self._geom is None:
+            return False
+        left = c.horizon - self.frames * c.dt
+        r_hat = np.nan_to_num(self.track_range(), nan=0.0)
+        return left < p.turn_back_a + p.turn_back_b * r_hat / c.V_g
 
     def guarded_law(self, obs, starts, law_action):
         """(n, 2): ``law_action`` with the altitude guard, for observations without the navigation entries

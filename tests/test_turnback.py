@@ -96,3 +96,12 @@ def test_the_pretrained_rules_load_and_run_in_the_harness():
     env = UAVTrackVectorEnv(1, preset="persistent")
     clock = POLICIES["supervised_gl_sliding_clock"](env)  # the hand-set rule, a baseline
     assert (clock.a, clock.b) == (0.0, 1.0) and is_baseline("supervised_gl_sliding_clock")
+
+
+def test_a_new_batch_size_restarts_the_clock_and_the_rule():
+    """The rule lives in the supervisor's step: a policy reused on a batch of another size restarts cleanly."""
+    pol = TurnBackPolicy(UAVTrackVectorEnv(1, preset="persistent"), 1e6, 0.0)
+    for n in (3, 2):
+        env = UAVTrackVectorEnv(n, preset="persistent")
+        a = _fly(pol, env, 50)
+        assert a.shape == (50, n, 2) and pol.t.tolist() == [50] * n
