@@ -5,12 +5,12 @@ See :mod:`agents.loading` for what is safe to load.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 
 import numpy as np
 
+from .runfolder import read_json
 from .wrappers import VECNORMALIZE_FILE, VECNORMALIZE_PICKLE
 
 AGENT_FILE = "agent.json"
@@ -102,11 +102,7 @@ def resolve_agent_files(path: str, trust: bool = False) -> tuple[str, str | None
     meta = {}
     meta_path = os.path.join(folder, AGENT_FILE)
     if os.path.exists(meta_path):
-        try:
-            with open(meta_path) as f:
-                meta = json.load(f)
-        except (OSError, ValueError) as e:
-            raise ValueError(f"corrupt agent metadata {meta_path}: {e}") from e
+        meta = read_json(meta_path, "corrupt agent metadata")
         _check_meta(meta, meta_path)
     stem = os.path.splitext(os.path.basename(model_zip))[0]
     dirs = [folder, os.path.join(folder, stem)]  # the rl-zoo3 layout: <stem>/vecnormalize.pkl

@@ -15,6 +15,7 @@ import warnings
 import numpy as np
 
 from .agentfiles import STATS_FORMAT, _box_from_json, _box_json, _is_number, _pickle_refusal
+from .runfolder import read_json
 from .wrappers import VECNORMALIZE_FILE, VECNORMALIZE_PICKLE
 
 
@@ -46,11 +47,7 @@ def save_vec_normalize(vec_normalize, path: str) -> str:
 
 def read_vec_normalize(path: str) -> dict:
     """The validated contents of a ``vecnormalize.json`` file (ValueError naming ``path`` otherwise)."""
-    try:
-        with open(path) as f:
-            d = json.load(f)
-    except (OSError, ValueError) as e:
-        raise ValueError(f"corrupt normalisation statistics {path}: {type(e).__name__}: {e}") from None
+    d = read_json(path, "corrupt normalisation statistics")
 
     def bad(what):
         return ValueError(f"corrupt normalisation statistics {path}: {what}")

@@ -29,6 +29,7 @@ import numpy as np
 
 from .agentfiles import UntrustedFileError, _box_json, check_observation
 from .rayutil import require_module
+from .runfolder import read_json
 
 WHAT = "uavtrack-rllib"
 """How the missing-extra errors name this feature."""
@@ -270,12 +271,8 @@ def read_policy_json(folder: str) -> dict:
     for p in (path, os.path.join(folder, WEIGHTS_FILE)):
         if not os.path.isfile(p):
             raise FileNotFoundError(f"RLlib policy {folder}: no {os.path.basename(p)}")
-    try:
-        with open(path) as f:
-            meta = json.load(f)
-    except (OSError, ValueError) as e:
-        raise ValueError(f"RLlib policy {path}: cannot read it ({e})") from None
-    if not isinstance(meta, dict) or meta.get("format") != POLICY_FORMAT:
+    meta = read_json(path, "RLlib policy")
+    if meta.get("format") != POLICY_FORMAT:
         raise ValueError(f"RLlib policy {path}: format must be {POLICY_FORMAT!r}, got {meta.get('format')!r}")
     if meta.get("module_class") not in MODULE_CLASSES:
         raise ValueError(
@@ -446,8 +443,7 @@ def rllib_origin(path: str) -> dict[str, Any]:
     }
     run_json = os.path.join(os.path.dirname(export), RUN_FILE)
     if os.path.isfile(run_json):
-        with open(run_json) as f:
-            run = json.load(f)
+        run = read_json(run_json, "RLlib run")
         out["run"] = {k: run[k] for k in ("git_commit", "hyperparams", "env_steps", "packages") if k in run}
         out["run"]["seed"] = (run.get("options") or {}).get("seed")
         out["run"]["path"] = os.path.abspath(run_json)

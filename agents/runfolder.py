@@ -187,15 +187,16 @@ def write_json(path: str, obj) -> None:
     os.replace(tmp, path)
 
 
-def read_json(path: str) -> dict:
-    """A run.json as a dict; ValueError naming ``path`` if unreadable."""
+def read_json(path: str, what: str = "resume") -> dict:
+    """The JSON object in ``path`` (run.json, agent.json, a policy export ...): the one reader of the
+    package's JSON files. ValueError ``"<what>: cannot read <path>: ..."`` if unreadable or not an object."""
     try:
         with open(path) as f:
             out = json.load(f)
     except (OSError, ValueError) as e:
-        raise ValueError(f"resume: cannot read {path}: {e}") from None
+        raise ValueError(f"{what}: cannot read {path}: {e}") from None
     if not isinstance(out, dict):
-        raise ValueError(f"resume: {path} is not a JSON object")
+        raise ValueError(f"{what}: {path} is not a JSON object")
     return out
 
 

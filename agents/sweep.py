@@ -48,6 +48,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from .runfolder import read_json
 from .sweepspec import TRIAL_METRIC_PREFIX, SweepSpec, load_spec, settings, trial_name
 
 SWEEP_DOC = "Run seeds x hyper-parameters x env ids of the project's training as Ray Tune trials; benchmark the best."
@@ -168,9 +169,8 @@ def _prepare_out(opts: SweepOptions, spec: SweepSpec, out: str, locked: bool = F
         saved = os.path.join(out, "spec.json")
         if not os.path.isfile(saved):
             raise RunFolderError(f"--resume: {out} holds no sweep (no spec.json); start it without --resume")
-        with open(saved) as f:
-            if json.load(f) != spec.as_dict():
-                raise RunFolderError(f"--resume: --config differs from the spec the sweep in {out} was started with")
+        if read_json(saved, "--resume") != spec.as_dict():
+            raise RunFolderError(f"--resume: --config differs from the spec the sweep in {out} was started with")
         return
     if held and not opts.overwrite:
         shown = ", ".join(held[:5]) + (", ..." if len(held) > 5 else "")
@@ -377,8 +377,7 @@ def _previous_segments(out: str) -> list[float]:
     path = os.path.join(out, "sweep.json")
     if not os.path.isfile(path):
         return []
-    with open(path) as f:
-        old = json.load(f)
+    old = read_json(path, "--resume")
     return [float(x) for x in old.get("wall_time_segments_s", [old.get("wall_time_s", 0.0)])]
 
 

@@ -15,10 +15,11 @@ Run it in the harness as a factory (an agent, paired against the baselines)::
 
 from __future__ import annotations
 
-import json
 import os
 
 from baselines.turnback import SupervisedGLSlidingClock, TurnBackPolicy  # noqa: F401  (re-exported)
+
+from .runfolder import read_json
 
 PRETRAINED = os.path.join(os.path.dirname(__file__), "pretrained", "turnback.json")
 """The learned ``theta`` per env id, with how it was found (:mod:`agents.policysearch`)."""
@@ -26,8 +27,7 @@ PRETRAINED = os.path.join(os.path.dirname(__file__), "pretrained", "turnback.jso
 
 def load_theta(env_id: str, path: str = PRETRAINED) -> dict:
     """The learned ``{"a", "b", ...}`` of ``env_id`` in ``path`` (ValueError naming the file if absent)."""
-    with open(path) as f:
-        table = json.load(f)
+    table = read_json(path, "turn-back rules")
     if env_id not in table:
         raise ValueError(f"{path} has no turn-back rule for {env_id} (it has {sorted(table)})")
     return table[env_id]
@@ -37,8 +37,7 @@ def pretrained_env_ids(path: str = PRETRAINED) -> list[str]:
     """The env ids with a learned rule in ``path`` (none if the file is absent)."""
     if not os.path.isfile(path):
         return []
-    with open(path) as f:
-        return sorted(json.load(f))
+    return sorted(read_json(path, "turn-back rules"))
 
 
 def pretrained(env) -> TurnBackPolicy:
