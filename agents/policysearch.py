@@ -1,12 +1,16 @@
-"""Policy search for the turn-back rule (:mod:`agents.turnback`): the cross-entropy method on the metric.
+"""Policy search for the supervised law's parameters (:mod:`agents.turnback`): the cross-entropy method.
 
-    python -m agents.policysearch --env-id UAVTrack-Persistent-Maneuver-v0 --out runs/turnback-maneuver.json
+    python -m agents.policysearch --env-id UAVTrack-Persistent-Maneuver-v0 --out runs/search-maneuver.json
 
+``theta`` is a vector of named parameters of :class:`~baselines.turnback.TurnBackPolicy`
+(:data:`SPACE`: the turn-back rule's ``a``, ``b``, the deviated pursuit's ``eta_ref_deg``,
+``xi_ref_deg``, and supervisor parameters; ``--params`` picks which, the rest keep their defaults).
 The cross-entropy method (CEM; Rubinstein 1999, for control e.g. Szita & Lorincz 2006) keeps a
-Gaussian over ``theta = (a, b)``; each generation samples ``population`` candidates, flies each on
+Gaussian over ``theta``; each generation samples ``population`` candidates (clipped into each
+parameter's range), flies each on
 the same training episodes (seeds ``seed_base`` ..., below the held-out ones) through the
 benchmark's own episode loop, and refits the Gaussian to the ``elites`` best by the mean fraction
-of the horizon in view (``b`` is kept >= 0). The search's own randomness is seeded (``seed``), and
+of the horizon in view. The search's own randomness is seeded (``seed``), and
 the episodes are the harness's identical seeded episodes, so a run is reproducible. The result
 (the best candidate ever flown, the history) is written to ``--out`` (refused if it exists).
 """
@@ -14,6 +18,7 @@ the episodes are the harness's identical seeded episodes, so a run is reproducib
 from __future__ import annotations
 
 import json
+import math
 import os
 import time
 from dataclasses import asdict, dataclass, field
@@ -21,6 +26,41 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from .episodes import HELDOUT_SEED_BASE
+
+
+@dataclass(frozen=True)
+class Dim:
+    """One searched parameter: its range and the search's initial mean and spread (its units)."""
+
+    lo: float
+    hi: float
+    mean: float
+    std: float
+    help: str
+
+
+SPACE = {
+    "a": Dim(0.0, 60.0, 10.0, 10.0, "[s] the turn-back rule's constant: end REPOSITION when T - t < a + b r_hat / V_g"),
+    "b": Dim(0.0, 3.0, 1.0, 0.3, "the turn-back rule's weight on the approach time r_hat / V_g"),
+    "eta_ref_deg": Dim(-28.0, 28.0, 20.0, 5.0, "[deg] GL_sliding's azimuth setpoint in TRACK (deviated pursuit)"),
+    "xi_ref_deg": Dim(-15.0, 15.0, 0.0, 3.0, "[deg] GL_sliding's setpoint of xi - gamma in TRACK"),
+    "standoff": Dim(200.0, 1500.0, 700.0, 150.0, "[m] how far behind the target REPOSITION goes"),
+    "cruise_altitude": Dim(45.0, 250.0, 60.0, 15.0, "[m] REPOSITION's altitude"),
+    "break_margin_deg": Dim(0.0, 10.0, 2.0, 1.5, "[deg] BREAK-OFF's margin to the deepest depression held"),
+}
+"""The searchable parameters of :class:`~baselines.turnback.TurnBackPolicy` (name -> :class:`Dim`)."""
+
+
+def policy_kwargs(theta: dict) -> dict:
+    """``theta`` (names of :data:`SPACE`) as :class:`~baselines.turnback.TurnBackPolicy` keyword arguments."""
+
+    unknown = set(theta) - set(SPACE)
+    if unknown:
+        raise ValueError(f"theta: unknown parameters {sorted(unknown)} (known: {list(SPACE)})")
+    kw = {k: float(v) for k, v in theta.items() if not k.endswith("_ref_deg")}
+    kw.update({k[: -len("_deg")]: math.radians(float(v)) for k, v in theta.items() if k.endswith("_ref_deg")})
+    kw.setdefault("a", 0.0), kw.setdefault("b", 1.0)
+    return kw
 
 
 @dataclass
@@ -31,12 +71,21 @@ class SearchOptions:
     out: str = field(default="", metadata={"help": "the result file (JSON; refused if it exists)"})
     episodes: int = field(default=48, metadata={"help": "training episodes per candidate (seeds seed_base ...)"})
     seed_base: int = field(default=0, metadata={"help": "seed of the first training episode"})
-    population: int = field(default=8, metadata={"help": "candidates per generation"})
-    elites: int = field(default=3, metadata={"help": "best candidates the Gaussian is refitted to"})
-    generations: int = field(default=5, metadata={"help": "generations"})
-    mean: list[float] = field(default_factory=lambda: [10.0, 1.0], metadata={"help": "initial mean of (a, b)"})
-    std: list[float] = field(default_factory=lambda: [20.0, 0.5], metadata={"help": "initial std of (a, b)"})
+    population: int = field(default=12, metadata={"help": "candidates per generation"})
+    elites: int = field(default=4, metadata={"help": "best candidates the Gaussian is refitted to"})
+    generations: int = field(default=6, metadata={"help": "generations"})
+    params: list[str] = field(
+        default_factory=lambda: list(SPACE), metadata={"help": f"searched parameters, of {list(SPACE)}"}
+    )
+    mean: list[float] = field(default_factory=list, metadata={"help": "initial mean per parameter (default: SPACE's)"})
+    std: list[float] = field(default_factory=list, metadata={"help": "initial std per parameter (default: SPACE's)"})
     seed: int = field(default=0, metadata={"help": "seed of the search's sampling"})
+
+    def initial(self) -> tuple[np.ndarray, np.ndarray]:
+        """The initial (mean, std) over :attr:`params`."""
+        mean = self.mean or [SPACE[k].mean for k in self.params]
+        std = self.std or [SPACE[k].std for k in self.params]
+        return np.array(mean, float), np.array(std, float)
 
     def validate(self):
         if not self.out:
@@ -47,48 +96,66 @@ class SearchOptions:
             raise ValueError("episodes >= 2, population >= 2, 1 <= elites < population and generations >= 1 required")
         if self.seed_base + self.episodes > HELDOUT_SEED_BASE:
             raise ValueError(f"seed_base + episodes must stay below the held-out seeds ({HELDOUT_SEED_BASE})")
-        if len(self.mean) != 2 or len(self.std) != 2 or min(self.std) <= 0:
-            raise ValueError("mean and std are (a, b) pairs, std > 0")
+        bad = [k for k in self.params if k not in SPACE]
+        if bad or not self.params or len(set(self.params)) != len(self.params):
+            raise ValueError(f"params = {self.params}: distinct names of {list(SPACE)} required")
+        for name in ("mean", "std"):
+            v = getattr(self, name)
+            if v and len(v) != len(self.params):
+                raise ValueError(f"{name} has {len(v)} values for {len(self.params)} params")
+        mean, std = self.initial()
+        if min(std) <= 0:
+            raise ValueError(f"std = {std.tolist()} must be > 0")
+        for k, m in zip(self.params, mean, strict=True):
+            if not SPACE[k].lo <= m <= SPACE[k].hi:
+                raise ValueError(f"mean of {k} = {m} outside its range [{SPACE[k].lo}, {SPACE[k].hi}]")
 
 
-def evaluate_theta(env_id: str, seeds: list[int], a: float, b: float, env_kwargs: dict | None = None) -> np.ndarray:
-    """The fraction of the horizon in view of each episode ``seeds`` under :class:`TurnBackPolicy` ``(a, b)``."""
+def evaluate_theta(env_id: str, seeds: list[int], theta: dict, env_kwargs: dict | None = None) -> np.ndarray:
+    """The fraction of the horizon in view of each episode ``seeds`` under :class:`TurnBackPolicy` with ``theta``
+    (names of :data:`SPACE`; ``{"a": -inf}``: the plain ``supervised_gl_sliding``)."""
     from .episodes import run_episodes
     from .turnback import TurnBackPolicy
 
+    kw = policy_kwargs(theta)
     rows, _ = run_episodes(
-        lambda env: TurnBackPolicy(env, a, b), env_id, seeds, batch=len(seeds), env_kwargs=env_kwargs or {}
+        lambda env: TurnBackPolicy(env, **kw), env_id, seeds, batch=len(seeds), env_kwargs=env_kwargs or {}
     )
     return np.array([r["frac_horizon_in_view"] for r in rows])
 
 
 def search(opts: SearchOptions, env_kwargs: dict | None = None) -> dict:
-    """Run the CEM of ``opts``; return ``{"a", "b", "train_frac", "baseline_train_frac", "history", ...}``."""
+    """Run the CEM of ``opts``; return ``{"theta", "train_frac", "baseline_train_frac", "start_train_frac",
+    "history", ...}`` (``baseline``: ``supervised_gl_sliding``; ``start``: the initial mean)."""
     rng = np.random.default_rng(opts.seed)
     seeds = list(range(opts.seed_base, opts.seed_base + opts.episodes))
-    mu, sd = np.array(opts.mean, float), np.array(opts.std, float)
-    base = float(evaluate_theta(opts.env_id, seeds, -np.inf, 0.0, env_kwargs).mean())
-    best, history, t0 = None, [], time.perf_counter()
+    mu, sd = opts.initial()
+    lo, hi = (np.array([getattr(SPACE[k], e) for k in opts.params]) for e in ("lo", "hi"))
+
+    def score(x):
+        return float(evaluate_theta(opts.env_id, seeds, dict(zip(opts.params, x, strict=True)), env_kwargs).mean())
+
+    base = float(evaluate_theta(opts.env_id, seeds, {"a": -np.inf}, env_kwargs).mean())
+    start = score(mu)
+    best, history, t0 = (mu.copy(), start), [], time.perf_counter()
     for g in range(opts.generations):
-        cands = mu + sd * rng.standard_normal((opts.population, 2))
-        cands[:, 1] = np.abs(cands[:, 1])  # b >= 0
-        scores = np.array([evaluate_theta(opts.env_id, seeds, a, b, env_kwargs).mean() for a, b in cands])
+        cands = np.clip(mu + sd * rng.standard_normal((opts.population, len(mu))), lo, hi)
+        scores = np.array([score(x) for x in cands])
         order = np.argsort(-scores)
         elite = cands[order[: opts.elites]]
-        mu, sd = elite.mean(axis=0), np.maximum(elite.std(axis=0), 1e-3)
-        for (a, b), s in zip(cands, scores, strict=True):
-            if best is None or s > best[2]:
-                best = (float(a), float(b), float(s))
+        mu, sd = elite.mean(axis=0), np.maximum(elite.std(axis=0), 1e-3 * (hi - lo))
+        if scores[order[0]] > best[1]:
+            best = (cands[order[0]].copy(), float(scores[order[0]]))
         history.append({"generation": g, "candidates": cands.tolist(), "scores": scores.tolist(),
                         "mean": mu.tolist(), "std": sd.tolist()})  # fmt: skip
     return {
         "env_id": opts.env_id,
-        "a": best[0],
-        "b": best[1],
-        "train_frac": best[2],
+        "theta": {k: float(v) for k, v in zip(opts.params, best[0], strict=True)},
+        "train_frac": best[1],
         "baseline_train_frac": base,
+        "start_train_frac": start,
         "train_seeds": [seeds[0], seeds[-1]],
-        "evaluations": opts.generations * opts.population + 1,
+        "evaluations": opts.generations * opts.population + 2,
         "wall_time_s": time.perf_counter() - t0,
         "options": asdict(opts),
         "history": history,
@@ -99,16 +166,17 @@ def main(argv=None) -> int:
     from .cli import parse_options, run_main
 
     prog = "python -m agents.policysearch"
-    opts = parse_options(SearchOptions, "CEM policy search for the turn-back rule.", argv, prog)
+    opts = parse_options(SearchOptions, "CEM policy search for the supervised law's parameters.", argv, prog)
 
     def run() -> int:
         opts.validate()
         result = search(opts)
         with open(opts.out, "x") as f:
             json.dump(result, f, indent=1)
-        a, b, frac, base = result["a"], result["b"], result["train_frac"], result["baseline_train_frac"]
-        print(f"{opts.env_id}: a = {a:.2f} s, b = {b:.3f}: training frac {frac:.4f} (supervised_gl_sliding "
-              f"{base:.4f}), {result['wall_time_s']:.0f} s -> {opts.out}")  # fmt: skip
+        theta = ", ".join(f"{k} = {v:.3g}" for k, v in result["theta"].items())
+        frac, base, start = result["train_frac"], result["baseline_train_frac"], result["start_train_frac"]
+        print(f"{opts.env_id}: {theta}: training frac {frac:.4f} (supervised_gl_sliding {base:.4f}, the initial "
+              f"mean {start:.4f}), {result['wall_time_s']:.0f} s -> {opts.out}")  # fmt: skip
         return 0
 
     return run_main(prog, run)

@@ -19,7 +19,7 @@ from .privileged import RacetrackPlanner
 from .sliding_mode import SlidingModePolicy, sliding_mode_command
 from .supervised import SupervisedGLRange, SupervisedGLSliding
 from .target_ekf import TargetEKF
-from .turnback import SupervisedGLSlidingClock, TurnBackPolicy
+from .turnback import SupervisedGLSlidingClock, SupervisedGLSlidingDeviated, TurnBackPolicy
 
 POLICIES = {
     "gl_range": BacksteppingPolicy,
@@ -28,6 +28,7 @@ POLICIES = {
     "supervised_gl_sliding": SupervisedGLSliding,
     "supervised_gl_range": SupervisedGLRange,
     "supervised_gl_sliding_clock": SupervisedGLSlidingClock,  # + an onboard clock, the hand-set turn-back rule
+    "supervised_gl_sliding_deviated": SupervisedGLSlidingDeviated,  # + a hand-set deviated pursuit in TRACK
     "privileged_racetrack": RacetrackPlanner,  # PRIVILEGED (reads the truth): a ceiling, never a baseline
 }
 """Policy name -> class (constructed as ``POLICIES[name](env)``); a class with ``privileged = True``
@@ -45,6 +46,7 @@ __all__ = [
     "SupervisedGLRange",
     "SupervisedGLSliding",
     "SupervisedGLSlidingClock",
+    "SupervisedGLSlidingDeviated",
     "TargetEKF",
     "TurnBackPolicy",
     "backstepping_command",

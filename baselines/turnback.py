@@ -15,9 +15,17 @@ rule: REPOSITION ends (turn back toward the predicted target, REACQUIRE) as soon
 ``V_g`` the airspeed: turn back when what is left is about one approach long. Everything else is
 the supervisor, unchanged; with ``a = -inf`` the actions are ``supervised_gl_sliding``'s, bitwise.
 
+The policy also takes the law's setpoints (``eta_ref``, ``xi_ref``: GL_sliding as a deviated
+pursuit in TRACK, :func:`~baselines.sliding_mode.sliding_mode_command`, ``docs/errata.md``
+"Beyond the paper") and any other supervisor parameter (``standoff=...``): the space
+``agents.policysearch`` searches.
+
 :class:`SupervisedGLSlidingClock` (``supervised_gl_sliding_clock`` in :data:`baselines.POLICIES`) is
 the rule set by hand, ``a = 0, b = 1``: the fair classical baseline for a policy with a clock.
-``agents.turnback`` holds values of ``(a, b)`` learned by policy search.
+:class:`SupervisedGLSlidingDeviated` (``supervised_gl_sliding_deviated``) adds a hand-set deviated
+pursuit, ``eta_ref`` = the privileged planner's ``offset_deg`` (20 deg): the fair classical baseline
+for a policy that may hold the target off the image centre. ``agents.turnback`` holds the values
+learned by policy search.
 """
 
 from __future__ import annotations
@@ -27,6 +35,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from .privileged import RacetrackParams
 from .supervised import SupervisedGLSliding
 from .supervisor import SupervisorParams
 
@@ -43,15 +52,25 @@ class TurnBackPolicy(SupervisedGLSliding):
         [s] the rule's constant (``-inf``: never; the plain supervised law).
     b : float
         The rule's weight on the approach time ``r_hat / V_g`` (>= 0).
+    eta_ref, xi_ref : float
+        [rad] GL_sliding's setpoints in TRACK (default 0: the paper's law; :class:`SlidingModePolicy`).
+    **supervisor
+        Other :class:`~baselines.supervisor.SupervisorParams` fields (default: the tuned ones), e.g.
+        ``standoff=650.0``; ``clock``, ``turn_back_a`` and ``turn_back_b`` come from ``a`` and ``b``.
     """
 
-    def __init__(self, env, a: float, b: float):
+    def __init__(self, env, a: float, b: float, eta_ref: float = 0.0, xi_ref: float = 0.0, **supervisor):
         if math.isnan(a) or not (math.isfinite(b) and b >= 0):
             raise ValueError(f"turn-back rule: a = {a!r} must be a number (or -inf), b = {b!r} finite and >= 0")
+        clash = {"clock", "turn_back_a", "turn_back_b"} & set(supervisor)
+        if clash:
+            raise ValueError(f"TurnBackPolicy: {sorted(clash)} come from a and b, not from keyword arguments")
         self.a, self.b = float(a), float(b)
         on = math.isfinite(self.a)
-        params = replace(SupervisorParams(), clock=on, turn_back_a=self.a if on else 0.0, turn_back_b=self.b)
-        super().__init__(env, params=params)
+        params = replace(
+            SupervisorParams(), **supervisor, clock=on, turn_back_a=self.a if on else 0.0, turn_back_b=self.b
+        )
+        super().__init__(env, params=params, eta_ref=eta_ref, xi_ref=xi_ref)
 
     @property
     def t(self) -> np.ndarray:
@@ -67,3 +86,14 @@ class SupervisedGLSlidingClock(TurnBackPolicy):
 
     def __init__(self, env):
         super().__init__(env, self.A, self.B)
+
+
+class SupervisedGLSlidingDeviated(TurnBackPolicy):
+    """``supervised_gl_sliding_clock`` with GL_sliding as a deviated pursuit in TRACK: the target held
+    ``ETA_REF_DEG`` right of the course (the privileged planner's ``offset_deg``), hand-set."""
+
+    A, B = SupervisedGLSlidingClock.A, SupervisedGLSlidingClock.B
+    ETA_REF_DEG = RacetrackParams().offset_deg
+
+    def __init__(self, env):
+        super().__init__(env, self.A, self.B, eta_ref=math.radians(self.ETA_REF_DEG))

@@ -22,21 +22,21 @@ def chi_dot_truth(phi):
     return uav_rates(x, phi, 0.0, 1.0, G)[..., CHI]
 
 
-def closed_loop(z):
+def closed_loop(z, eta_ref=0.0, xi_ref=0.0):
     """Design model eqs (13)-(15) + gamma, stationary target, phi = phi_c."""
     rho, eta, xi, gamma = z
-    phi_c, gamma_dot = sliding_mode_command(eta, xi, gamma, V_G, G, **GAINS)
+    phi_c, gamma_dot = sliding_mode_command(eta, xi, gamma, V_G, G, **GAINS, eta_ref=eta_ref, xi_ref=xi_ref)
     eta_dot, xi_dot = bearing_model_rates(rho, eta, xi, gamma, chi_dot_truth(phi_c))
     return np.array([rho_model_rate(rho, eta, xi, gamma), eta_dot, xi_dot, gamma_dot])
 
 
-def integrate(z0, T, dt=0.005):
+def integrate(z0, T, dt=0.005, **ref):
     z, out = np.array(z0, dtype=float), [np.array(z0, dtype=float)]
     for _ in range(int(round(T / dt))):
-        a = closed_loop(z)
-        b = closed_loop(z + 0.5 * dt * a)
-        c = closed_loop(z + 0.5 * dt * b)
-        d = closed_loop(z + dt * c)
+        a = closed_loop(z, **ref)
+        b = closed_loop(z + 0.5 * dt * a, **ref)
+        c = closed_loop(z + 0.5 * dt * b, **ref)
+        d = closed_loop(z + dt * c, **ref)
         z = z + dt / 6.0 * (a + 2 * b + 2 * c + d)
         out.append(z)
     return np.array(out)
@@ -52,14 +52,17 @@ CASES = np.array(
 ).T  # (4 state components, 4 cases), integrated together
 
 
-def test_boundary_layers_reached_in_finite_time_and_kept():
+@pytest.mark.parametrize("eta_ref, xi_ref", [(0.0, 0.0), (0.35, 0.0), (-0.3, 0.1)])
+def test_boundary_layers_reached_in_finite_time_and_kept(eta_ref, xi_ref):
+    """Theorem 2 with the setpoints of the deviated pursuit (docs/errata.md, "Beyond the paper"): the
+    surfaces eta - eta_ref and xi - gamma - xi_ref reach their layers at the rate B and stay."""
     dt, T = 0.01, 10.0
-    z = integrate(CASES, T, dt)  # (steps, 4, cases)
+    z = integrate(CASES, T, dt, eta_ref=eta_ref, xi_ref=xi_ref)  # (steps, 4, cases)
     assert np.all(z[:, 0] <= GAINS["rho_max"]), "the theorem needs rho <= rho_max"
     t = np.arange(len(z)) * dt
     layers = (
-        (z[:, 1], GAINS["delta_eta"], GAINS["B_phi"]),
-        (z[:, 2] - z[:, 3], GAINS["delta_gamma"], GAINS["B_gamma"]),
+        (z[:, 1] - eta_ref, GAINS["delta_eta"], GAINS["B_phi"]),
+        (z[:, 2] - z[:, 3] - xi_ref, GAINS["delta_gamma"], GAINS["B_gamma"]),
     )
     for s_all, delta, B in layers:
         for s in s_all.T:
@@ -90,3 +93,30 @@ def test_sat_is_the_papers_saturation():
 def test_bad_gains_raise(name):
     with pytest.raises(ValueError, match=name):
         SlidingModePolicy(EnvConfig(), **{name: 0.0})
+
+
+def test_a_deviated_pursuit_closes_slower_on_a_stationary_target():
+    """Held eta_ref off the course, the range closes at about V_g cos(eta_ref) (eq 13, rho' = rho^2 (...)):
+    the time to halve the range grows by about 1 / cos(eta_ref) against pure pursuit."""
+    z0 = np.array([[15 / 600], [0.0], [-0.3], [-0.3]])  # on the line of sight, in both layers
+    dt = 0.01
+    half = {}
+    for eta_ref in (0.0, 0.4):
+        z = integrate(z0, 30.0, dt, eta_ref=eta_ref)[:, 0, 0]  # rho = V_g / r
+        half[eta_ref] = np.argmax(z >= 2 * z0[0, 0]) * dt
+    assert half[0.0] > 0 and half[0.4] / half[0.0] == pytest.approx(1 / np.cos(0.4), rel=0.05)
+
+
+def test_zero_setpoints_are_the_papers_law_bitwise():
+    eta, xi, gamma = np.linspace(-1, 1, 7), np.linspace(-0.6, 0.4, 7), np.linspace(0.3, -0.3, 7)
+    a = sliding_mode_command(eta, xi, gamma, V_G, G, **GAINS)
+    b = sliding_mode_command(eta, xi, gamma, V_G, G, **GAINS, eta_ref=0.0, xi_ref=0.0)
+    c = sliding_mode_command(eta, xi, gamma, V_G, G, **GAINS, eta_ref=0.2)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a[0], c[0]) and np.array_equal(a[1], c[1])
+
+
+@pytest.mark.parametrize("name", ["eta_ref", "xi_ref"])
+def test_bad_setpoints_raise(name):
+    with pytest.raises(ValueError, match=name):
+        SlidingModePolicy(EnvConfig(), **{name: 2.0})

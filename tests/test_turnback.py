@@ -1,4 +1,5 @@
-"""The learned turn-back rule (agents/turnback.py) and its policy search (agents/policysearch.py)."""
+"""The learned supervised law (agents/turnback.py), its policy search (agents/policysearch.py), and the
+hand-set baselines it is measured against (baselines/turnback.py)."""
 
 from __future__ import annotations
 
@@ -9,10 +10,10 @@ import numpy as np
 import pytest
 
 from agents.episodes import run_episodes
-from agents.policysearch import SearchOptions, evaluate_theta, search
+from agents.policysearch import SPACE, SearchOptions, evaluate_theta, policy_kwargs, search
 from agents.turnback import PRETRAINED, TurnBackPolicy, load_theta
 from baselines.supervised import SupervisedGLSliding
-from baselines.supervisor import REACQUIRE, REPOSITION
+from baselines.supervisor import REACQUIRE, REPOSITION, TRACK
 from uavtrack_env.vector_env import UAVTrackVectorEnv
 
 ENV_ID = "UAVTrack-Persistent-v0"
@@ -59,27 +60,66 @@ def test_the_rule_ends_reposition_when_the_time_left_is_short():
 def test_the_search_finds_a_rule_no_worse_than_the_law_on_its_episodes(tmp_path):
     kw = {"time_limit_s": 60.0}
     opts = SearchOptions(env_id=ENV_ID, out=str(tmp_path / "r.json"), episodes=4, population=3, elites=1,
-                         generations=2, mean=[20.0, 1.0], std=[10.0, 0.5])  # fmt: skip
+                         generations=2, params=["a", "eta_ref_deg"], mean=[20.0, 10.0], std=[10.0, 5.0])  # fmt: skip
     r = search(opts, env_kwargs=kw)
     seeds = list(range(4))
     # the best score is what the harness gives those parameters on those episodes
-    assert r["train_frac"] == evaluate_theta(ENV_ID, seeds, r["a"], r["b"], kw).mean()
+    assert set(r["theta"]) == {"a", "eta_ref_deg"}
+    assert r["train_frac"] == evaluate_theta(ENV_ID, seeds, r["theta"], kw).mean()
+    assert r["start_train_frac"] == evaluate_theta(ENV_ID, seeds, {"a": 20.0, "eta_ref_deg": 10.0}, kw).mean()
     assert r["baseline_train_frac"] == np.mean(
         [x["frac_horizon_in_view"] for x in run_episodes("supervised_gl_sliding", ENV_ID, seeds, env_kwargs=kw)[0]]
     )
     scores = [s for h in r["history"] for s in h["scores"]]
-    assert r["train_frac"] == max(scores) and len(scores) == 6 and r["b"] >= 0
+    assert r["train_frac"] == max(scores + [r["start_train_frac"]]) and len(scores) == 6
+    cands = np.array([c for h in r["history"] for c in h["candidates"]])
+    assert (cands[:, 0] >= SPACE["a"].lo).all() and (np.abs(cands[:, 1]) <= SPACE["eta_ref_deg"].hi).all()  # clipped
     assert search(opts, env_kwargs=kw)["history"] == r["history"]  # seeded: reproducible
     with pytest.raises(ValueError, match="held-out"):
         SearchOptions(env_id=ENV_ID, out=str(tmp_path / "x.json"), seed_base=999_990, episodes=48).validate()
+    with pytest.raises(ValueError, match="2 values for 1 params"):
+        SearchOptions(env_id=ENV_ID, out=str(tmp_path / "x.json"), params=["b"], mean=[1.0, 2.0]).validate()
+    with pytest.raises(ValueError, match="outside its range"):
+        SearchOptions(env_id=ENV_ID, out=str(tmp_path / "x.json"), params=["b"], mean=[-1.0]).validate()
+
+
+def test_theta_maps_onto_the_policy_and_its_supervisor():
+    kw = policy_kwargs({"eta_ref_deg": 20.0, "standoff": 500.0, "b": 1.5})
+    assert kw == {"eta_ref": math.radians(20.0), "standoff": 500.0, "a": 0.0, "b": 1.5}
+    pol = TurnBackPolicy(UAVTrackVectorEnv(1, preset="persistent"), **kw)
+    assert pol.params.standoff == 500.0 and pol.params.clock and pol.params.turn_back_b == 1.5
+    assert pol.law.eta_ref == math.radians(20.0) and pol.law.xi_ref == 0.0
+    with pytest.raises(ValueError, match="unknown parameters"):
+        policy_kwargs({"stand_off": 1.0})
+    with pytest.raises(ValueError, match="come from a and b"):
+        TurnBackPolicy(UAVTrackVectorEnv(1, preset="persistent"), 0.0, 1.0, clock=False)
+
+
+def test_the_deviated_baseline_holds_the_target_off_the_course_in_track():
+    """supervised_gl_sliding_deviated: in TRACK (after 3 s there) the law's eta sits at the setpoint, 20 deg."""
+    from baselines import POLICIES
+
+    env = UAVTrackVectorEnv(4, preset="persistent")
+    pol = POLICIES["supervised_gl_sliding_deviated"](env)
+    assert pol.law.eta_ref == pytest.approx(math.radians(20.0)) and (pol.a, pol.b) == (0.0, 1.0)
+    obs, _ = env.reset(seed=5)
+    etas, run = [], np.zeros(4, dtype=int)
+    for t in range(1200):
+        a, _ = pol.predict(obs, episode_start=np.full(4, t == 0))
+        d = pol.diagnostics()
+        run = np.where(d["mode"] == TRACK, run + 1, 0)
+        etas.extend(d["eta"][run > 60].tolist())
+        obs, *_ = env.step(a)
+    assert len(etas) > 1000
+    assert np.median(etas) == pytest.approx(math.radians(20.0), abs=math.radians(3.0))
 
 
 def test_the_pretrained_rules_load_and_run_in_the_harness():
     with open(PRETRAINED) as f:
         table = json.load(f)
     assert {"UAVTrack-Persistent-v0", "UAVTrack-Persistent-Maneuver-v0"} <= set(table)
-    theta = load_theta(ENV_ID)
-    assert theta["b"] >= 0 and theta["train_frac"] > theta["baseline_train_frac"]
+    rec = load_theta(ENV_ID)
+    assert set(rec["theta"]) <= set(SPACE) and rec["train_frac"] > rec["start_train_frac"] > rec["baseline_train_frac"]
     seeds = [1_000_000, 1_000_001]
     rows, _ = run_episodes("agents.turnback:pretrained", ENV_ID, seeds, env_kwargs={"time_limit_s": 30.0})
     assert len(rows) == 2
@@ -96,6 +136,7 @@ def test_the_pretrained_rules_load_and_run_in_the_harness():
     env = UAVTrackVectorEnv(1, preset="persistent")
     clock = POLICIES["supervised_gl_sliding_clock"](env)  # the hand-set rule, a baseline
     assert (clock.a, clock.b) == (0.0, 1.0) and is_baseline("supervised_gl_sliding_clock")
+    assert is_baseline("supervised_gl_sliding_deviated")
 
 
 def test_a_new_batch_size_restarts_the_clock_and_the_rule():
