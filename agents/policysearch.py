@@ -18,7 +18,6 @@ the episodes are the harness's identical seeded episodes, so a run is reproducib
 from __future__ import annotations
 
 import json
-import math
 import os
 import time
 from dataclasses import asdict, dataclass, field
@@ -26,41 +25,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from .episodes import HELDOUT_SEED_BASE
-
-
-@dataclass(frozen=True)
-class Dim:
-    """One searched parameter: its range and the search's initial mean and spread (its units)."""
-
-    lo: float
-    hi: float
-    mean: float
-    std: float
-    help: str
-
-
-SPACE = {
-    "a": Dim(0.0, 60.0, 10.0, 10.0, "[s] the turn-back rule's constant: end REPOSITION when T - t < a + b r_hat / V_g"),
-    "b": Dim(0.0, 3.0, 1.0, 0.3, "the turn-back rule's weight on the approach time r_hat / V_g"),
-    "eta_ref_deg": Dim(-28.0, 28.0, 20.0, 5.0, "[deg] GL_sliding's azimuth setpoint in TRACK (deviated pursuit)"),
-    "xi_ref_deg": Dim(-15.0, 15.0, 0.0, 3.0, "[deg] GL_sliding's setpoint of xi - gamma in TRACK"),
-    "standoff": Dim(200.0, 1500.0, 700.0, 150.0, "[m] how far behind the target REPOSITION goes"),
-    "cruise_altitude": Dim(45.0, 250.0, 60.0, 15.0, "[m] REPOSITION's altitude"),
-    "break_margin_deg": Dim(0.0, 10.0, 2.0, 1.5, "[deg] BREAK-OFF's margin to the deepest depression held"),
-}
-"""The searchable parameters of :class:`~baselines.turnback.TurnBackPolicy` (name -> :class:`Dim`)."""
-
-
-def policy_kwargs(theta: dict) -> dict:
-    """``theta`` (names of :data:`SPACE`) as :class:`~baselines.turnback.TurnBackPolicy` keyword arguments."""
-
-    unknown = set(theta) - set(SPACE)
-    if unknown:
-        raise ValueError(f"theta: unknown parameters {sorted(unknown)} (known: {list(SPACE)})")
-    kw = {k: float(v) for k, v in theta.items() if not k.endswith("_ref_deg")}
-    kw.update({k[: -len("_deg")]: math.radians(float(v)) for k, v in theta.items() if k.endswith("_ref_deg")})
-    kw.setdefault("a", 0.0), kw.setdefault("b", 1.0)
-    return kw
+from .turnback import SPACE, policy_kwargs
 
 
 @dataclass
@@ -71,14 +36,17 @@ class SearchOptions:
     out: str = field(default="", metadata={"help": "the result file (JSON; refused if it exists)"})
     episodes: int = field(default=48, metadata={"help": "training episodes per candidate (seeds seed_base ...)"})
     seed_base: int = field(default=0, metadata={"help": "seed of the first training episode"})
-    population: int = field(default=12, metadata={"help": "candidates per generation"})
-    elites: int = field(default=4, metadata={"help": "best candidates the Gaussian is refitted to"})
-    generations: int = field(default=6, metadata={"help": "generations"})
+    population: int = field(default=16, metadata={"help": "candidates per generation"})
+    elites: int = field(default=5, metadata={"help": "best candidates the Gaussian is refitted to"})
+    generations: int = field(default=8, metadata={"help": "generations"})
     params: list[str] = field(
         default_factory=lambda: list(SPACE), metadata={"help": f"searched parameters, of {list(SPACE)}"}
     )
     mean: list[float] = field(default_factory=list, metadata={"help": "initial mean per parameter (default: SPACE's)"})
     std: list[float] = field(default_factory=list, metadata={"help": "initial std per parameter (default: SPACE's)"})
+    noise: float = field(
+        default=0.1, metadata={"help": "added spread per generation, a fraction of the initial std (noisy CEM)"}
+    )
     seed: int = field(default=0, metadata={"help": "seed of the search's sampling"})
 
     def initial(self) -> tuple[np.ndarray, np.ndarray]:
@@ -104,8 +72,8 @@ class SearchOptions:
             if v and len(v) != len(self.params):
                 raise ValueError(f"{name} has {len(v)} values for {len(self.params)} params")
         mean, std = self.initial()
-        if min(std) <= 0:
-            raise ValueError(f"std = {std.tolist()} must be > 0")
+        if min(std) <= 0 or self.noise < 0:
+            raise ValueError(f"std = {std.tolist()} must be > 0 and noise = {self.noise} >= 0")
         for k, m in zip(self.params, mean, strict=True):
             if not SPACE[k].lo <= m <= SPACE[k].hi:
                 raise ValueError(f"mean of {k} = {m} outside its range [{SPACE[k].lo}, {SPACE[k].hi}]")
@@ -130,6 +98,7 @@ def search(opts: SearchOptions, env_kwargs: dict | None = None) -> dict:
     rng = np.random.default_rng(opts.seed)
     seeds = list(range(opts.seed_base, opts.seed_base + opts.episodes))
     mu, sd = opts.initial()
+    sd0 = sd.copy()
     lo, hi = (np.array([getattr(SPACE[k], e) for k in opts.params]) for e in ("lo", "hi"))
 
     def score(x):
@@ -143,7 +112,8 @@ def search(opts: SearchOptions, env_kwargs: dict | None = None) -> dict:
         scores = np.array([score(x) for x in cands])
         order = np.argsort(-scores)
         elite = cands[order[: opts.elites]]
-        mu, sd = elite.mean(axis=0), np.maximum(elite.std(axis=0), 1e-3 * (hi - lo))
+        # the refit, plus noise (Szita & Lorincz 2006: keeps the Gaussian from collapsing early)
+        mu, sd = elite.mean(axis=0), np.hypot(elite.std(axis=0), opts.noise * sd0) + 1e-3 * (hi - lo)
         if scores[order[0]] > best[1]:
             best = (cands[order[0]].copy(), float(scores[order[0]]))
         history.append({"generation": g, "candidates": cands.tolist(), "scores": scores.tolist(),

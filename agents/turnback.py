@@ -18,12 +18,72 @@ Run it in the harness as a factory (an agent, paired against the baselines)::
 
 from __future__ import annotations
 
+import math
 import os
+from dataclasses import dataclass
 
-from baselines.turnback import SupervisedGLSlidingClock, TurnBackPolicy  # noqa: F401  (re-exported)
+from baselines.supervisor import SupervisorParams
+from baselines.turnback import SupervisedGLSlidingClock, SupervisedGLSlidingDeviated, TurnBackPolicy  # noqa: F401
 
-from .policysearch import policy_kwargs
 from .runfolder import read_json
+
+
+@dataclass(frozen=True)
+class Dim:
+    """One searched parameter: its range and the search's initial mean and spread (its units)."""
+
+    lo: float
+    hi: float
+    mean: float
+    std: float
+    help: str
+
+
+_HAND = SupervisorParams()  # the search starts at supervised_gl_sliding_deviated, the hand-set values
+SPACE = {
+    "a": Dim(
+        0.0,
+        60.0,
+        SupervisedGLSlidingDeviated.A,
+        10.0,
+        "[s] the turn-back rule's constant: end REPOSITION when T - t < a + b r_hat / V_g",
+    ),
+    "b": Dim(
+        0.0, 3.0, SupervisedGLSlidingDeviated.B, 0.3, "the turn-back rule's weight on the approach time r_hat / V_g"
+    ),
+    "eta_ref_deg": Dim(
+        -28.0,
+        28.0,
+        SupervisedGLSlidingDeviated.ETA_REF_DEG,
+        5.0,
+        "[deg] GL_sliding's azimuth setpoint in TRACK (deviated pursuit)",
+    ),
+    "xi_ref_deg": Dim(-15.0, 15.0, 0.0, 3.0, "[deg] GL_sliding's setpoint of xi - gamma in TRACK"),
+    "standoff": Dim(200.0, 1500.0, _HAND.standoff, 150.0, "[m] how far behind the target REPOSITION goes"),
+    "cruise_altitude": Dim(45.0, 250.0, _HAND.cruise_altitude, 15.0, "[m] REPOSITION's altitude"),
+    "break_margin_deg": Dim(
+        0.0, 10.0, _HAND.break_margin_deg, 1.5, "[deg] BREAK-OFF's margin to the deepest depression held"
+    ),
+    "climb_deg": Dim(5.0, 45.0, _HAND.climb_deg, 5.0, "[deg] BREAK-OFF's climb angle"),
+    "view_margin_deg": Dim(0.0, 15.0, _HAND.view_margin_deg, 2.0, "[deg] REACQUIRE keeps the track this far in view"),
+    "k_heading": Dim(0.2, 3.0, _HAND.k_heading, 0.3, "[1/s] course rate per rad of bearing error outside TRACK"),
+    "tracker_q": Dim(0.05, 10.0, _HAND.tracker_q, 1.0, "[m^2/s^3] the target tracker's CWNA density"),
+}
+"""The searchable parameters of :class:`~baselines.turnback.TurnBackPolicy` (name -> :class:`Dim`); the
+initial means are ``supervised_gl_sliding_deviated``'s values (``xi_ref_deg`` 0)."""
+
+
+def policy_kwargs(theta: dict) -> dict:
+    """``theta`` (names of :data:`SPACE`) as :class:`~baselines.turnback.TurnBackPolicy` keyword arguments."""
+
+    unknown = set(theta) - set(SPACE)
+    if unknown:
+        raise ValueError(f"theta: unknown parameters {sorted(unknown)} (known: {list(SPACE)})")
+    kw = {k: float(v) for k, v in theta.items() if not k.endswith("_ref_deg")}
+    kw.update({k[: -len("_deg")]: math.radians(float(v)) for k, v in theta.items() if k.endswith("_ref_deg")})
+    kw.setdefault("a", 0.0), kw.setdefault("b", 1.0)
+    return kw
+
 
 PRETRAINED = os.path.join(os.path.dirname(__file__), "pretrained", "turnback.json")
 """The learned ``theta`` per env id, with how it was found (:mod:`agents.policysearch`)."""

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from agents.episodes import run_episodes
-from agents.policysearch import SPACE, SearchOptions, evaluate_theta, policy_kwargs, search
-from agents.turnback import PRETRAINED, TurnBackPolicy, load_theta
+from agents.policysearch import SearchOptions, evaluate_theta, search
+from agents.turnback import PRETRAINED, SPACE, TurnBackPolicy, load_theta, policy_kwargs
 from baselines.supervised import SupervisedGLSliding
 from baselines.supervisor import REACQUIRE, REPOSITION, TRACK
 from uavtrack_env.vector_env import UAVTrackVectorEnv
