@@ -22,6 +22,7 @@ wrapper on top (``low + (a + 1) (high - low) / 2``), as for the single env.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from typing import Any
 
@@ -92,10 +93,7 @@ class UAVTrackSB3VecEnv(CameraConstants, VecEnv):
         code = c.intsT[I.CODE].copy()
         rewards = c.fsT[F.REWARD].astype(np.float32)
         dones = code > 0
-        infos = self._info_list(stepped=True)
-        truncated = code == TIME_LIMIT
-        for i, info in enumerate(infos):
-            info["TimeLimit.truncated"] = bool(truncated[i])
+        infos = self._info_list(stepped=True, truncated=code == TIME_LIMIT)
         ended = np.flatnonzero(dones)
         if len(ended):
             terminal = c.obs[ended].copy()
@@ -108,22 +106,21 @@ class UAVTrackSB3VecEnv(CameraConstants, VecEnv):
                 self.reset_infos[i] = fresh[j]
         return c.obs.copy(), rewards, dones, infos
 
-    def _info_list(self, stepped, rows=None):
-        """Per-env info dicts (the single env's keys)."""
+    def _info_list(self, stepped, rows=None, truncated=None):
+        """Per-env info dicts (the single env's keys; ``"TimeLimit.truncated"`` from the bool array
+        ``truncated`` (n,) when given)."""
         batch = state.info_batch(self.core, stepped)
         terms = batch.pop("reward_terms", {})
         if rows is not None:  # only these rows (the freshly reset ones)
             rows = np.asarray(rows)
             batch = {k: v[rows] for k, v in batch.items()}
             terms = {k: v[rows] for k, v in terms.items()}
-        # one list per key, then one dict per row (scalars as Python numbers, vectors as row views)
-        keys, cols = list(batch), [v.tolist() if v.ndim == 1 else list(v) for v in batch.values()]
-        out = [dict(zip(keys, vals, strict=True)) for vals in zip(*cols, strict=True)]
-        if terms:
-            tkeys, tcols = list(terms), [v.tolist() for v in terms.values()]
-            for d, vals in zip(out, zip(*tcols, strict=True), strict=True):
-                d["reward_terms"] = dict(zip(tkeys, vals, strict=True))
-        return out
+        # one list per key (scalars as Python numbers, vectors as row views), then one dict per row
+        cols = [v.tolist() if v.ndim == 1 else list(v) for v in batch.values()]
+        cols += [v.tolist() for v in terms.values()]
+        if truncated is not None:
+            cols.append(truncated.tolist())
+        return list(map(_row_builder(tuple(batch), tuple(terms), truncated is not None), *cols))
 
     # ------------------------------------------------------------------ VecEnv plumbing
     def close(self) -> None:
@@ -156,6 +153,26 @@ class UAVTrackSB3VecEnv(CameraConstants, VecEnv):
 
     def get_images(self):
         raise NotImplementedError("UAVTrackSB3VecEnv does not render; render a single UAVTrackEnv")
+
+
+@functools.cache
+def _row_builder(keys: tuple, terms: tuple, truncated: bool):
+    """The function ``(v_key..., v_term..., [v_truncated]) -> info dict`` of one row: ``keys`` in order,
+    then ``"reward_terms"`` (a dict of ``terms``) if there are terms, then ``"TimeLimit.truncated"``.
+
+    Generated as one dict display (as ``collections.namedtuple`` generates its class): the env builds
+    a dict per env per step, and a display with constant keys builds one about twice as fast as
+    ``dict(zip(keys, values))``."""
+    names = [f"v{k}" for k in range(len(keys) + len(terms) + truncated)]
+    items = [f"{k!r}: {v}" for k, v in zip(keys, names, strict=False)]
+    if terms:
+        inner = ", ".join(f"{t!r}: {v}" for t, v in zip(terms, names[len(keys) :], strict=False))
+        items.append(f"'reward_terms': {{{inner}}}")
+    if truncated:
+        items.append(f"'TimeLimit.truncated': {names[-1]}")
+    namespace: dict = {}
+    exec(f"def row({', '.join(names)}):\n    return {{{', '.join(items)}}}", namespace)  # noqa: S102
+    return namespace["row"]
 
 
 def make_sb3_vec_env(
