@@ -7,13 +7,19 @@ Each ``R_a_b`` maps a vector's coordinates in frame ``a`` to frame ``b``:
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 
 def _matrix(entries):
     """Stack a row-major 9-tuple of entries (arrays or scalars) into matrices (..., 3, 3)."""
-    e = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in entries))
-    return np.stack(e, axis=-1).reshape(e[0].shape + (3, 3))
+    e = [np.asarray(v, dtype=float) for v in entries]
+    shape = np.broadcast_shapes(*(a.shape for a in e))
+    out = np.empty(shape + (9,))
+    for k, a in enumerate(e):  # each entry broadcast into its slot (no broadcast copies, no stack)
+        out[..., k] = a
+    return out.reshape(shape + (3, 3))
 
 
 def matvec_e(R, x, y, z):
@@ -105,7 +111,19 @@ def transpose(R):
 
 def R_v1_c(theta, phi, az=0.0, el=0.0):
     """Vehicle-1 -> camera frame: R_g^c R_b^g(az, el) R_v2^b(phi) R_v1^v2(theta)."""
-    return R_G_C @ R_b_g(az, el) @ R_v2_b(phi) @ R_v1_v2(theta)
+    if np.ndim(az) == 0 and np.ndim(el) == 0:  # a fixed mount: R_g^c R_b^g computed once per (az, el)
+        mount = _mount_c(float(az), float(el))
+    else:
+        mount = R_G_C @ R_b_g(az, el)
+    return mount @ R_v2_b(phi) @ R_v1_v2(theta)
+
+
+@functools.lru_cache(maxsize=64)
+def _mount_c(az, el):
+    """``R_g^c R_b^g(az, el)`` (3, 3) of scalar mount angles, read-only (cached: the mount is fixed)."""
+    out = R_G_C @ R_b_g(az, el)
+    out.flags.writeable = False
+    return out
 
 
 def R_v_c(psi, theta, phi, az=0.0, el=0.0):

@@ -199,8 +199,10 @@ def geolocation_covariance_e(eps_x, eps_y, phi, gamma, chi, h, f, mount, sigma_p
 
 def _matrix2(entries):
     """(P_nn, P_ne, P_ee) -> symmetric matrices (..., 2, 2)."""
-    nn, ne, ee = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in entries))
-    return np.stack([np.stack([nn, ne], -1), np.stack([ne, ee], -1)], -2)
+    nn, ne, ee = (np.asarray(v, dtype=float) for v in entries)
+    out = np.empty(np.broadcast_shapes(nn.shape, ne.shape, ee.shape) + (2, 2))
+    out[..., 0, 0], out[..., 0, 1], out[..., 1, 0], out[..., 1, 1] = nn, ne, ne, ee
+    return out
 
 
 def geolocation_sigma(d, altitude, f, sigma_px=1.0):
