@@ -75,10 +75,11 @@ def process_noise(dt, q):
     """
     dt, q = np.broadcast_arrays(np.asarray(dt, dtype=float), np.asarray(q, dtype=float))
     Q = np.zeros(dt.shape + (4, 4))
+    q3, q2, q1 = q * dt**3 / 3.0, q * dt**2 / 2.0, q * dt
     for i in (0, 1):
-        Q[..., i, i] = q * dt**3 / 3.0
-        Q[..., i, i + 2] = Q[..., i + 2, i] = q * dt**2 / 2.0
-        Q[..., i + 2, i + 2] = q * dt
+        Q[..., i, i] = q3
+        Q[..., i, i + 2] = Q[..., i + 2, i] = q2
+        Q[..., i + 2, i + 2] = q1
     return Q
 
 
@@ -115,6 +116,12 @@ def dead_reckon_step(V_g, gamma0, gamma1, chi0, chi1, dt):
     chi_bar = np.asarray(chi0) + 0.5 * wrap_angle(np.asarray(chi1) - np.asarray(chi0))
     ds = V_g * dt * np.cos(0.5 * (np.asarray(gamma0) + np.asarray(gamma1)))
     return ds * np.cos(chi_bar), ds * np.sin(chi_bar)
+
+
+def _transposed(A):
+    """``A^T`` over the last two axes as a C-contiguous copy: numpy multiplies a batch of small
+    matrices by it several times faster than by the strided ``swapaxes`` view (the same products)."""
+    return np.ascontiguousarray(np.swapaxes(A, -1, -2))
 
 
 def _as_rows(v, n, shape, name):
@@ -220,8 +227,10 @@ class TargetTracker:
         m = self._mask(mask)
         dt = _as_rows(dt, self.n, (), "dt")[m]
         F = transition(dt)
-        self.x[m] = np.einsum("nij,nj->ni", F, self.x[m])  # x = F x
-        P = F @ self.P[m] @ np.swapaxes(F, -1, -2) + process_noise(dt, self.q[m])  # P = F P F^T + Q
+        x = self.x[m]
+        x[:, :2] += dt[:, None] * x[:, 2:]  # x = F x (F adds dt times the velocity)
+        self.x[m] = x
+        P = F @ self.P[m] @ _transposed(F) + process_noise(dt, self.q[m])  # P = F P F^T + Q
         self.P[m] = 0.5 * (P + np.swapaxes(P, -1, -2))
 
     def update(self, z, R, mask=None):
@@ -250,25 +259,29 @@ class TargetTracker:
             y = z[old] - x[:, :2]  # y = z - H x
             S = P[:, :2, :2] + R[old]  # S = H P H^T + R
             Si = np.linalg.inv(S)
-            nis = np.einsum("ni,nij,nj->n", y, Si, y)  # y^T S^-1 y
-            ok = nis <= self.gate
+            y0, y1 = y[:, 0], y[:, 1]
+            nis = ((y0 * Si[:, 0, 0] * y0 + y0 * Si[:, 0, 1] * y1) + y1 * Si[:, 1, 0] * y0) + y1 * Si[:, 1, 1] * y1
+            ok = nis <= self.gate  # nis = y^T S^-1 y, summed in einsum's order
             K = P[:, :, :2] @ Si  # K = P H^T S^-1
             I_KH = np.broadcast_to(np.eye(4), K.shape[:1] + (4, 4)).copy()
             I_KH[:, :, :2] -= K  # I - K H
-            Pn = I_KH @ P @ np.swapaxes(I_KH, -1, -2) + K @ R[old] @ np.swapaxes(K, -1, -2)  # Joseph form
+            Pn = I_KH @ P @ _transposed(I_KH) + K @ R[old] @ _transposed(K)  # Joseph form
             rows = np.flatnonzero(old)
             self.y[rows], self.S[rows], self.nis[rows] = y, S, nis
             use = rows[ok]
-            self.x[use] = x[ok] + np.einsum("nij,nj->ni", K[ok], y[ok])  # x = x + K y
-            self.P[use] = 0.5 * (Pn[ok] + np.swapaxes(Pn[ok], -1, -2))
-            self.K[use] = K[ok]
+            if len(use) < len(rows):  # some fixes gated: keep the others' rows
+                x, K, y, Pn = x[ok], K[ok], y[ok], Pn[ok]
+            self.x[use] = x + (K[:, :, 0] * y[:, 0:1] + K[:, :, 1] * y[:, 1:2])  # x = x + K y
+            self.P[use] = 0.5 * (Pn + np.swapaxes(Pn, -1, -2))
+            self.K[use] = K
             self.accepted[use] = True
             self.misses[use] = 0
             bad = rows[~ok]
-            self.gated[bad] = True
-            self.misses[bad] += 1
-            if self.reinit_after:
-                new |= np.isin(np.arange(self.n), bad[self.misses[bad] >= self.reinit_after])
+            if len(bad):
+                self.gated[bad] = True
+                self.misses[bad] += 1
+                if self.reinit_after:
+                    new |= np.isin(np.arange(self.n), bad[self.misses[bad] >= self.reinit_after])
         if np.any(new):
             self.reset(new, z, R)
             self.accepted[new] = True
