@@ -142,6 +142,14 @@ def pullout_angle(room, V, q, gamma_max):
     return np.arccos(np.clip(1.0 - np.maximum(room, 0.0) * q / V, math.cos(gamma_max), 1.0))
 
 
+def _admissible(b, c: Constants, G):
+    """The admissible |gamma| [rad] of :func:`altitude_guard` at ``b`` metres from the protected limit
+    (pull-out rate ``G``): :func:`pullout_angle` inside, minus the angle back in within ~2 s beyond (b < 0)."""
+    mag = pullout_angle(b, c.V_g, G, c.gamma_max)
+    beyond = np.arcsin(np.clip(-b / (c.V_g * 2.0), 0.0, math.sin(c.gamma_max)))  # b < 0: back in, in ~2 s
+    return np.where(b > 0, mag, -beyond)
+
+
 def altitude_guard(gamma_dot, h, gamma, c: Constants, rate=0.9, gain=2.0):
     """``gamma_dot`` [rad/s] bounded so that the aircraft never leaves the safe band (module docstring).
 
@@ -154,9 +162,7 @@ def altitude_guard(gamma_dot, h, gamma, c: Constants, rate=0.9, gain=2.0):
 
     def bound(b):  # the admissible |gamma| at b metres from the protected limit, and its feed-forward
         free = 1.0 - np.maximum(b, 0.0) * G / c.V_g < math.cos(c.gamma_max)  # far from the limit: gamma_max bounds
-        mag = pullout_angle(b, c.V_g, G, c.gamma_max)
-        beyond = np.arcsin(np.clip(-b / (c.V_g * 2.0), 0.0, math.sin(c.gamma_max)))  # b < 0: back in, in ~2 s
-        return np.where(b > 0, mag, -beyond), free
+        return _admissible(b, c, G), free
 
     lo_mag, lo_free = bound(h - (c.floor + m))
     hi_mag, hi_free = bound((c.ceiling - m) - h)
@@ -220,8 +226,9 @@ class Navigator:
         c, tr = self.c, self.tracker
         gamma, chi, h = obs[:, OBS_GAMMA], obs[:, OBS_CHI], obs[:, OBS_ALT]
         dn, de = dead_reckon_step(c.V_g, self.prev[:, 0], gamma, self.prev[:, 1], chi, c.dt)
-        self.pos += np.stack([dn, de], axis=-1)
-        self.prev[:] = np.stack([gamma, chi], axis=-1)
+        self.pos[:, 0] += dn
+        self.pos[:, 1] += de
+        self.prev[:, 0], self.prev[:, 1] = gamma, chi
         if starts.any():
             self.pos[starts] = 0.0
             self.last_fix[starts] = np.nan
@@ -230,7 +237,8 @@ class Navigator:
         tr.predict(c.dt, mask=tr.initialised & ~starts)
         fwd, right = obs[:, OBS_FIX_FWD] * 1e3, obs[:, OBS_FIX_RIGHT] * 1e3
         cc, sc = np.cos(chi), np.sin(chi)
-        off = np.stack([cc * fwd - sc * right, sc * fwd + cc * right], axis=-1)  # (n, e) offset to the fix
+        off = np.empty((n, 2))  # (n, e) offset to the fix
+        off[:, 0], off[:, 1] = cc * fwd - sc * right, sc * fwd + cc * right
         fix = self.pos + off
         moved = ~(np.linalg.norm(fix - self.last_fix, axis=-1) < 1e-2)  # NaN (no fix yet) counts as moved
         fresh = (obs[:, OBS_DETECTED] > 0.5) & moved & (np.hypot(fwd, right) > 0) & (h > 0)
@@ -279,8 +287,9 @@ class Supervisor:
 
     def hold_limit(self, h):
         """The deepest depression [rad] the camera can hold at altitude ``h``: the guard's steepest dive + FOV/2."""
-        _, gamma_lo, _ = altitude_guard(0.0, h, 0.0, self.c, self.p.guard_rate, self.p.guard_gain)
-        return np.minimum(-gamma_lo, self.c.gamma_max) + self.c.half_fov
+        c = self.c  # altitude_guard's gamma_lo (the same terms, without the rest of the guard)
+        gamma_lo = -_admissible(h - (c.floor + c.guard_margin), c, self.p.guard_rate * c.gamma_dot_max)
+        return np.minimum(-gamma_lo, c.gamma_max) + c.half_fov
 
     def step(self, obs, starts):
         """Navigation and mode transitions for ``obs`` (n, 11); returns the bool rows entering TRACK."""
@@ -292,7 +301,9 @@ class Supervisor:
         mode = self.mode
         self.frames[starts] = 0
         turn_back = self._turn_back()  # from the clock and the previous frame's track (before nav.step)
-        nav.step(obs, starts, restart=mode == SEARCH)
+        in_track, in_reacq, in_search = mode == TRACK, mode == REACQUIRE, mode == SEARCH
+        in_break, in_repos = mode == BREAK_OFF, mode == REPOSITION
+        nav.step(obs, starts, restart=in_search)
         h = obs[:, OBS_ALT]
         has = nav.tracker.initialised
         rel, d, brg, dep = nav.relative(h)
@@ -307,30 +318,32 @@ class Supervisor:
         los_cos = (np.cos(gamma) * (np.cos(chi) * rel[:, 0] + np.sin(chi) * rel[:, 1]) + np.sin(gamma) * -h) / r
         cone = math.cos(c.half_fov - math.radians(p.view_margin_deg))
         expected = ~has | ((los_cos > cone) & (r < c.detection_range))
-        self.unseen = np.where((mode == REACQUIRE) & expected & ~detected, self.unseen + 1, 0)
-        self.searching = np.where(mode == SEARCH, self.searching + 1, 0)
+        not_detected, not_steep = ~detected, ~too_steep
+        self.unseen = np.where(in_reacq & expected & not_detected, self.unseen + 1, 0)
+        self.searching = np.where(in_search, self.searching + 1, 0)
         turn = 2.0 * math.pi * c.V_g / (c.g * math.tan(c.phi_max))  # [s] a full turn at phi_max
         new = mode.copy()
         # TRACK -> BREAK-OFF (the target is about to pass under the image) or -> REACQUIRE (lost)
         # REACQUIRE -> TRACK (detected) or -> BREAK-OFF (passing over the predicted position unseen)
-        new[(mode == TRACK) & lost & ~too_steep] = REACQUIRE
-        new[((mode == TRACK) | (mode == REACQUIRE)) & too_steep] = BREAK_OFF
-        new[(mode == REACQUIRE) & detected & ~too_steep] = TRACK
+        new[in_track & lost & not_steep] = REACQUIRE
+        new[(in_track | in_reacq) & too_steep] = BREAK_OFF
+        new[in_reacq & detected & not_steep] = TRACK
         # REACQUIRE -> SEARCH (the track has been in view, unseen, for confirm_s: it is wrong)
-        new[(mode == REACQUIRE) & ~detected & (self.unseen * c.dt >= p.confirm_s)] = SEARCH
+        new[in_reacq & not_detected & (self.unseen * c.dt >= p.confirm_s)] = SEARCH
         # SEARCH -> TRACK (detected: a new track) or -> REACQUIRE (after search_turns turns)
-        new[(mode == SEARCH) & detected] = TRACK
-        new[(mode == SEARCH) & ~detected & (self.searching * c.dt >= p.search_turns * turn + 1.0)] = REACQUIRE
+        new[in_search & detected] = TRACK
+        new[in_search & not_detected & (self.searching * c.dt >= p.search_turns * turn + 1.0)] = REACQUIRE
         # BREAK-OFF -> REPOSITION (back at cruise altitude)
-        new[(mode == BREAK_OFF) & (h >= p.cruise_altitude - 5.0)] = REPOSITION
+        new[in_break & (h >= p.cruise_altitude - 5.0)] = REPOSITION
         # REPOSITION -> REACQUIRE (at the standoff point, or beyond it)
-        behind = np.einsum("ni,ni->n", -rel, self.away)  # distance from the target toward the standoff side
-        wp_dist = np.hypot(*(self.away * p.standoff - (-rel)).T)
-        back = (behind >= p.standoff) | (wp_dist < p.waypoint_radius) | ~has | turn_back
-        new[(mode == REPOSITION) & back] = REACQUIRE
+        if in_repos.any():
+            behind = np.einsum("ni,ni->n", -rel, self.away)  # distance from the target toward the standoff side
+            wp_dist = np.hypot(*(self.away * p.standoff - (-rel)).T)
+            back = (behind >= p.standoff) | (wp_dist < p.waypoint_radius) | ~has | turn_back
+            new[in_repos & back] = REACQUIRE
         # the standoff direction, frozen when BREAK-OFF starts: against the target's motion, or
         # (slow target) back along the approach
-        brk = (new == BREAK_OFF) & (mode != BREAK_OFF)
+        brk = (new == BREAK_OFF) & ~in_break
         if brk.any():
             v = nav.tracker.x[:, 2:]
             speed = np.hypot(v[:, 0], v[:, 1])
