@@ -84,9 +84,10 @@ class Residual:
         starts = None if episode_start is None else np.asarray(episode_start, dtype=bool)
         a_b, _ = self.base.predict(obs, episode_start=starts)  # None: the baseline's own convention
         a_b = np.asarray(a_b, dtype=np.float64).reshape(n, 2)
-        mode = np.zeros((n, N_MODES), dtype=np.float32)
-        m = np.asarray(self.base.diagnostics().get("mode", np.zeros(n)), dtype=np.int64)
-        mode[np.arange(n), np.clip(m, 0, N_MODES - 1)] = 1.0
+        sup = getattr(self.base, "supervisor", None)  # a supervised baseline: its mode without the other diagnostics
+        m = sup.mode if sup is not None else self.base.diagnostics().get("mode", np.zeros(n))
+        m = np.clip(np.asarray(m, dtype=np.int64), 0, N_MODES - 1)
+        mode = (m[:, None] == np.arange(N_MODES)).astype(np.float32)  # one-hot
         parts = [obs, (a_b / self.half).astype(np.float32), mode]
         if self.clock:
             if self.t is None or len(self.t) != n:

@@ -118,6 +118,9 @@ def dead_reckon_step(V_g, gamma0, gamma1, chi0, chi1, dt):
     return ds * np.cos(chi_bar), ds * np.sin(chi_bar)
 
 
+_EYE4 = np.eye(4)
+
+
 def _transposed(A):
     """``A^T`` over the last two axes as a C-contiguous copy: numpy multiplies a batch of small
     matrices by it several times faster than by the strided ``swapaxes`` view (the same products)."""
@@ -247,7 +250,8 @@ class TargetTracker:
         """
         m = self._mask(mask)
         z, R = _as_rows(z, self.n, (2,), "z"), _as_rows(R, self.n, (2, 2), "R")
-        m = m & np.all(np.isfinite(z), axis=-1) & np.all(np.isfinite(R), axis=(-1, -2))
+        if not (np.isfinite(z).all() and np.isfinite(R).all()):
+            m = m & np.all(np.isfinite(z), axis=-1) & np.all(np.isfinite(R), axis=(-1, -2))
         self.K[:] = 0.0
         self.nis[:] = np.nan
         self.accepted[:] = False
@@ -255,17 +259,18 @@ class TargetTracker:
         new = m & ~self.initialised
         old = m & self.initialised
         if np.any(old):
-            x, P = self.x[old], self.P[old]
+            x, P, Ro = self.x[old], self.P[old], R[old]
             y = z[old] - x[:, :2]  # y = z - H x
-            S = P[:, :2, :2] + R[old]  # S = H P H^T + R
+            S = P[:, :2, :2] + Ro  # S = H P H^T + R
             Si = np.linalg.inv(S)
             y0, y1 = y[:, 0], y[:, 1]
             nis = ((y0 * Si[:, 0, 0] * y0 + y0 * Si[:, 0, 1] * y1) + y1 * Si[:, 1, 0] * y0) + y1 * Si[:, 1, 1] * y1
             ok = nis <= self.gate  # nis = y^T S^-1 y, summed in einsum's order
             K = P[:, :, :2] @ Si  # K = P H^T S^-1
-            I_KH = np.broadcast_to(np.eye(4), K.shape[:1] + (4, 4)).copy()
-            I_KH[:, :, :2] -= K  # I - K H
-            Pn = I_KH @ P @ _transposed(I_KH) + K @ R[old] @ _transposed(K)  # Joseph form
+            I_KH = np.empty(K.shape[:1] + (4, 4))
+            I_KH[:, :, :2] = _EYE4[:, :2] - K  # I - K H
+            I_KH[:, :, 2:] = _EYE4[:, 2:]
+            Pn = I_KH @ P @ _transposed(I_KH) + K @ Ro @ _transposed(K)  # Joseph form
             rows = np.flatnonzero(old)
             self.y[rows], self.S[rows], self.nis[rows] = y, S, nis
             use = rows[ok]

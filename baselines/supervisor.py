@@ -159,20 +159,20 @@ def altitude_guard(gamma_dot, h, gamma, c: Constants, rate=0.9, gain=2.0):
     G = rate * c.gamma_dot_max
     m = c.guard_margin
     sg = np.sin(gamma)
-
-    def bound(b):  # the admissible |gamma| at b metres from the protected limit, and its feed-forward
-        free = 1.0 - np.maximum(b, 0.0) * G / c.V_g < math.cos(c.gamma_max)  # far from the limit: gamma_max bounds
-        return _admissible(b, c, G), free
-
-    lo_mag, lo_free = bound(h - (c.floor + m))
-    hi_mag, hi_free = bound((c.ceiling - m) - h)
-    gamma_lo, gamma_hi = -lo_mag, hi_mag
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ff_lo = np.where(lo_free | (lo_mag < 1e-6), 0.0, G * np.clip(sg / np.sin(gamma_lo), -1.0, 1.0))
-        ff_hi = np.where(hi_free | (hi_mag < 1e-6), 0.0, -G * np.clip(sg / np.sin(gamma_hi), -1.0, 1.0))
-    gd_lo = ff_lo + gain * (gamma_lo - gamma)
-    gd_hi = ff_hi + gain * (gamma_hi - gamma)
-    return np.maximum(np.minimum(gamma_dot, gd_hi), gd_lo), gamma_lo, gamma_hi  # the floor wins a conflict
+    # both limits at once, stacked on a leading axis of 2 (the floor, then the ceiling): elementwise the same terms
+    b = np.stack(np.broadcast_arrays(h - (c.floor + m), (c.ceiling - m) - h))  # metres from each protected limit
+    free = 1.0 - np.maximum(b, 0.0) * G / c.V_g < math.cos(c.gamma_max)  # far from the limit: gamma_max bounds
+    mag = _admissible(b, c, G)  # the admissible |gamma| at each limit
+    signs = np.array([-1.0, 1.0]).reshape((2,) + (1,) * (b.ndim - 1))
+    gam = signs * mag  # (gamma_lo, gamma_hi)
+    gamma_lo, gamma_hi = gam[0], gam[1]
+    extra = np.ndim(gamma) - (b.ndim - 1)
+    if extra > 0:  # gamma has more axes than h: broadcast the limits against it after the leading axis
+        signs, free, mag, gam = (a.reshape(a.shape[:1] + (1,) * extra + a.shape[1:]) for a in (signs, free, mag, gam))
+    with np.errstate(divide="ignore", invalid="ignore"):  # the feed-forward along each boundary
+        ff = np.where(free | (mag < 1e-6), 0.0, (-signs * G) * np.clip(sg / np.sin(gam), -1.0, 1.0))
+    gd = ff + gain * (gam - gamma)
+    return np.maximum(np.minimum(gamma_dot, gd[1]), gd[0]), gamma_lo, gamma_hi  # the floor wins a conflict
 
 
 def roll_toward(bearing, phi, c: Constants, k_heading):
