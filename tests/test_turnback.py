@@ -81,6 +81,19 @@ def test_the_search_finds_a_rule_no_worse_than_the_law_on_its_episodes(tmp_path)
         SearchOptions(env_id=ENV_ID, out=str(tmp_path / "x.json"), params=["b"], mean=[1.0, 2.0]).validate()
     with pytest.raises(ValueError, match="outside its range"):
         SearchOptions(env_id=ENV_ID, out=str(tmp_path / "x.json"), params=["b"], mean=[-1.0]).validate()
+    with pytest.raises(ValueError, match="noise"):
+        SearchOptions(env_id=ENV_ID, out=str(tmp_path / "x.json"), noise=-0.1).validate()
+
+
+def test_the_search_cli_refuses_bad_input_in_one_line(tmp_path, capsys):
+    from agents.policysearch import main
+
+    assert main(["--env-id", ENV_ID, "--out", str(tmp_path / "x.json"), "--params", "a", "foo"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "foo" in err[0] and "python -m agents.policysearch: error:" in err[0]
+    (tmp_path / "y.json").write_text("{}")
+    assert main(["--env-id", ENV_ID, "--out", str(tmp_path / "y.json")]) == 2
+    assert "exists" in capsys.readouterr().err and (tmp_path / "y.json").read_text() == "{}"
 
 
 def test_theta_maps_onto_the_policy_and_its_supervisor():
