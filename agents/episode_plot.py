@@ -58,7 +58,9 @@ def plot_episode(uav, target, visible, dt, title, path):
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description="Plot one benchmark episode (top-down map + in-view timeline).")
-    p.add_argument("--policy", required=True, help="baseline name or agent folder (label=target accepted)")
+    p.add_argument(
+        "--policy", required=True, help="baseline name, agent folder or package.module:factory (label=target accepted)"
+    )
     p.add_argument("--env-id", default="UAVTrack-Persistent-v0", help="registered env id")
     p.add_argument("--seed", type=int, default=1_000_000, help="episode seed (held-out episodes start at 1,000,000)")
     p.add_argument("--out", required=True, help="PNG path")

@@ -1,6 +1,6 @@
 """Policy search for the supervised law's parameters (:mod:`agents.turnback`): the cross-entropy method.
 
-    python -m agents.policysearch --env-id UAVTrack-Persistent-Maneuver-v0 --out runs/search-maneuver.json
+    python -m agents.policysearch --env-id UAVTrack-Persistent-Maneuver-v0 --out search-maneuver.json
 
 ``theta`` is a vector of named parameters of :class:`~baselines.turnback.TurnBackPolicy`
 (:data:`SPACE`: the turn-back rule's ``a``, ``b``, the deviated pursuit's ``eta_ref_deg``,
@@ -12,13 +12,16 @@ the same training episodes (seeds ``seed_base`` ..., below the held-out ones) th
 benchmark's own episode loop, and refits the Gaussian to the ``elites`` best by the mean fraction
 of the horizon in view. The search's own randomness is seeded (``seed``), and
 the episodes are the harness's identical seeded episodes, so a run is reproducible. The result
-(the best candidate ever flown, the history) is written to ``--out`` (refused if it exists).
+(the best candidate ever flown, so its training score is optimistic; the history) is written to
+``--out`` (refused if it exists) in the format of ``agents/pretrained/turnback.json``
+(:func:`record`): ``agents.turnback.load_theta(env_id, <file>)`` reads it.
 """
 
 from __future__ import annotations
 
-import json
 import os
+import shlex
+import sys
 import time
 from dataclasses import asdict, dataclass, field
 
@@ -33,7 +36,7 @@ class SearchOptions:
     """Options of ``python -m agents.policysearch`` (every field a flag, its help in ``metadata``)."""
 
     env_id: str = field(default="UAVTrack-Persistent-Maneuver-v0", metadata={"help": "a persistent id"})
-    out: str = field(default="", metadata={"help": "the result file (JSON; refused if it exists)"})
+    out: str = field(default="", metadata={"help": "the result file (required; JSON, refused if it exists)"})
     episodes: int = field(default=48, metadata={"help": "training episodes per candidate (seeds seed_base ...)"})
     seed_base: int = field(default=0, metadata={"help": "seed of the first training episode"})
     population: int = field(default=16, metadata={"help": "candidates per generation"})
@@ -60,6 +63,13 @@ class SearchOptions:
             raise ValueError("out is required: the result file")
         if os.path.exists(self.out):
             raise ValueError(f"out = {self.out} exists: refused (earlier results would be lost)")
+        if not os.path.isdir(os.path.dirname(os.path.abspath(self.out))):
+            raise ValueError(f"out = {self.out}: its folder does not exist (create it first)")
+        from .episodes import env_config
+        from .metrics import is_persistent
+
+        if not is_persistent(env_config(self.env_id, {})):
+            raise ValueError(f"env_id = {self.env_id} is not a persistent id (the metric is the horizon in view)")
         if self.episodes < 2 or self.population < 2 or not 1 <= self.elites < self.population or self.generations < 1:
             raise ValueError("episodes >= 2, population >= 2, 1 <= elites < population and generations >= 1 required")
         if self.seed_base + self.episodes > HELDOUT_SEED_BASE:
@@ -72,8 +82,10 @@ class SearchOptions:
             if v and len(v) != len(self.params):
                 raise ValueError(f"{name} has {len(v)} values for {len(self.params)} params")
         mean, std = self.initial()
-        if min(std) <= 0 or self.noise < 0:
-            raise ValueError(f"std = {std.tolist()} must be > 0 and noise = {self.noise} >= 0")
+        if min(std) <= 0:
+            raise ValueError(f"std = {std.tolist()} must be > 0")
+        if self.noise < 0:
+            raise ValueError(f"noise = {self.noise} must be >= 0")
         for k, m in zip(self.params, mean, strict=True):
             if not SPACE[k].lo <= m <= SPACE[k].hi:
                 raise ValueError(f"mean of {k} = {m} outside its range [{SPACE[k].lo}, {SPACE[k].hi}]")
@@ -104,9 +116,10 @@ def search(opts: SearchOptions, env_kwargs: dict | None = None) -> dict:
     def score(x):
         return float(evaluate_theta(opts.env_id, seeds, dict(zip(opts.params, x, strict=True)), env_kwargs).mean())
 
+    t0 = time.perf_counter()
     base = float(evaluate_theta(opts.env_id, seeds, {"a": -np.inf}, env_kwargs).mean())
     start = score(mu)
-    best, history, t0 = (mu.copy(), start), [], time.perf_counter()
+    best, history = (mu.copy(), start), []
     for g in range(opts.generations):
         cands = np.clip(mu + sd * rng.standard_normal((opts.population, len(mu))), lo, hi)
         scores = np.array([score(x) for x in cands])
@@ -132,17 +145,30 @@ def search(opts: SearchOptions, env_kwargs: dict | None = None) -> dict:
     }
 
 
+def record(result: dict, argv: list[str]) -> dict:
+    """``{env_id: entry}``, the format of ``agents/pretrained/turnback.json``: ``result`` without its env id and
+    options, plus ``command`` (how it was made) and ``search`` (the options but the id and the file), so
+    ``agents.turnback.load_theta(env_id, <file>)`` reads a search's own output."""
+    entry = {k: v for k, v in result.items() if k not in ("env_id", "options")}
+    entry["command"] = "python -m agents.policysearch " + shlex.join(argv)
+    entry["search"] = {k: v for k, v in result["options"].items() if k not in ("env_id", "out")}
+    return {result["env_id"]: entry}
+
+
 def main(argv=None) -> int:
     from .cli import parse_options, run_main
+    from .runfolder import write_json
 
     prog = "python -m agents.policysearch"
+    argv = sys.argv[1:] if argv is None else list(argv)
     opts = parse_options(SearchOptions, "CEM policy search for the supervised law's parameters.", argv, prog)
 
     def run() -> int:
         opts.validate()
         result = search(opts)
-        with open(opts.out, "x") as f:
-            json.dump(result, f, indent=1)
+        if os.path.exists(opts.out):  # appeared while the search ran
+            raise ValueError(f"out = {opts.out} exists: refused (earlier results would be lost)")
+        write_json(opts.out, record(result, argv))  # atomic
         theta = ", ".join(f"{k} = {v:.3g}" for k, v in result["theta"].items())
         frac, base, start = result["train_frac"], result["baseline_train_frac"], result["start_train_frac"]
         print(f"{opts.env_id}: {theta}: training frac {frac:.4f} (supervised_gl_sliding {base:.4f}, the initial "
@@ -153,6 +179,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    import sys
-
     sys.exit(main())

@@ -4,11 +4,13 @@
 ``T - t < a + b r_hat / V_g``" (the hand-set ``a = 0, b = 1`` is the baseline
 ``supervised_gl_sliding_clock``), GL_sliding's setpoints in TRACK (a deviated pursuit; hand-set at
 the privileged planner's 20 deg: ``supervised_gl_sliding_deviated``) and the supervisor's own
-parameters. Here ``theta`` (those of :data:`agents.policysearch.SPACE`) is learned per env id by the
+parameters. Here ``theta`` (those of :data:`SPACE`) is learned per env id by the
 cross-entropy method on the benchmark's own metric over training episodes
 (:mod:`agents.policysearch`); the learned values are in :data:`PRETRAINED`
 (``agents/pretrained/turnback.json``, keyed by env id, with the search's options), the model card
-beside it.
+beside it. A search's own output file has the same format: ``load_theta(env_id, <file>)`` and
+``TurnBackPolicy(env, **policy_kwargs(record["theta"]))`` fly it (a factory of your own for
+``evaluate.py --policies name=yourmodule:factory``).
 
 Run it in the harness as a factory (an agent, paired against the baselines)::
 

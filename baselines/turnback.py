@@ -60,8 +60,8 @@ class TurnBackPolicy(SupervisedGLSliding):
     """
 
     def __init__(self, env, a: float, b: float, eta_ref: float = 0.0, xi_ref: float = 0.0, **supervisor):
-        if math.isnan(a) or not (math.isfinite(b) and b >= 0):
-            raise ValueError(f"turn-back rule: a = {a!r} must be a number (or -inf), b = {b!r} finite and >= 0")
+        if not (math.isfinite(a) or a == -math.inf) or not (math.isfinite(b) and b >= 0):
+            raise ValueError(f"turn-back rule: a = {a!r} must be finite (or -inf: never), b = {b!r} finite and >= 0")
         clash = {"clock", "turn_back_a", "turn_back_b"} & set(supervisor)
         if clash:
             raise ValueError(f"TurnBackPolicy: {sorted(clash)} come from a and b, not from keyword arguments")

@@ -85,6 +85,22 @@ def test_the_search_finds_a_rule_no_worse_than_the_law_on_its_episodes(tmp_path)
         SearchOptions(env_id=ENV_ID, out=str(tmp_path / "x.json"), noise=-0.1).validate()
 
 
+def test_a_search_record_is_what_load_theta_reads(tmp_path):
+    from agents.policysearch import record
+
+    result = {"env_id": ENV_ID, "theta": {"a": 3.0, "eta_ref_deg": 15.0}, "train_frac": 0.7,
+              "options": {"env_id": ENV_ID, "out": "f.json", "episodes": 4}}  # fmt: skip
+    path = tmp_path / "f.json"
+    path.write_text(json.dumps(record(result, ["--env-id", ENV_ID, "--out", "f.json"])))
+    rec = load_theta(ENV_ID, str(path))
+    assert rec["theta"] == result["theta"] and rec["search"] == {"episodes": 4}
+    assert rec["command"] == f"python -m agents.policysearch --env-id {ENV_ID} --out f.json"
+    pol = TurnBackPolicy(UAVTrackVectorEnv(1, preset="persistent"), **policy_kwargs(rec["theta"]))
+    assert pol.a == 3.0 and pol.law.eta_ref == pytest.approx(math.radians(15.0))
+    with pytest.raises(ValueError, match="must be finite"):
+        TurnBackPolicy(UAVTrackVectorEnv(1, preset="persistent"), math.inf, 1.0)  # +inf is not "never"
+
+
 def test_the_search_cli_refuses_bad_input_in_one_line(tmp_path, capsys):
     from agents.policysearch import main
 
@@ -94,6 +110,10 @@ def test_the_search_cli_refuses_bad_input_in_one_line(tmp_path, capsys):
     (tmp_path / "y.json").write_text("{}")
     assert main(["--env-id", ENV_ID, "--out", str(tmp_path / "y.json")]) == 2
     assert "exists" in capsys.readouterr().err and (tmp_path / "y.json").read_text() == "{}"
+    assert main(["--env-id", "UAVTrack-v0", "--out", str(tmp_path / "z.json")]) == 2
+    assert "not a persistent id" in capsys.readouterr().err
+    assert main(["--env-id", ENV_ID, "--out", str(tmp_path / "no" / "z.json")]) == 2
+    assert "folder does not exist" in capsys.readouterr().err
 
 
 def test_theta_maps_onto_the_policy_and_its_supervisor():
