@@ -27,8 +27,9 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .episodes import HELDOUT_SEED_BASE
-from .turnback import SPACE, policy_kwargs
+from .episodes import HELDOUT_SEED_BASE, env_config, run_episodes
+from .metrics import is_persistent
+from .turnback import SPACE, TurnBackPolicy, policy_kwargs
 
 
 @dataclass
@@ -61,13 +62,9 @@ class SearchOptions:
     def validate(self):
         if not self.out:
             raise ValueError("out is required: the result file")
-        if os.path.exists(self.out):
-            raise ValueError(f"out = {self.out} exists: refused (earlier results would be lost)")
+        _refuse_existing(self.out)
         if not os.path.isdir(os.path.dirname(os.path.abspath(self.out))):
             raise ValueError(f"out = {self.out}: its folder does not exist (create it first)")
-        from .episodes import env_config
-        from .metrics import is_persistent
-
         if not is_persistent(env_config(self.env_id, {})):
             raise ValueError(f"env_id = {self.env_id} is not a persistent id (the metric is the horizon in view)")
         if self.episodes < 2 or self.population < 2 or not 1 <= self.elites < self.population or self.generations < 1:
@@ -91,12 +88,14 @@ class SearchOptions:
                 raise ValueError(f"mean of {k} = {m} outside its range [{SPACE[k].lo}, {SPACE[k].hi}]")
 
 
+def _refuse_existing(out: str) -> None:
+    if os.path.exists(out):
+        raise ValueError(f"out = {out} exists: refused (earlier results would be lost)")
+
+
 def evaluate_theta(env_id: str, seeds: list[int], theta: dict, env_kwargs: dict | None = None) -> np.ndarray:
     """The fraction of the horizon in view of each episode ``seeds`` under :class:`TurnBackPolicy` with ``theta``
     (names of :data:`SPACE`; ``{"a": -inf}``: the plain ``supervised_gl_sliding``)."""
-    from .episodes import run_episodes
-    from .turnback import TurnBackPolicy
-
     kw = policy_kwargs(theta)
     rows, _ = run_episodes(
         lambda env: TurnBackPolicy(env, **kw), env_id, seeds, batch=len(seeds), env_kwargs=env_kwargs or {}
@@ -166,8 +165,7 @@ def main(argv=None) -> int:
     def run() -> int:
         opts.validate()
         result = search(opts)
-        if os.path.exists(opts.out):  # appeared while the search ran
-            raise ValueError(f"out = {opts.out} exists: refused (earlier results would be lost)")
+        _refuse_existing(opts.out)  # it may have appeared while the search ran
         write_json(opts.out, record(result, argv))  # atomic
         theta = ", ".join(f"{k} = {v:.3g}" for k, v in result["theta"].items())
         frac, base, start = result["train_frac"], result["baseline_train_frac"], result["start_train_frac"]

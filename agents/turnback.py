@@ -77,13 +77,13 @@ initial means are ``supervised_gl_sliding_deviated``'s values (``xi_ref_deg`` 0)
 
 def policy_kwargs(theta: dict) -> dict:
     """``theta`` (names of :data:`SPACE`) as :class:`~baselines.turnback.TurnBackPolicy` keyword arguments."""
-
     unknown = set(theta) - set(SPACE)
     if unknown:
         raise ValueError(f"theta: unknown parameters {sorted(unknown)} (known: {list(SPACE)})")
     kw = {k: float(v) for k, v in theta.items() if not k.endswith("_ref_deg")}
     kw.update({k[: -len("_deg")]: math.radians(float(v)) for k, v in theta.items() if k.endswith("_ref_deg")})
-    kw.setdefault("a", 0.0), kw.setdefault("b", 1.0)
+    kw.setdefault("a", SupervisedGLSlidingClock.A)  # the rule is on: the hand-set values where not searched
+    kw.setdefault("b", SupervisedGLSlidingClock.B)
     return kw
 
 

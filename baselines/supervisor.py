@@ -287,9 +287,9 @@ class Supervisor:
 
     def hold_limit(self, h):
         """The deepest depression [rad] the camera can hold at altitude ``h``: the guard's steepest dive + FOV/2."""
-        c = self.c  # altitude_guard's gamma_lo (the same terms, without the rest of the guard)
-        gamma_lo = -_admissible(h - (c.floor + c.guard_margin), c, self.p.guard_rate * c.gamma_dot_max)
-        return np.minimum(-gamma_lo, c.gamma_max) + c.half_fov
+        c = self.c  # -gamma_lo of altitude_guard (the same terms, without the rest of the guard)
+        steepest = _admissible(h - (c.floor + c.guard_margin), c, self.p.guard_rate * c.gamma_dot_max)
+        return np.minimum(steepest, c.gamma_max) + c.half_fov
 
     def step(self, obs, starts):
         """Navigation and mode transitions for ``obs`` (n, 11); returns the bool rows entering TRACK."""
@@ -357,7 +357,7 @@ class Supervisor:
             count[starts] = 0
         entering = (new == TRACK) & ((mode != TRACK) | starts)
         self.reacquisitions += entering & ~starts
-        self.searches += (new == SEARCH) & (mode != SEARCH)
+        self.searches += (new == SEARCH) & ~in_search
         self.mode = new
         self.frames += 1
         return entering

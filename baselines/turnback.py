@@ -80,20 +80,18 @@ class TurnBackPolicy(SupervisedGLSliding):
 
 class SupervisedGLSlidingClock(TurnBackPolicy):
     """``supervised_gl_sliding`` with the clock and the hand-set turn-back rule ``a = 0, b = 1``
-    ("turn back when the time left is one approach at ``V_g``")."""
+    ("turn back when the time left is one approach at ``V_g``"); GL_sliding's azimuth setpoint
+    ``ETA_REF_DEG`` (0 here: the paper's law)."""
 
     A, B = 0.0, 1.0
-
-    def __init__(self, env):
-        super().__init__(env, self.A, self.B)
-
-
-class SupervisedGLSlidingDeviated(TurnBackPolicy):
-    """``supervised_gl_sliding_clock`` with GL_sliding as a deviated pursuit in TRACK: the target held
-    ``ETA_REF_DEG`` right of the course (the privileged planner's ``offset_deg``), hand-set."""
-
-    A, B = SupervisedGLSlidingClock.A, SupervisedGLSlidingClock.B
-    ETA_REF_DEG = RacetrackParams().offset_deg
+    ETA_REF_DEG = 0.0
 
     def __init__(self, env):
         super().__init__(env, self.A, self.B, eta_ref=math.radians(self.ETA_REF_DEG))
+
+
+class SupervisedGLSlidingDeviated(SupervisedGLSlidingClock):
+    """``supervised_gl_sliding_clock`` with GL_sliding as a deviated pursuit in TRACK: the target held
+    ``ETA_REF_DEG`` right of the course (the privileged planner's ``offset_deg``), hand-set."""
+
+    ETA_REF_DEG = RacetrackParams().offset_deg

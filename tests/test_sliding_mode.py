@@ -114,6 +114,15 @@ def test_zero_setpoints_are_the_papers_law_bitwise():
     c = sliding_mode_command(eta, xi, gamma, V_G, G, **GAINS, eta_ref=0.2)
     np.testing.assert_array_equal(a, b)
     assert not np.array_equal(a[0], c[0]) and np.array_equal(a[1], c[1])
+    # and they are eqs (21)-(22) with ERRATA 9, written out from the docstring (not through the code's helpers)
+    r, B, d = GAINS["rho_max"], GAINS["B_phi"], GAINS["delta_eta"]
+    cg, ce, cx, se, sx, sg = np.cos(gamma), np.cos(eta), np.cos(xi), np.sin(eta), np.sin(xi), np.sin(gamma)
+    phi = np.arctan(V_G / G * (r * np.abs(cg * se / cx) + B) * np.clip(eta / d, -1, 1))
+    gdot = (r * np.abs(cg * ce * sx - sg * cx) + GAINS["B_gamma"]) * np.clip((xi - gamma) / GAINS["delta_gamma"], -1, 1)
+    np.testing.assert_allclose(a, (phi, gdot), rtol=1e-12, atol=1e-15)
+    # with setpoints: the same bounds at the measured angles, the surfaces shifted
+    phi_ref = np.arctan(V_G / G * (r * np.abs(cg * se / cx) + B) * np.clip((eta - 0.2) / d, -1, 1))
+    np.testing.assert_allclose(c[0], phi_ref, rtol=1e-12, atol=1e-15)
 
 
 @pytest.mark.parametrize("name", ["eta_ref", "xi_ref"])
