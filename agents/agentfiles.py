@@ -11,6 +11,7 @@ import os
 import numpy as np
 
 from .runfolder import read_json
+from .safeio import check_env_id, check_regular, check_shape
 from .wrappers import VECNORMALIZE_FILE, VECNORMALIZE_PICKLE
 
 AGENT_FILE = "agent.json"
@@ -43,8 +44,8 @@ def _check_meta(meta, meta_path: str) -> dict:
     def bad(what):
         return ValueError(f"corrupt agent metadata {meta_path}: {what}")
 
-    if "env_id" in meta and not isinstance(meta["env_id"], str):
-        raise bad(f"env_id = {meta['env_id']!r} is not a string")
+    if "env_id" in meta:  # before anything is made: gym.make imports the module an id names ("pkg.mod:Id")
+        check_env_id(meta["env_id"], f"corrupt agent metadata {meta_path}")
     if "algo" in meta and meta["algo"] not in ALGOS:
         raise bad(f"algo = {meta['algo']!r} is not one of {ALGOS}")
     if "vecnormalize" in meta and not isinstance(meta["vecnormalize"], bool):
@@ -96,12 +97,15 @@ def resolve_agent_files(path: str, trust: bool = False) -> tuple[str, str | None
     else:
         if not os.path.exists(path) and os.path.exists(path + ".zip"):
             path = path + ".zip"
-        if not os.path.isfile(path):
+        if not os.path.exists(path):
             raise FileNotFoundError(f"no agent at {path}: the file or folder does not exist")
         model_zip, folder = path, os.path.dirname(os.path.abspath(path))
+    # every file of the agent: a regular file inside its folder (no device, no link out), bounded reads
+    check_regular(model_zip, folder, "model file")
     meta = {}
     meta_path = os.path.join(folder, AGENT_FILE)
-    if os.path.exists(meta_path):
+    if os.path.lexists(meta_path):
+        check_regular(meta_path, folder, "agent metadata")
         meta = read_json(meta_path, "corrupt agent metadata")
         _check_meta(meta, meta_path)
     stem = os.path.splitext(os.path.basename(model_zip))[0]
@@ -124,6 +128,8 @@ def resolve_agent_files(path: str, trust: bool = False) -> tuple[str, str | None
             if not trust:
                 raise _pickle_refusal(pickled)
             stats = pickled
+    if stats is not None:
+        check_regular(stats, folder, "normalisation statistics")
     if meta.get("vecnormalize") and stats is None:
         raise FileNotFoundError(
             f"agent {model_zip} was trained with VecNormalize but {os.path.join(folder, VECNORMALIZE_FILE)} is missing"
@@ -155,7 +161,7 @@ def _box_from_json(d, where: str):
     from gymnasium import spaces
 
     try:
-        shape = tuple(int(n) for n in d["shape"])
+        shape = check_shape(d["shape"], where)
         dtype = np.dtype(d.get("dtype", "float32"))
         if dtype.kind != "f":
             raise ValueError(f"dtype {dtype} is not a float type")

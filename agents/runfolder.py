@@ -121,8 +121,9 @@ def check_out(run_dir: str, overwrite: bool, resume: str | None, into: bool, loc
 
 def inside(path: str, folder: str) -> bool:
     """Whether ``path`` lies in ``folder`` (after resolving links)."""
-    path, folder = os.path.realpath(path), os.path.realpath(folder)
-    return os.path.commonpath([path, folder]) == folder
+    from .safeio import inside as _inside
+
+    return _inside(path, folder)
 
 
 def run_of_checkpoint(path: str) -> str | None:
@@ -189,15 +190,12 @@ def write_json(path: str, obj) -> None:
 
 def read_json(path: str, what: str = "resume") -> dict:
     """The JSON object in ``path`` (run.json, agent.json, a policy export ...): the one reader of the
-    package's JSON files. ValueError ``"<what>: cannot read <path>: ..."`` if unreadable or not an object."""
-    try:
-        with open(path) as f:
-            out = json.load(f)
-    except (OSError, ValueError) as e:
-        raise ValueError(f"{what}: cannot read {path}: {e}") from None
-    if not isinstance(out, dict):
-        raise ValueError(f"{what}: {path} is not a JSON object")
-    return out
+    package's JSON files, bounded (:func:`agents.safeio.read_json`: a regular file, at most
+    :data:`~agents.safeio.MAX_JSON_BYTES`, nested at most :data:`~agents.safeio.MAX_JSON_DEPTH` deep).
+    ValueError ``"<what>: cannot read <path>: ..."`` if unreadable or not an object."""
+    from .safeio import read_json as bounded
+
+    return bounded(path, what)
 
 
 def segment_of(record: dict) -> dict:

@@ -10,16 +10,39 @@ import zipfile
 import numpy as np
 
 from .agentfiles import _NN_NAMES, AGENT_FILE, _box_from_json
+from .safeio import MAX_JSON_DEPTH, MAX_SPACE_SIZE, MAX_ZIP_ENTRY_BYTES, check_shape, json_depth
+
+
+def check_zip(model_zip: str) -> None:
+    """ValueError naming ``model_zip`` unless every entry is at most :data:`~agents.safeio.MAX_ZIP_ENTRY_BYTES`
+    once decompressed (a zip bomb is refused before anything is inflated)."""
+    try:
+        with zipfile.ZipFile(model_zip) as z:
+            infos = z.infolist()
+    except (zipfile.BadZipFile, OSError, ValueError) as e:
+        raise ValueError(f"corrupt model file {model_zip}: {type(e).__name__}: {e}") from None
+    if len(infos) > 64:
+        raise ValueError(f"corrupt model file {model_zip}: {len(infos)} entries; an SB3 zip has a handful")
+    for info in infos:
+        if info.file_size > MAX_ZIP_ENTRY_BYTES:
+            raise ValueError(
+                f"corrupt model file {model_zip}: entry {info.filename!r} inflates to {info.file_size:,} bytes "
+                f"(at most {MAX_ZIP_ENTRY_BYTES:,}); refused"
+            )
 
 
 def _zip_data(model_zip: str) -> dict:
     """The plain-JSON entries of an SB3 zip's ``data`` (cloudpickled entries are dropped, never decoded)."""
+    check_zip(model_zip)
     try:
         with zipfile.ZipFile(model_zip) as z:
             if "data" not in z.namelist():
                 return {}
-            raw = json.loads(z.read("data").decode())
-    except (zipfile.BadZipFile, OSError, ValueError, UnicodeDecodeError, KeyError) as e:
+            text = z.read("data")
+            if json_depth(text) > MAX_JSON_DEPTH:
+                raise ValueError(f"its data entry is nested deeper than {MAX_JSON_DEPTH} levels")
+            raw = json.loads(text.decode())
+    except (zipfile.BadZipFile, OSError, ValueError, UnicodeDecodeError, KeyError, RecursionError) as e:
         raise ValueError(f"corrupt model file {model_zip}: {type(e).__name__}: {e}") from None
     if not isinstance(raw, dict):
         raise ValueError(f"corrupt model file {model_zip}: its data entry is not a JSON object")
@@ -73,10 +96,14 @@ def _plain_box(entry, where: str):
 
     entry = entry if isinstance(entry, dict) else {}
     try:
-        shape = tuple(int(n) for n in entry["_shape"])
+        shape = check_shape(entry["_shape"], where)
         dtype = np.dtype(entry.get("dtype", "float32"))
+        if dtype.kind != "f":
+            raise ValueError(f"dtype {dtype} is not a float type")
 
         def parse(text):
+            if len(str(text)) > 64 * (MAX_SPACE_SIZE + 1):
+                raise ValueError(f"bounds text of {len(str(text)):,} characters for shape {shape}")
             vals = np.array(str(text).replace("[", " ").replace("]", " ").split(), dtype=np.float64)
             return np.broadcast_to(vals if vals.size > 1 else vals.reshape(()), shape)
 
@@ -120,8 +147,9 @@ def load_model_weights_only(model_zip: str, meta: dict, observation_space=None):
         obs_space = _box_from_json(meta["observation_space"], f"{AGENT_FILE} observation_space")
     elif observation_space is not None:
         obs_space = observation_space
-        shape = (data.get("observation_space") or {}).get("_shape")  # the readable field beside the pickled space
-        if shape is not None and tuple(shape) != tuple(obs_space.shape):
+        entry = data.get("observation_space")
+        shape = entry.get("_shape") if isinstance(entry, dict) else None  # the readable field beside the pickle
+        if shape is not None and check_shape(shape, model_zip) != tuple(obs_space.shape):
             raise ValueError(
                 f"{model_zip}: the model observes shape {tuple(shape)}, the env gives {tuple(obs_space.shape)}"
             )
@@ -159,6 +187,7 @@ def load_weights(model, model_zip: str) -> None:
     """
     from stable_baselines3.common.save_util import load_from_zip_file, recursive_getattr
 
+    check_zip(model_zip)
     try:
         _, params, tensors = load_from_zip_file(model_zip, load_data=False, device="cpu")
     except Exception as e:  # noqa: BLE001  (torch and zipfile raise many types on a bad archive)
