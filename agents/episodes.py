@@ -32,7 +32,6 @@ Per-episode metrics: :mod:`agents.metrics` (:data:`METRICS`, declared once in
 
 from __future__ import annotations
 
-import json
 import os
 import re
 import sys
@@ -44,6 +43,7 @@ import numpy as np
 from uavtrack_env import state, task
 
 from .metrics import METRICS, Tally, env_kind, is_persistent  # noqa: F401 - METRICS, env_kind re-exported
+from .runfolder import read_json
 
 if TYPE_CHECKING:
     from baselines.policy import Policy
@@ -109,8 +109,7 @@ def pretrained_agents(root: str = PRETRAINED_DIR) -> dict[str, str]:
         folder = os.path.join(root, name)
         meta = os.path.join(folder, "agent.json")
         if os.path.isfile(meta):
-            with open(meta) as f:
-                out[json.load(f).get("env_id", name)] = folder
+            out[read_json(meta, "pretrained agent").get("env_id", name)] = folder
     return out
 
 

@@ -74,7 +74,9 @@ class LoadedAgent:
             import gymnasium as gym
 
             from .residual import Residual
+            from .safeio import check_env_id
 
+            check_env_id(meta.get("env_id"), f"agent {path}")  # gym.make imports the module an id names
             env = gym.make(meta["env_id"], **(meta.get("env_kwargs") or {}))
             self.residual = Residual(env.unwrapped.config, meta["residual"])
             env.close()
@@ -117,10 +119,13 @@ def _env_spaces(env_id: str, env_kwargs: dict, who: str):
 
     import uavtrack_env  # noqa: F401
 
+    from .safeio import check_env_id
+
+    check_env_id(env_id, who)  # before gym.make, which imports the module an id names ("pkg.mod:Id")
     try:
         env = gym.make(env_id, **env_kwargs)
-    except gym.error.Error as e:
-        raise ValueError(f"{who}: env id {env_id!r}: {e}") from None
+    except (gym.error.Error, TypeError, OverflowError) as e:
+        raise ValueError(f"{who}: env id {env_id!r} with env_kwargs {env_kwargs}: {e}") from None
     try:
         return env.observation_space, env.action_space
     finally:

@@ -9,6 +9,19 @@ An invalid value raises :class:`ValueError` at construction, naming the field an
 allowed range. Numeric fields take ints and floats (numpy scalars too); booleans and
 strings are refused, not converted (``"3"`` and ``True`` are not numbers here).
 
+Lower bounds that keep a step finite (:data:`V_G_MIN`, :data:`FOV_DEG_MIN`, :data:`FRAME_RATE_MIN`):
+with every other field at its extreme (``g`` <= 100, ``phi_max_deg``, ``gamma_max_deg`` <= 80,
+``V_g`` <= 200, ``M`` <= 1e5), the largest turn rate is ``g tan(phi_max) / (V_g cos(gamma_max))
+<= 100 * 5.67 / (0.174 V_g) = 3.3e3 / V_g`` rad/s and a frame lasts ``dt = 1 / frame_rate``, so one
+frame turns the course by at most ``3.3e3 / (V_g frame_rate)`` rad and moves the UAV at most
+``200 / frame_rate`` m; the focal length is ``f = M / (2 tan(fov / 2)) <= 1e5 / (2 tan(fov / 2))``
+px. At ``V_g = 1e-308`` the turn rate is inf (NaN after one step); at ``fov_deg = 1e-308`` ``f``
+is inf; at ``frame_rate = 1e-308`` ``dt`` and the frame count overflow. With ``V_g >= 1e-3`` m/s,
+``frame_rate >= 1e-3`` Hz and ``fov_deg >= 1e-3`` deg the bounds are 3.3e12 rad, 2e5 m and
+1.2e10 px: finite, with ~290 orders of magnitude to spare for the RK4 stage sums, the squares of
+the EKF and the pixel coordinates (``f x / z``). (Whether the target can start in view at a narrow
+field of view is the scenario's check, at ``reset``.)
+
 Every accepted :class:`EnvConfig` integrates stably: the RK4 step ``dt / rk4_substeps``
 must keep the first-order lags of the truth inside RK4's stability region (see
 :data:`RK4_MAX_STEP_RATE`), checked in :meth:`EnvConfig.__post_init__`.
@@ -42,12 +55,24 @@ RK4_MAX_STEP_RATE = RK4_REAL_STABILITY / RK4_SAFETY_FACTOR
 """Largest allowed ``h * rate`` of a lag per RK4 substep (h = frame period / rk4_substeps)."""
 
 
+V_G_MIN = 1e-3
+"""Smallest ``AircraftParams.V_g`` [m/s] (module docstring: keeps the turn rate finite)."""
+FOV_DEG_MIN = 1e-3
+"""Smallest ``CameraParams.fov_deg`` [deg] (module docstring: keeps the focal length finite)."""
+FRAME_RATE_MIN = 1e-3
+"""Smallest ``CameraParams.frame_rate`` [Hz] (module docstring: keeps the frame period finite)."""
+
+
 def _number(cls_name: str, name: str, value: Any) -> float:
     """``value`` as a float; ValueError naming the field for bools, strings and other non-numbers."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         kind = "a bool" if isinstance(value, bool) or type(value).__name__ == "bool_" else type(value).__name__
         raise ValueError(f"{cls_name}.{name} must be a number (int or float), got {value!r} ({kind})")
-    return float(value)
+    try:
+        return float(value)
+    except OverflowError:  # an int beyond the float range (~1.8e308)
+        shown = f"{str(value)[:20]}... ({len(str(value))} digits)" if len(str(value)) > 24 else repr(value)
+        raise ValueError(f"{cls_name}.{name} = {shown} is beyond the float range (|x| <= 1.8e308)") from None
 
 
 def _check(cls_name: str, name: str, value: Any, lo: float, hi: float, *, lo_open=False, hi_open=False):
@@ -100,7 +125,7 @@ class AircraftParams(_Validated):
     g: float = G
 
     _ranges = {
-        "V_g": (0.0, 200.0, True, False),
+        "V_g": (V_G_MIN, 200.0, False, False),
         "alpha_phi": (0.0, 100.0, True, False),
         "phi_max_deg": (0.0, 80.0, True, False),
         "gamma_max_deg": (0.0, 80.0, True, False),
@@ -135,10 +160,10 @@ class CameraParams(_Validated):
 
     _ranges = {
         "M": (2, 100000, False, False),
-        "fov_deg": (0.0, 170.0, True, False),
+        "fov_deg": (FOV_DEG_MIN, 170.0, False, False),
         "az_deg": (-180.0, 180.0, False, False),
         "el_deg": (-90.0, 90.0, False, False),
-        "frame_rate": (0.0, 1000.0, True, False),
+        "frame_rate": (FRAME_RATE_MIN, 1000.0, False, False),
     }
 
     def _validate_more(self):

@@ -32,7 +32,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
 
 from . import ENV_IDS, state
 from .core import BatchCore, as_actions
-from .frontend import CameraConstants, action_space, build_config, episode_seeds, observation_space
+from .frontend import CameraConstants, action_space, build_config, episode_seeds, finite_actions, observation_space
 from .state import F, I
 from .task import END_REASONS, TIME_LIMIT
 
@@ -89,7 +89,7 @@ class UAVTrackSB3VecEnv(CameraConstants, VecEnv):
         if not self._started:
             raise RuntimeError("call reset() before step()")
         c = self.core
-        c.advance(as_actions(self._actions, self.num_envs))
+        c.advance(finite_actions(as_actions(self._actions, self.num_envs)))
         code = c.intsT[I.CODE].copy()
         rewards = c.fsT[F.REWARD].astype(np.float32)
         dones = code > 0

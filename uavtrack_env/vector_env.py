@@ -20,7 +20,15 @@ from gymnasium.vector.utils import batch_space
 
 from . import state
 from .core import BatchCore, as_actions
-from .frontend import END_REASON_ARRAY, CameraConstants, action_space, build_config, episode_seeds, observation_space
+from .frontend import (
+    END_REASON_ARRAY,
+    CameraConstants,
+    action_space,
+    build_config,
+    episode_seeds,
+    finite_actions,
+    observation_space,
+)
 from .state import REWARD_TERMS, F, I
 from .task import end_flags
 
@@ -162,7 +170,7 @@ class UAVTrackVectorEnv(CameraConstants, VectorEnv):
         if not self._started:
             raise RuntimeError("call reset() before step()")
         c = self.core
-        c.advance(as_actions(actions, self.num_envs))
+        c.advance(finite_actions(as_actions(actions, self.num_envs)))
         code = c.intsT[I.CODE].copy()
         done = code > 0
         rewards = c.fsT[F.REWARD].copy()
