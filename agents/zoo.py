@@ -27,10 +27,9 @@ env the unit action box the model was trained on. Video needs moviepy (the ``zoo
 from __future__ import annotations
 
 import json
+import math
 import os
-import shutil
 import sys
-from collections import OrderedDict
 
 from .agentfiles import resolve_agent_files
 
@@ -39,18 +38,20 @@ ZOO_DIR = os.path.join(os.path.dirname(__file__), "pretrained", "zoo")
 
 
 def _hyperparams(folder: str, meta: dict) -> dict:
-    """The agent's hyper-parameters: its run's ``run.json`` (beside it or in the run folder above), else
-    the shipped yaml's entry for its env id; with the training ``env_kwargs`` of ``agent.json``."""
+    """The agent's hyper-parameters: its run's ``run.json`` (beside it or in the run folder above; read
+    bounded), else the shipped yaml's entry for its env id; with the training ``env_kwargs`` of ``agent.json``."""
     from .hparams import load_hyperparams
-    from .runfolder import run_of_checkpoint
+    from .runfolder import read_json, run_of_checkpoint
 
     hp = None
     for d in (folder, run_of_checkpoint(folder)):
         path = os.path.join(d, "run.json") if d else None
         if path and os.path.isfile(path):
-            with open(path) as f:
-                hp = json.load(f).get("hyperparams")
+            hp = read_json(path, "run record").get("hyperparams")
+            if hp is not None and not isinstance(hp, dict):
+                raise ValueError(f"run record {path}: hyperparams is not a JSON object")
             if hp:
+                hp = dict(hp, _source=path)
                 break
     hp = dict(hp or load_hyperparams(meta["env_id"], meta.get("algo") or "ppo"))
     if meta.get("env_kwargs"):
@@ -58,60 +59,186 @@ def _hyperparams(folder: str, meta: dict) -> dict:
     return hp
 
 
-def _model_action_space(meta: dict):
-    """The model's action box from agent.json (unit actions: Box(-1, 1)), without opening the zip."""
-    import numpy as np
-    from gymnasium import spaces
+ZOO_ENV_WRAPPER = ["agents.wrappers.UnitActionWrapper"]
+"""``config.yml``'s ``env_wrapper``: always this (rl-zoo3 imports the module a wrapper names)."""
+NORMALIZE_KEYS = ("norm_obs", "norm_reward", "clip_obs", "clip_reward", "gamma", "epsilon")
+"""The VecNormalize settings ``config.yml``'s ``normalize`` may hold."""
 
-    low = np.asarray(meta["action_low"], dtype=np.float32)
-    high = np.asarray(meta["action_high"], dtype=np.float32)
-    if meta.get("action_space", "unit") == "unit":
-        return spaces.Box(-1.0, 1.0, shape=low.shape, dtype=np.float32)
-    return spaces.Box(low, high, dtype=np.float32)
+
+def _scalar(v) -> bool:
+    return v is None or isinstance(v, bool | int | float) and (not isinstance(v, float) or math.isfinite(v))
+
+
+def _literal(v, depth: int = 0) -> bool:
+    """Whether ``v`` is plain data: finite numbers, bools, None, lists and str-keyed dicts of them."""
+    if depth > 8:
+        return False
+    if isinstance(v, list | tuple):
+        return all(_literal(x, depth + 1) for x in v)
+    if isinstance(v, dict):
+        return all(isinstance(k, str) and _literal(x, depth + 1) for k, x in v.items())
+    return _scalar(v)
+
+
+def zoo_config(hp: dict, meta: dict, where: str) -> dict:
+    """``config.yml``'s contents from the hyper-parameters ``hp`` (untrusted: a run.json), as validated literals.
+
+    Nothing rl-zoo3 would ``eval`` or import comes from ``hp``: ``env_wrapper`` is
+    :data:`ZOO_ENV_WRAPPER`, ``normalize`` a dict of :data:`NORMALIZE_KEYS` with bool/number values
+    (never rl-zoo's string form), ``policy_kwargs`` is rebuilt from checked values (numbers, lists of
+    ints, ``nn.<activation>``), ``policy`` must be ``MlpPolicy``, every other value a number, bool or
+    None, and every name one of :func:`agents.hparams.hyperparam_names`. ValueError naming ``where``.
+    """
+    from torch import nn
+
+    from .hparams import _NN_NAMES, hyperparam_names, split_hyperparams
+
+    hp = {k: v for k, v in hp.items() if k != "_source"}
+    algo = meta.get("algo") or "ppo"
+    allowed = set(hyperparam_names(algo))
+    unknown = sorted(str(k)[:50] for k in hp if k not in allowed)
+    if unknown:
+        raise ValueError(f"{where}: unknown hyper-parameter(s) {unknown} for {algo}; refused")
+    if "residual" in hp or meta.get("residual") is not None:
+        raise ValueError(f"{where}: a residual agent has no rl-zoo3 form (its baseline is not an rl-zoo3 wrapper)")
+    algo_kw, setup = split_hyperparams(hp, where)
+    out = {}
+    norm = setup.get("normalize")
+    if norm is False or norm is None:
+        out["normalize"] = False
+    else:
+        if not isinstance(norm, dict) or not set(norm) <= set(NORMALIZE_KEYS):
+            raise ValueError(f"{where}: normalize = {str(norm)[:100]} must be true/false or a dict of {NORMALIZE_KEYS}")
+        if not all(_scalar(v) and v is not None for v in norm.values()):
+            raise ValueError(f"{where}: normalize = {str(norm)[:100]} must hold bools and numbers only")
+        out["normalize"] = dict(norm)
+    env_kwargs = setup.get("env_kwargs") or {}
+    if not _literal(env_kwargs):
+        raise ValueError(f"{where}: env_kwargs must be plain numbers, bools and lists")
+    out["env_kwargs"] = dict(env_kwargs)
+    out["env_wrapper"] = list(ZOO_ENV_WRAPPER)
+    for k in ("n_envs", "n_timesteps"):
+        if k in setup:
+            if not (_scalar(setup[k]) and setup[k] is not None and not isinstance(setup[k], bool)):
+                raise ValueError(f"{where}: {k} = {str(setup[k])[:50]!r} must be a number")
+            out[k] = setup[k]
+    policy = setup.get("policy", "MlpPolicy")
+    if policy != "MlpPolicy":
+        raise ValueError(f"{where}: policy = {str(policy)[:50]!r}: only MlpPolicy agents export")
+    out["policy"] = policy
+    for k, v in algo_kw.items():
+        if k == "policy_kwargs":
+            if not isinstance(v, dict):
+                raise ValueError(f"{where}: policy_kwargs must be a dict")
+            parts = []
+            for name, x in v.items():
+                if not (isinstance(name, str) and name.isidentifier()):
+                    raise ValueError(f"{where}: policy_kwargs key {str(name)[:50]!r} is not a name")
+                if isinstance(x, type) and issubclass(x, nn.Module) and x.__name__ in _NN_NAMES:
+                    parts.append(f"{name}=nn.{x.__name__}")
+                elif _literal(x) and not isinstance(x, dict):
+                    parts.append(f"{name}={list(x) if isinstance(x, tuple) else x!r}")
+                else:
+                    raise ValueError(f"{where}: policy_kwargs[{name!r}] = {str(x)[:50]} is not a plain value")
+            out[k] = f"dict({', '.join(parts)})"  # rl-zoo3's form, written by us from checked values only
+        elif _scalar(v):
+            out[k] = v
+        else:
+            raise ValueError(f"{where}: {k} = {str(v)[:50]!r} must be a number, bool or null")
+    return out
+
+
+_ZIP_TIME = (1980, 1, 1, 0, 0, 0)
+_PLAIN_DATA_KEEP = ("observation_space", "action_space", "policy_class", "policy_kwargs")
+"""The serialised ``data`` entries an exported zip keeps: SB3's ``load`` (what rl-zoo3 calls) needs them;
+they are serialised by SB3 from the objects :func:`export` rebuilt, never copied from the agent's zip."""
+
+
+def resave_model(model, dest: str) -> str:
+    """Write ``model`` (rebuilt weights-only) as an SB3 zip at ``dest``, deterministically (fixed entry
+    times, no system info): ``data`` holds its plain entries and only :data:`_PLAIN_DATA_KEEP` serialised."""
+    import tempfile
+    import zipfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        src = os.path.join(tmp, "model.zip")
+        model.save(src)
+        with zipfile.ZipFile(src) as z:
+            entries = {name: z.read(name) for name in z.namelist()}
+    data = json.loads(entries["data"])
+    data = {k: v for k, v in data.items() if not (isinstance(v, dict) and ":serialized:" in v) or k in _PLAIN_DATA_KEEP}
+    for v in data.values():  # the readable fields beside a serialised entry: no memory addresses
+        if isinstance(v, dict) and ":serialized:" in v:
+            for k in [k for k, x in v.items() if isinstance(x, str) and " at 0x" in x]:
+                del v[k]
+    data.pop("start_time", None)  # the save's clock: an export is a function of the agent alone
+    entries["data"] = json.dumps(data, indent=4, sort_keys=True).encode()
+    entries.pop("system_info.txt", None)
+    tmp_dest = f"{dest}.tmp-{os.getpid()}"
+    with zipfile.ZipFile(tmp_dest, "w", compression=zipfile.ZIP_DEFLATED) as z:
+        for name in sorted(entries):
+            z.writestr(zipfile.ZipInfo(name, date_time=_ZIP_TIME), entries[name], compress_type=zipfile.ZIP_DEFLATED)
+    os.replace(tmp_dest, dest)
+    return dest
 
 
 def export(agent: str, zoo_folder: str, exp_id: int = 1, overwrite: bool = False) -> str:
     """Write the agent folder ``agent`` into ``zoo_folder`` in rl-zoo3's layout; return the run folder.
 
-    The model zip is copied unchanged; the statistics are read from ``vecnormalize.json`` (as data)
-    and saved as rl-zoo3's ``vecnormalize.pkl`` (``VecNormalize.save``).
+    Nothing is copied from the agent folder as it is: the agent is loaded as data
+    (:func:`agents.loading.load_agent`: env id one of the uavtrack ids, weights only, JSON
+    statistics), the model re-saved from those weights (:func:`resave_model`), the statistics
+    saved as rl-zoo3's ``vecnormalize.pkl`` (``VecNormalize.save`` of the validated numbers) and
+    ``config.yml`` written from validated literals (:func:`zoo_config`). Every path stays inside
+    ``zoo_folder``; ``overwrite`` replaces only ``<zoo>/<algo>/<env_id>_<exp_id>``, a real folder in it.
 
     Raises
     ------
     FileExistsError
         The run folder ``<zoo>/<algo>/<env_id>_<exp_id>`` exists and ``overwrite`` is False.
     ValueError
-        The agent has no ``agent.json`` naming its env id and algorithm.
+        The agent has no ``agent.json`` naming its env id and algorithm, or a file of it is not valid.
     """
     import yaml
 
-    from .normstats import load_vec_normalize
+    from .loading import load_agent
+    from .runfolder import write_folder
+    from .safeio import check_env_id, child
 
     model_zip, stats, meta = resolve_agent_files(agent)
     if not meta.get("env_id") or not meta.get("algo"):
         raise ValueError(f"{agent}: export needs an agent.json naming env_id and algo")
-    if exp_id < 1:
-        raise ValueError(f"exp_id = {exp_id} must be >= 1 (rl-zoo3's <env_id>_<exp id> folders)")
-    env_id, algo = meta["env_id"], meta["algo"]
-    run = os.path.join(zoo_folder, algo, f"{env_id}_{exp_id}")
-    if os.path.exists(run):
+    if isinstance(exp_id, bool) or not isinstance(exp_id, int) or exp_id < 1:
+        raise ValueError(f"exp_id = {exp_id!r} must be an integer >= 1 (rl-zoo3's <env_id>_<exp id> folders)")
+    env_id = check_env_id(meta["env_id"], f"agent metadata of {agent}")
+    algo = meta["algo"]
+    loaded = load_agent(agent)  # everything validated as data, before anything is written
+    hp = _hyperparams(os.path.dirname(os.path.abspath(model_zip)), meta)
+    where = hp.get("_source", f"hyper-parameters of {agent}")
+    config = zoo_config(hp, meta, where)
+    if stats is None:
+        config["normalize"] = False
+    os.makedirs(zoo_folder, exist_ok=True)
+    run = child(zoo_folder, algo, f"{env_id}_{exp_id}", where="zoo run folder")
+    if os.path.lexists(run):
         if not overwrite:
             raise FileExistsError(f"{run} exists; pass --overwrite to replace it")
-        shutil.rmtree(run)
-    params = os.path.join(run, env_id)
-    os.makedirs(params)
-    shutil.copyfile(model_zip, os.path.join(run, f"{env_id}.zip"))
-    hp = _hyperparams(os.path.dirname(os.path.abspath(model_zip)), meta)
-    if stats is not None:
-        vn = load_vec_normalize(stats)
-        vn.action_space = _model_action_space(meta)  # what rl-zoo3's pickle holds (checked against the model's)
-        vn.save(os.path.join(params, "vecnormalize.pkl"))
-    else:
-        hp["normalize"] = False
-    saved = OrderedDict((k, hp[k]) for k in sorted(hp))  # what rl-zoo3's ExperimentManager saves
-    with open(os.path.join(params, "config.yml"), "w") as f:
-        yaml.dump(saved, f)
-    return run
+        if os.path.islink(run) or not os.path.isdir(run):
+            raise ValueError(f"{run} is not a folder of the zoo (a link or a file); refused to replace it")
+
+    def write(tmp: str) -> None:
+        params = child(tmp, env_id, where="zoo run folder")
+        os.makedirs(params)
+        resave_model(loaded.model, child(tmp, f"{env_id}.zip", where="zoo run folder"))
+        if loaded.vec_normalize is not None:
+            vn = loaded.vec_normalize
+            vn.action_space = loaded.model.action_space  # what rl-zoo3 checks against the model
+            vn.save(os.path.join(params, "vecnormalize.pkl"))
+        with open(os.path.join(params, "config.yml"), "w") as f:
+            yaml.safe_dump({k: config[k] for k in sorted(config)}, f)
+
+    os.makedirs(os.path.dirname(run), exist_ok=True)
+    return write_folder(run, write)
 
 
 ZOO_MODULES = ("train", "enjoy", "record_video")
@@ -126,6 +253,12 @@ def run_zoo_module(name: str, args: list[str]) -> int:
 
     if name not in ZOO_MODULES:
         raise ValueError(f"{name!r} is not one of {ZOO_MODULES}")
+    for i, a in enumerate(args):  # a missing -f folder: one line, not rl-zoo3's traceback
+        folder = args[i + 1] if a in ("-f", "--folder") and i + 1 < len(args) else None
+        folder = a.split("=", 1)[1] if a.startswith("--folder=") else folder
+        if folder is not None and name != "train" and not os.path.isdir(folder):
+            print(f"python -m agents.zoo {name}: error: -f {folder}: no such folder", file=sys.stderr)
+            return 2
     sys.argv = [f"rl_zoo3.{name}", *args]
     try:
         runpy.run_module(f"rl_zoo3.{name}", run_name="__main__", alter_sys=True)
