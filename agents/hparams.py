@@ -26,18 +26,46 @@ def load_hyperparams(env_id: str, algo: str = "ppo", path: str | None = None) ->
     path = hyperparams_path(algo, path)
     if not os.path.isfile(path):
         raise FileNotFoundError(f"no hyper-parameter file {path}")
+    from .safeio import read_bytes
+
     try:
-        with open(path) as f:
-            table = yaml.safe_load(f)
+        table = yaml.safe_load(read_bytes(path, MAX_YAML_BYTES, what="hyper-parameter file"))
     except yaml.YAMLError as e:
         raise ValueError(f"{path} is not valid YAML: {' '.join(str(e).split())}") from None
     if not isinstance(table, dict):
         raise ValueError(f"{path} is empty or not a mapping of env ids to hyper-parameters")
+    check_size(table, path)  # yaml aliases share objects: an alias bomb is small here and huge once written
     if env_id not in table:
         raise ValueError(f"no hyper-parameters for env id {env_id!r} in {path} (has {sorted(map(str, table))})")
     if not isinstance(table[env_id], dict):
         raise ValueError(f"{path}: {env_id}: not a mapping of hyper-parameters, got {table[env_id]!r}")
     return dict(table[env_id])
+
+
+MAX_YAML_BYTES = 2**20
+"""Largest hyper-parameter yaml read (the shipped ppo.yml is ~5 kB)."""
+MAX_NODES = 100_000
+"""Most values a hyper-parameter table may hold once its yaml aliases are expanded (what json.dump writes)."""
+
+
+def check_size(value, where: str, limit: int = MAX_NODES) -> None:
+    """ValueError naming ``where`` if ``value`` holds more than ``limit`` values counting every alias
+    expansion (a 617-byte alias bomb expands to billions), or nests deeper than 64 levels. Stops counting
+    at the limit: bounded time and memory whatever the input."""
+    count = 0
+    stack = [(value, 0)]
+    while stack:
+        v, depth = stack.pop()
+        count += 1
+        if count > limit or depth > 64:
+            raise ValueError(
+                f"{where}: more than {limit:,} values once yaml aliases are expanded, or nested deeper than 64 "
+                "(an alias bomb?); refused"
+            )
+        if isinstance(v, dict):
+            stack.extend((x, depth + 1) for kv in v.items() for x in kv)
+        elif isinstance(v, list | tuple):
+            stack.extend((x, depth + 1) for x in v)
 
 
 def hyperparams_path(algo: str = "ppo", path: str | None = None) -> str:
@@ -170,7 +198,96 @@ def split_hyperparams(hp: dict[str, Any], source: str = "hyper-parameters") -> t
     for key in ("learning_rate", "clip_range"):
         if isinstance(hp.get(key), str):
             raise ValueError(f"{key} = {hp[key]!r}: schedules are not supported by train.py, give a number")
+    check_values(hp, setup, source)
     return hp, setup
+
+
+def _is_num(v) -> bool:
+    import math
+
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
+NORMALIZE_TYPES = {
+    "norm_obs": bool,
+    "norm_reward": bool,
+    "clip_obs": float,
+    "clip_reward": float,
+    "gamma": float,
+    "epsilon": float,
+}
+"""The VecNormalize settings ``normalize`` may give, and their types (float: any finite number)."""
+
+
+def check_values(algo_kwargs: dict, setup: dict, source: str, algo: str | None = None) -> None:
+    """ValueError naming ``source`` and the key unless every value has the type its use needs.
+
+    ``normalize``: false/true or a dict of :data:`NORMALIZE_TYPES`; ``n_envs``/``n_timesteps``: numbers;
+    ``policy``: ``MlpPolicy``; ``env_wrapper``: names (strings); ``env_kwargs``: a dict; each algorithm
+    argument: the type of its default in the constructor (PPO's or SAC's: a float default takes any
+    finite number, an int one an integer, a bool one true/false, ``None`` a number or, for ``*_kwargs``,
+    a dict; ``policy_kwargs`` a dict).
+    """
+    import inspect
+
+    from stable_baselines3 import PPO, SAC
+
+    check_size({**algo_kwargs, **setup}, source)
+
+    def bad(key, value, want):
+        return ValueError(f"{source}: {key} = {str(value)[:80]!r} must be {want}")
+
+    norm = setup.get("normalize", False)
+    if not isinstance(norm, bool | dict):
+        raise bad("normalize", norm, f"true/false or a dict of {sorted(NORMALIZE_TYPES)}")
+    if isinstance(norm, dict):
+        for k, v in norm.items():
+            if k not in NORMALIZE_TYPES:
+                raise ValueError(f"{source}: normalize key {str(k)[:50]!r} is not one of {sorted(NORMALIZE_TYPES)}")
+            ok = isinstance(v, bool) if NORMALIZE_TYPES[k] is bool else _is_num(v) and v >= 0
+            if not ok:
+                raise bad(f"normalize[{k!r}]", v, "true/false" if NORMALIZE_TYPES[k] is bool else "a number >= 0")
+    for k in ("n_envs", "n_timesteps"):
+        if k in setup and not _is_num(setup[k]):
+            raise bad(k, setup[k], "a number")
+    if setup.get("policy", "MlpPolicy") != "MlpPolicy":
+        raise bad("policy", setup["policy"], "MlpPolicy")
+    wrapper = setup.get("env_wrapper")
+    if wrapper is not None and not (
+        isinstance(wrapper, str) or isinstance(wrapper, list) and all(isinstance(w, str | dict) for w in wrapper)
+    ):
+        raise bad("env_wrapper", wrapper, "a wrapper name or a list of them")
+    if not isinstance(setup.get("env_kwargs", {}), dict):
+        raise bad("env_kwargs", setup["env_kwargs"], "a dict")
+    params = {}
+    for cls in (PPO, SAC) if algo is None else ({"ppo": PPO, "sac": SAC}[algo],):
+        for name, p in inspect.signature(cls.__init__).parameters.items():
+            params.setdefault(name, []).append(p.default)
+    for k, v in algo_kwargs.items():
+        defaults = params.get(k)
+        if not defaults:
+            continue  # apply_overrides refuses unknown names; the constructor refuses the rest
+        ok = False
+        for d in defaults:
+            if k == "policy_kwargs" or (d is None and k.endswith("_kwargs")):
+                ok = ok or v is None or isinstance(v, dict)
+            elif isinstance(d, bool):
+                ok = ok or isinstance(v, bool)
+            elif isinstance(d, int):
+                ok = ok or isinstance(v, int) and not isinstance(v, bool)
+            elif isinstance(d, float) or d is None:
+                ok = ok or _is_num(v) or (d is None and v is None)
+            elif isinstance(d, str):  # SAC's "auto" settings
+                ok = ok or isinstance(v, str) or _is_num(v)
+            elif isinstance(d, tuple):
+                ok = ok or isinstance(v, list | tuple | int) and not isinstance(v, bool)
+            else:
+                ok = True
+        if not ok:
+            want = {bool: "true/false", int: "an integer"}.get(type(defaults[0]), "a number")
+            if k.endswith("_kwargs"):
+                want = "a dict"
+            raise bad(k, v, want)
 
 
 # --------------------------------------------------------------------------- envs
