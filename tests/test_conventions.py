@@ -23,17 +23,42 @@ def _read(name: str) -> str:
 
 
 @pytest.mark.parametrize("env_id", sorted(uavtrack_env.ENV_IDS))
-def test_registered_time_limit_is_the_envs_own(env_id):
+def test_the_time_limit_is_the_configs_for_every_front_end(env_id):
+    """Issue 22 item 5: no registered cap; the config's time_limit_s x frame_rate is the episode length for
+    gym.make, make_vec and the SB3 adapter alike, also past the preset (and an explicit cap still cuts)."""
+    from uavtrack_env.sb3 import make_sb3_vec_env
+
     env = gym.make(env_id)
-    assert env.spec.max_episode_steps == env.unwrapped.config.frame_steps > 0
+    assert env.spec.max_episode_steps is None and env.unwrapped.config.frame_steps > 0
+    n = env.unwrapped.config.frame_steps
     venv = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point")
-    assert venv.config.frame_steps == env.spec.max_episode_steps  # make_vec passes it; it must not change it
+    assert venv.config.frame_steps == n
+    long_s = 2 * env.unwrapped.config.task.time_limit_s
+    longer = [
+        gym.make(env_id, time_limit_s=long_s).unwrapped.config.frame_steps,
+        gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", time_limit_s=long_s).config,
+        make_sb3_vec_env(env_id, 2, 0, time_limit_s=long_s).config,
+    ]
+    assert longer[0] == longer[1].frame_steps == longer[2].frame_steps == 2 * n
+    assert gym.make(env_id, time_limit_s=long_s).spec.max_episode_steps is None  # nothing cuts it earlier
     short = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", time_limit_s=6.0)
-    assert short.config.frame_steps == 120  # the registered value caps, never lengthens (as TimeLimit)
+    assert short.config.frame_steps == 120
     capped = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", max_episode_steps=50)
-    assert capped.config.frame_steps == 50  # a smaller one cuts like TimeLimit would
+    assert capped.config.frame_steps == 50  # an explicit cap cuts like TimeLimit would
     for e in (env, venv, short, capped):
         e.close()
+
+
+def test_a_lengthened_episode_runs_to_the_configs_limit_with_its_end_reason():
+    """Issue 22 item 5: time_limit_s past the preset through gym.make: the episode ends at the config's
+    limit with end_reason time_limit (it was cut at the registered 6,000 steps with no end_reason)."""
+    env = gym.make("UAVTrack-Persistent-v0", frame_rate=60.0)  # 300 s x 60 Hz, past the preset's 6,000
+    env.reset(seed=1)
+    steps, done = 0, False
+    while not done:
+        _, _, terminated, truncated, info = env.step(np.zeros(2, np.float32))
+        steps, done = steps + 1, terminated or truncated
+    assert truncated and info["end_reason"] == "time_limit" and steps == env.unwrapped.config.frame_steps > 6000
 
 
 @pytest.mark.parametrize("kwargs", [{}, {"max_episode_steps": -1}])

@@ -126,7 +126,7 @@ def test_summary_json_records_provenance(tmp_path):
     assert prov["schema"] == "uavtrack-benchmark-summary-1"
     assert prov["packages"]["gymnasium"] == gym.__version__ and "torch" in prov["packages"]
     env = prov["envs"]["UAVTrack-v0"]
-    assert env["spec"]["max_episode_steps"] == 2400 and env["frame_steps"] == 120  # the override applies
+    assert env["spec"]["max_episode_steps"] is None and env["frame_steps"] == 120  # the override is what ran
     assert env["config"]["task"]["time_limit_s"] == 6.0 and env["env_kwargs"] == {"time_limit_s": 6.0}
     ppo = prov["policies"]["UAVTrack-v0"]["ppo"]
     assert ppo["kind"] == "agent" and ppo["agent"]["env_id"] == "UAVTrack-v0" and ppo["run"]["seed"] == 0

@@ -18,7 +18,6 @@ from .params import (
     TargetParams,
     TaskParams,
 )
-from .presets import preset_config
 
 __version__ = "0.1.0"
 
@@ -33,15 +32,15 @@ ENV_IDS = {
 
 for _id, _preset in ENV_IDS.items():
     if _id not in gym.registry:
-        # max_episode_steps = the preset's own limit (config.frame_steps: time_limit_s x frame_rate), so
-        # Gymnasium's TimeLimit wrapper truncates on the same step as the env, which also reports
-        # end_reason "time_limit"; shorter episodes: pass time_limit_s (the env's limit), not max_episode_steps.
+        # no max_episode_steps: the episode length is the config's (time_limit_s x frame_rate, end_reason
+        # "time_limit") for every front end, also when time_limit_s or frame_rate is overridden past the
+        # preset (a registered cap would cut gym.make / make_vec episodes silently, but not the SB3 adapter's);
+        # an explicit gym.make(..., max_episode_steps=n) still adds Gymnasium's TimeLimit.
         gym.register(
             id=_id,
             entry_point="uavtrack_env.env:UAVTrackEnv",
             vector_entry_point="uavtrack_env.vector_env:UAVTrackVectorEnv",
             kwargs={"preset": _preset},
-            max_episode_steps=preset_config(_preset).frame_steps,
         )
 
 

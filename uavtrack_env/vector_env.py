@@ -62,8 +62,8 @@ class UAVTrackVectorEnv(CameraConstants, VectorEnv):
     render_mode : None
         Rendering is per single env; the vector env does not render.
     config, preset, **overrides
-        As :class:`~uavtrack_env.env.UAVTrackEnv`. ``max_episode_steps`` (what
-        ``gymnasium.make_vec`` passes: the registered spec's, unless given) caps the episode
+        As :class:`~uavtrack_env.env.UAVTrackEnv`. ``max_episode_steps`` (given to
+        ``gymnasium.make_vec``; the registered ids have none: the config sets the length) caps the episode
         like Gymnasium's ``TimeLimit`` wrapper on a single env: ``time_limit_s`` becomes
         ``min(time_limit_s, max_episode_steps * frame_dt)`` (a cap never lengthens an episode).
     autoreset_mode : AutoresetMode or str
