@@ -140,11 +140,16 @@ def resolve_agent_files(path: str, trust: bool = False) -> tuple[str, str | None
 def check_observation(observation, dim: int) -> np.ndarray:
     """``observation`` (dim,) or (batch, dim) as float32, for a saved agent's ``predict``; ValueError on
     another shape or a NaN/inf entry."""
-    obs = np.asarray(observation, dtype=np.float32)
+    raw = np.asarray(observation)
+    if raw.dtype.kind not in "iuf":  # no strings (numpy would parse "1.5"), bools, objects or complex numbers
+        raise ValueError(f"observation must be real numbers, got dtype {raw.dtype}")
+    with np.errstate(over="ignore"):
+        obs = raw.astype(np.float32)  # finite float64 entries beyond float32's range become inf: refused below
     if obs.shape[-1:] != (dim,) or obs.ndim not in (1, 2):
         raise ValueError(f"observation must have shape ({dim},) or (batch, {dim}), got {obs.shape}")
     if not np.all(np.isfinite(obs)):
-        raise ValueError(f"observation must be finite, got {obs.tolist()}")
+        bad = np.argwhere(~np.isfinite(obs))[:3].tolist()
+        raise ValueError(f"observation must be finite (and within float32's range), non-finite at {bad}")
     return obs
 
 

@@ -89,10 +89,49 @@ class LoadedAgent:
             return obs
         return self.vec_normalize.normalize_obs(obs)
 
+    def _act(self, obs, state, episode_start, deterministic):
+        """The network's actions for the rows of ``obs`` (normalised), as SB3's ``predict`` gives them.
+
+        Deterministic actions are computed ROW BY ROW (a (1, d) forward pass each): the result of a row
+        is then a function of that row alone, never of the batch size (torch's matmul of a (B, d) batch
+        sums in an order that depends on B, which moved PPO's returns by ~1e-3 between ``--batch``
+        values). Sampled actions (``deterministic=False``) use SB3's batched ``predict``.
+        """
+        if not deterministic or state is not None or obs.ndim != 2:
+            return self.model.predict(obs, state, episode_start, deterministic)
+        import torch
+        from gymnasium import spaces
+
+        policy = self.model.policy
+        policy.set_training_mode(False)
+        box = self.model.action_space
+        out = np.empty((len(obs), *box.shape), dtype=np.float32)
+        from stable_baselines3.common.distributions import DiagGaussianDistribution
+        from stable_baselines3.common.policies import ActorCriticPolicy
+
+        if isinstance(policy, ActorCriticPolicy) and isinstance(policy.action_dist, DiagGaussianDistribution):
+
+            def forward(x):  # PPO's deterministic action, the Gaussian's mean (what _predict returns), minus the critic
+                return policy.action_net(policy.mlp_extractor.forward_actor(policy.extract_features(x)))
+        else:
+
+            def forward(x):
+                return policy._predict(x, deterministic=True)
+
+        rows = torch.as_tensor(np.ascontiguousarray(obs, dtype=np.float32))
+        with torch.no_grad():
+            for i in range(len(obs)):
+                out[i] = forward(rows[i : i + 1]).numpy().reshape(box.shape)
+        if isinstance(box, spaces.Box):
+            out = policy.unscale_action(out) if policy.squash_output else np.clip(out, box.low, box.high)
+        return out, None
+
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         """SB3's predict protocol; ``observation`` (8,) or (B, 8) raw; returns physical actions.
 
-        Raises ValueError on a wrong shape or a NaN/inf observation.
+        A row's action depends on that row only (never on the batch size: :meth:`_act`).
+        Raises ValueError on a wrong shape, a NaN/inf observation or one that is not numbers
+        (strings, even numeric ones, are refused, not converted).
         """
         dim = self.observation_space.shape[0]
         obs = check_observation(observation, dim)
@@ -100,10 +139,12 @@ class LoadedAgent:
             batch = obs.reshape(-1, dim)
             starts = None if episode_start is None else np.asarray(episode_start, bool).reshape(len(batch))
             feats, a_b = self.residual.features(batch, starts)
-            u, state = self.model.predict(self.normalize(feats), state, episode_start, deterministic)
+            u, state = self._act(self.normalize(feats), state, episode_start, deterministic)
             a = self.residual.combine(a_b, u).reshape(obs.shape[:-1] + (2,))
             return a.astype(np.float32), state
-        u, state = self.model.predict(self.normalize(obs), state, episode_start, deterministic)
+        norm = self.normalize(obs)
+        u, state = self._act(norm.reshape(-1, dim), state, episode_start, deterministic)
+        u = np.asarray(u).reshape(obs.shape[:-1] + np.shape(u)[-1:])
         if self.unit:
             a = unit_to_physical(u, self.action_low, self.action_high)
         else:

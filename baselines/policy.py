@@ -56,9 +56,15 @@ def batch_observations(observation) -> tuple[np.ndarray, bool]:
     """``observation`` (d,) or (n, d) as a float64 batch (n, d), and whether it was one row.
 
     ``d`` is 8 (the pursuit ids) or 11 (with the navigation entries). Raises ValueError on
-    another shape or a NaN/inf entry (naming the entries).
+    another shape, entries that are not numbers (strings are refused, not parsed), or a NaN/inf
+    entry or one beyond :data:`OBS_MAX_ABS` (naming the entries), before any policy state changes.
+    The pixel entries are clipped to the env's own bound (``task.OBS_PIXEL_BOUND``), so an
+    out-of-space pixel value cannot drive an estimator to NaN.
     """
-    obs = np.asarray(observation, dtype=np.float64)
+    raw = np.asarray(observation)
+    if raw.dtype.kind not in "iuf":
+        raise ValueError(f"observation must be real numbers, got dtype {raw.dtype}")
+    obs = raw.astype(np.float64)
     single = obs.ndim == 1
     if single:
         obs = obs[None, :]
@@ -69,7 +75,17 @@ def batch_observations(observation) -> tuple[np.ndarray, bool]:
         names = task.OBS_NAMES + task.NAV_OBS_NAMES
         bad = sorted({names[j] for j in np.argwhere(~np.isfinite(obs))[:, 1]})
         raise ValueError(f"observation must be finite; NaN/inf in {bad}")
+    if np.any(np.abs(obs) > OBS_MAX_ABS):
+        names = task.OBS_NAMES + task.NAV_OBS_NAMES
+        bad = sorted({names[j] for j in np.argwhere(np.abs(obs) > OBS_MAX_ABS)[:, 1]})
+        raise ValueError(f"observation entries {bad} exceed {OBS_MAX_ABS:g} in magnitude (no env observes that)")
+    b = task.OBS_PIXEL_BOUND
+    obs[:, :2] = np.clip(obs[:, :2], -b, b)
     return obs, single
+
+
+OBS_MAX_ABS = 1e9
+"""Largest magnitude of an observation entry the baselines accept (the envs' are below 1e6)."""
 
 
 def episode_starts(n_before: int | None, n: int, episode_start) -> np.ndarray:

@@ -90,12 +90,16 @@ def test_action_depends_on_a_fix_seen_frames_earlier_and_resets_at_episode_start
 
 
 def test_harness_runs_the_residual_agent_batched_with_identical_metrics(agent_dir):
+    """Identical by construction (issue 22 item 6): the agent's network runs row by row, so a row's action
+    never depends on the batch (before, this relied on BLAS summing a (4, d) and a (2, d) batch alike,
+    which fails on some CPUs by 7e-8). Every metric, not only two, is compared exactly."""
     seeds = range(1_000_000, 1_000_004)
     kw = {"time_limit_s": 20.0}
-    r1, _ = run_episodes(agent_dir, "UAVTrack-Persistent-v0", seeds, batch=4, env_kwargs=kw)
-    r2, _ = run_episodes(agent_dir, "UAVTrack-Persistent-v0", seeds, batch=2, env_kwargs=kw)
-    for x, y in zip(r1, r2, strict=True):
-        assert x["frac_horizon_in_view"] == y["frac_horizon_in_view"] and x["return"] == y["return"]
+    r4, _ = run_episodes(agent_dir, "UAVTrack-Persistent-v0", seeds, batch=4, env_kwargs=kw)
+    for batch in (1, 3):
+        rb, _ = run_episodes(agent_dir, "UAVTrack-Persistent-v0", seeds, batch=batch, env_kwargs=kw)
+        for x, y in zip(r4, rb, strict=True):
+            assert x.keys() == y.keys() and all(x[k] == y[k] or x[k] != x[k] and y[k] != y[k] for k in x), batch
 
 
 def test_zero_residual_is_the_baseline_and_bad_specs_are_refused():
