@@ -169,7 +169,19 @@ def _callbacks(
         if isinstance(train_env, VecNormalize):
             # frozen statistics: EvalCallback copies the training env's into it before every evaluation
             eval_env = VecNormalize(eval_env, training=False, norm_reward=False, **_eval_norm(norm_kwargs))
-        evaluate = EvalCallback(
+
+        class AtomicEvalCallback(EvalCallback):
+            """SB3's EvalCallback, whose log appears complete or not at all: SB3 writes it beside the
+            target (``eval/.evaluations.tmp.npz``), then it replaces ``eval/evaluations.npz`` (``os.replace``)."""
+
+            def _on_step(self) -> bool:
+                go_on = super()._on_step()
+                tmp = os.path.join(run_dir, "eval", ".evaluations.tmp.npz")
+                if os.path.isfile(tmp):
+                    os.replace(tmp, os.path.join(run_dir, "eval", "evaluations.npz"))
+                return go_on
+
+        evaluate = AtomicEvalCallback(
             eval_env,
             n_eval_episodes=opts.eval_episodes,
             eval_freq=max(opts.eval_freq // n_envs, 1),
@@ -178,6 +190,7 @@ def _callbacks(
             deterministic=True,
             verbose=opts.verbose,
         )
+        evaluate.log_path = os.path.join(run_dir, "eval", ".evaluations.tmp")  # np.savez adds .npz
         if history:  # continue the run's evaluations; best/ is replaced only by a better one
             evaluate.evaluations_timesteps = list(history["timesteps"])
             evaluate.evaluations_results = [list(r) for r in history["results"]]

@@ -207,25 +207,39 @@ def segment_of(record: dict) -> dict:
     return seg
 
 
-def eval_history(run_dir: str, eval_episodes: int) -> dict | None:
+EVAL_FILE = os.path.join("eval", "evaluations.npz")
+"""The periodic evaluations of a run (SB3's EvalCallback format), relative to the run folder."""
+
+
+def eval_history(run_dir: str, eval_episodes: int, upto: int | None = None) -> dict | None:
     """The evaluations of ``run_dir/eval/evaluations.npz`` (read without pickle) and their best
     mean, or None if there are none.
 
-    ValueError when the file is unreadable or holds another number of episodes per
-    evaluation than ``eval_episodes`` (SB3 could not append to it).
+    ``upto`` (the timesteps of the checkpoint being resumed): evaluations after it belong to a
+    segment that the resume discards (a run killed after its last checkpoint) and are dropped, so
+    the continued history has one evaluation per timestep; ``dropped`` counts them.
+
+    ValueError naming the file when it is unreadable (truncated, not a zip) or holds another number
+    of episodes per evaluation than ``eval_episodes`` (SB3 could not append to it).
     """
-    path = os.path.join(run_dir, "eval", "evaluations.npz")
+    import zipfile
+
+    path = os.path.join(run_dir, EVAL_FILE)
     if not os.path.isfile(path):
         return None
     try:
         with np.load(path, allow_pickle=False) as z:
             hist = {k: z[k] for k in ("timesteps", "results", "ep_lengths")}
-    except (OSError, ValueError, KeyError) as e:
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
         raise ValueError(f"resume: cannot read the run's evaluations {path}: {type(e).__name__}: {e}") from None
-    if len(hist["timesteps"]) == 0:
-        return None
-    if hist["results"].ndim != 2 or len(hist["results"]) != len(hist["timesteps"]):
+    if hist["results"].ndim != 2 or len(hist["results"]) != len(hist["timesteps"]) != len(hist["ep_lengths"]):
         raise ValueError(f"resume: {path} is not an EvalCallback log")
+    hist["dropped"] = 0
+    if upto is not None:
+        keep = hist["timesteps"] <= upto
+        hist = {k: v[keep] for k, v in hist.items() if k != "dropped"} | {"dropped": int((~keep).sum())}
+    if len(hist["timesteps"]) == 0:
+        return {**hist, "best_mean_reward": -np.inf} if hist["dropped"] else None
     if eval_episodes > 0 and hist["results"].shape[1] != eval_episodes:
         raise ValueError(
             f"resume: {path} has {hist['results'].shape[1]} episodes per evaluation, --eval-episodes is "
@@ -233,6 +247,15 @@ def eval_history(run_dir: str, eval_episodes: int) -> dict | None:
         )
     hist["best_mean_reward"] = float(np.max(hist["results"].mean(axis=1)))
     return hist
+
+
+def write_eval_history(run_dir: str, hist: dict) -> None:
+    """Write ``hist`` (timesteps, results, ep_lengths) to the run's evaluation file atomically."""
+    path = os.path.join(run_dir, EVAL_FILE)
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    tmp = f"{path[:-4]}.tmp-{os.getpid()}.npz"
+    np.savez(tmp, **{k: np.asarray(hist[k]) for k in ("timesteps", "results", "ep_lengths")})
+    os.replace(tmp, path)
 
 
 def resume_command(opts, checkpoint: str, run_dir: str, script: str = "train.py") -> str:

@@ -40,10 +40,13 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
+
+import numpy as np
 
 from .benchmark import HELDOUT_SEED_BASE, env_config
 from .callbacks import EVAL_SEED_BASE, TaskMetricsCallback, _callbacks  # noqa: F401  (EVAL_SEED_BASE re-exported)
@@ -75,6 +78,7 @@ from .runfolder import (
     resume_command,
     run_of_checkpoint,
     segment_of,
+    write_eval_history,
 )
 from .runfolder import clear as clear_run_dir
 from .saving import _jsonable, _write_json, agent_metadata, git_commit, package_versions, save_agent  # noqa: F401
@@ -261,7 +265,7 @@ def train(opts: TrainOptions, report: Callable[[dict[str, Any]], None] | None = 
     run_dir = opts.out or (resume["run"] if resume and resume["run"] else default_run_dir(opts))
     into = bool(resume and resume["run"] and os.path.realpath(resume["run"]) == os.path.realpath(run_dir))
     check_out(run_dir, opts.overwrite, opts.resume, into)
-    history = eval_history(run_dir, opts.eval_episodes) if into else None
+    history = eval_history(run_dir, opts.eval_episodes, upto=resume["start"]) if into else None
 
     norm = setup["normalize"]
     norm_kwargs = dict(norm) if norm is not False else None
@@ -309,12 +313,32 @@ def train(opts: TrainOptions, report: Callable[[dict[str, Any]], None] | None = 
             raise
         if opts.overwrite and not into:
             clear_run_dir(run_dir)
+        if into:
+            history = _keep_one_history(run_dir, history, resume["start"])
         args = (model, venv, run_dir, into, history, resumed_from, hp, n_envs, total, train_kwargs, norm_kwargs)
         return _train_locked(opts, *args, report)
     finally:
         if lock is not None:
             lock.release()
         venv.close()
+
+
+def _keep_one_history(run_dir: str, history: dict | None, start: int) -> dict | None:
+    """A resumed run continues ONE history, the one up to its checkpoint (``start`` timesteps): the
+    evaluations after it (a segment killed after its last checkpoint) are dropped from the evaluation
+    file (rewritten atomically), and a ``best/`` saved after it is removed, so that ``best/`` always comes
+    from a kept segment; then the next evaluation writes ``best/`` again (best mean: -inf)."""
+    best = os.path.join(run_dir, "best")
+    if os.path.isdir(best):
+        meta_path = os.path.join(best, "agent.json")
+        steps = read_json(meta_path, "resume").get("num_timesteps") if os.path.isfile(meta_path) else None
+        if not isinstance(steps, int) or steps > start:
+            shutil.rmtree(best)
+            if history is not None:
+                history = {**history, "best_mean_reward": -np.inf}
+    if history is not None and history.get("dropped"):
+        write_eval_history(run_dir, history)
+    return history
 
 
 def _train_locked(
