@@ -160,6 +160,8 @@ class BenchmarkOptions:
             raise ValueError(f"episodes = {self.episodes} must be >= 1")
         if self.batch < 1:
             raise ValueError(f"batch = {self.batch} must be >= 1")
+        if self.n_boot < 2 or self.n_perm < 1:  # checked before any episode runs (the statistics come last)
+            raise ValueError(f"n_boot = {self.n_boot} must be >= 2 and n_perm = {self.n_perm} >= 1")
         if self.backend not in ("auto", "vector", "single"):
             raise ValueError(f"backend = {self.backend!r} must be one of auto, vector, single")
         if self.workers < 1:

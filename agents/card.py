@@ -35,16 +35,21 @@ SAFETY_NOTE = (
 
 def publish(run_dir: str, which: str = "best", episodes: int = 100, dest_root: str = PRETRAINED_DIR, notes: str = ""):
     """Copy the agent ``run_dir/which`` to ``dest_root/<env_id>/`` and write its model card."""
-    src = os.path.join(run_dir, which)
-    with open(os.path.join(src, "agent.json")) as f:
-        meta = json.load(f)
-    with open(os.path.join(run_dir, "run.json")) as f:
-        run = json.load(f)
-    env_id = meta["env_id"]
-    dest = os.path.join(dest_root, env_id)
+    from .loading import load_agent
+    from .runfolder import read_json
+    from .safeio import check_regular, child
+
+    if not os.path.isdir(run_dir):
+        raise FileNotFoundError(f"run folder {run_dir} does not exist")
+    src = child(run_dir, which, where="--which")
+    load_agent(src)  # the agent validated as data (env id one of ours, weights only, statistics) before any copy
+    meta = read_json(os.path.join(src, AGENT_FILE), "agent metadata")
+    run = read_json(os.path.join(run_dir, "run.json"), "run record")
+    env_id = meta["env_id"]  # checked by load_agent: one of the uavtrack ids
+    dest = child(dest_root, env_id, where="published agent")
     os.makedirs(dest, exist_ok=True)
     for name in FILES:
-        shutil.copy(os.path.join(src, name), os.path.join(dest, name))
+        shutil.copy(check_regular(os.path.join(src, name), src, name), os.path.join(dest, name))
     run["published"] = {"from": os.path.abspath(src), "which": which, "num_timesteps": meta["num_timesteps"]}
     with open(os.path.join(dest, "run.json"), "w") as f:
         json.dump(run, f, indent=2)
@@ -112,13 +117,17 @@ def main(argv=None):
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--notes", default="")
     args = p.parse_args(argv)
-    from .cli import set_torch_threads
+    from .cli import run_main, set_torch_threads
 
-    set_torch_threads()
-    dest, result = publish(args.run_dir, args.which, args.episodes, notes=args.notes)
-    print(result["table"])
-    print(f"published to {dest}")
+    def run() -> int:
+        set_torch_threads()
+        dest, result = publish(args.run_dir, args.which, args.episodes, notes=args.notes)
+        print(result["table"])
+        print(f"published to {dest}")
+        return 0
+
+    return run_main("python -m agents.card", run)
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -121,6 +121,16 @@ def evaluate_main(argv: Sequence[str] | None = None, prog: str = "uavtrack-evalu
         before.update({os.path.join(w, n): True for w in watched if os.path.isdir(w) for n in os.listdir(w)})
         try:
             result = benchmark.run_benchmark(opts)  # looked up now (tests replace it)
+        except KeyboardInterrupt:
+            # Ctrl-C: one line, exit 130. The result files are written only once every episode ran, so an
+            # interrupted benchmark leaves none (nothing appended to --append-results); its empty folder goes
+            _remove_new_empty_dirs(before, watched)
+            print(
+                f"{prog}: interrupted; no results written (they are written after every episode ran; an interrupt "
+                "while writing them can leave an incomplete --out, never a partial --append-results row)",
+                file=sys.stderr,
+            )
+            return 130
         except BaseException:
             _remove_new_empty_dirs(before, watched)
             raise

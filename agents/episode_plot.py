@@ -65,18 +65,26 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=1_000_000, help="episode seed (held-out episodes start at 1,000,000)")
     p.add_argument("--out", required=True, help="PNG path")
     a = p.parse_args(argv)
-    label, target = parse_spec(a.policy)
-    rows, series = run_episodes(target, a.env_id, [a.seed], batch=1, traj_episodes=(0,))
-    traj = series["traj"][0]
-    visible = ~np.isnan(np.asarray(series["pixel_err"][0], dtype=float))
-    import gymnasium as gym
+    from .cli import run_main
 
-    dt = gym.make(a.env_id).unwrapped.frame_dt
-    uav, tgt = traj["uav"][1:], traj["target"][1:]  # the traj starts at the reset frame, the series after step 1
-    n = min(len(visible), len(uav))
-    plot_episode(uav[:n], tgt[:n], visible[:n], dt, f"{label} on {a.env_id}, seed {a.seed}", a.out)
-    print(f"{a.out}: {label}, in view {visible.mean():.1%} of the episode's frames, end {rows[0]['end_reason']}")
-    return 0
+    def run() -> int:
+        from .safeio import check_env_id
+
+        check_env_id(a.env_id, "--env-id")  # before gym.make, which imports the module an id names
+        label, target = parse_spec(a.policy)
+        rows, series = run_episodes(target, a.env_id, [a.seed], batch=1, traj_episodes=(0,))
+        traj = series["traj"][0]
+        visible = ~np.isnan(np.asarray(series["pixel_err"][0], dtype=float))
+        import gymnasium as gym
+
+        dt = gym.make(a.env_id).unwrapped.frame_dt
+        uav, tgt = traj["uav"][1:], traj["target"][1:]  # the traj starts at the reset frame, the series after step 1
+        n = min(len(visible), len(uav))
+        plot_episode(uav[:n], tgt[:n], visible[:n], dt, f"{label} on {a.env_id}, seed {a.seed}", a.out)
+        print(f"{a.out}: {label}, in view {visible.mean():.1%} of the episode's frames, end {rows[0]['end_reason']}")
+        return 0
+
+    return run_main("python -m agents.episode_plot", run)
 
 
 if __name__ == "__main__":

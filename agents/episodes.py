@@ -176,6 +176,8 @@ def parse_spec(spec: str) -> tuple[str, str]:
     ``"package.module:factory"`` -> (factory, package.module:factory)."""
     if "=" in spec:
         label, target = spec.split("=", 1)
+        if not label.strip() or not target.strip():
+            raise ValueError(f"policy {spec!r}: label=target needs a label and a target (e.g. mine=runs/<run>/best)")
         return label, target
     if is_registered(spec):
         return spec, spec
