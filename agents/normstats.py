@@ -18,6 +18,15 @@ from .agentfiles import STATS_FORMAT, _box_from_json, _box_json, _is_number, _pi
 from .runfolder import read_json
 from .wrappers import VECNORMALIZE_FILE, VECNORMALIZE_PICKLE
 
+MAX_ABS_MEAN = 1e9
+"""Largest magnitude of a mean in ``vecnormalize.json`` (observations and returns are below 1e6)."""
+MAX_VAR = 1e18
+"""Largest variance in ``vecnormalize.json``."""
+MAX_CLIP = 1e6
+"""Largest ``clip_obs`` / ``clip_reward`` (SB3's default is 10)."""
+MAX_COUNT = 1e15
+"""Largest sample count of the statistics (a billion env-steps is 1e9)."""
+
 
 def save_vec_normalize(vec_normalize, path: str) -> str:
     """Write VecNormalize's statistics and settings to ``path`` as JSON (exact: floats round-trip)."""
@@ -77,6 +86,22 @@ def read_vec_normalize(path: str) -> dict:
             raise bad(f"{name} = {v!r} must be a number > 0")
     if not _is_number(r.get("mean")) or not all(math.isfinite(x) for x in (r["mean"], r["var"])):
         raise bad("ret_rms.mean and ret_rms.var must be finite numbers")
+    # sane magnitudes (finite is not enough: 1e300 overflows float32 in the network's input)
+    for name, v, lo, hi in (
+        ("obs_rms.mean", max(map(abs, o["mean"]), default=0.0), 0.0, MAX_ABS_MEAN),
+        ("obs_rms.var", max(o["var"], default=1.0), 0.0, MAX_VAR),
+        ("ret_rms.mean", abs(r["mean"]), 0.0, MAX_ABS_MEAN),
+        ("ret_rms.var", r["var"], 0.0, MAX_VAR),
+        ("clip_obs", d["clip_obs"], 0.0, MAX_CLIP),
+        ("clip_reward", d["clip_reward"], 0.0, MAX_CLIP),
+        ("epsilon", d["epsilon"], 0.0, 1.0),
+        ("obs_rms.count", o["count"], 0.0, MAX_COUNT),
+        ("ret_rms.count", r["count"], 0.0, MAX_COUNT),
+    ):
+        if not lo <= v <= hi:
+            raise bad(f"{name} = {v!r} is outside the sane range [{lo}, {hi:g}]")
+    if not all(x > 0 for x in o["var"]):
+        raise bad("obs_rms.var must be > 0 for every entry")
     d["observation_space"] = space
     return d
 
