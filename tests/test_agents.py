@@ -73,15 +73,18 @@ def test_save_load_gives_identical_deterministic_physical_actions(saved):
     agent = load_agent(folder)
     assert isinstance(agent, LoadedAgent) and agent.env_id == "UAVTrack-v0" and agent.num_timesteps == 128
     obs = _raw_obs()
-    # the in-memory pipeline of training: normalise, network, unit -> physical
-    u, _ = model.predict(venv.normalize_obs(obs), deterministic=True)
+    # the in-memory pipeline of training, one env at a time: normalise, network, unit -> physical (a loaded
+    # agent computes each row alone, so its actions never depend on the batch: issue 22 item 6)
+    u = np.concatenate(
+        [model.predict(venv.normalize_obs(obs[i : i + 1]), deterministic=True)[0] for i in range(len(obs))]
+    )
     box = gym.make("UAVTrack-v0").action_space
     expected = unit_to_physical(u, box.low, box.high).astype(np.float32)
     a, state = agent.predict(obs, deterministic=True)
     np.testing.assert_array_equal(a, expected)
     assert state is None
-    # a single observation gives its batch row (to float32 BLAS rounding); a second load the same actions
-    np.testing.assert_allclose(agent.predict(obs[5])[0], a[5], rtol=1e-5, atol=1e-7)
+    # a single observation gives exactly its batch row; a second load the same actions
+    np.testing.assert_array_equal(agent.predict(obs[5])[0], a[5])
     np.testing.assert_array_equal(load_agent(os.path.join(folder, "model.zip")).predict(obs)[0], a)
     assert np.all(np.abs(a) <= box.high + 1e-6)
     # the statistics matter: without them the actions differ
