@@ -56,8 +56,10 @@ MODULE_CLASSES = {
 def _space_from_json(d: dict, where: str):
     import gymnasium as gym
 
+    from .safeio import check_shape
+
     try:
-        shape = tuple(int(n) for n in d["shape"])
+        shape = check_shape(d["shape"], where)  # bounded before anything of that shape is allocated
         dtype = np.dtype(d["dtype"])
         low = np.asarray(d["low"], dtype=dtype).reshape(shape)
         high = np.asarray(d["high"], dtype=dtype).reshape(shape)
@@ -271,7 +273,13 @@ def read_policy_json(folder: str) -> dict:
     for p in (path, os.path.join(folder, WEIGHTS_FILE)):
         if not os.path.isfile(p):
             raise FileNotFoundError(f"RLlib policy {folder}: no {os.path.basename(p)}")
+    from .safeio import check_env_id, check_regular
+
+    for p in (path, os.path.join(folder, WEIGHTS_FILE)):  # regular files inside the folder (no device, no link out)
+        check_regular(p, folder, "RLlib policy file")
     meta = read_json(path, "RLlib policy")
+    if meta.get("env_id") is not None:
+        check_env_id(meta["env_id"], f"RLlib policy {path}")
     if meta.get("format") != POLICY_FORMAT:
         raise ValueError(f"RLlib policy {path}: format must be {POLICY_FORMAT!r}, got {meta.get('format')!r}")
     if meta.get("module_class") not in MODULE_CLASSES:
@@ -309,6 +317,10 @@ def _load_export(folder: str) -> RLlibPolicy:
     )
     module = spec.build()
     weights = os.path.join(folder, WEIGHTS_FILE)
+    from .safeio import MAX_ZIP_ENTRY_BYTES
+
+    if os.path.getsize(weights) > MAX_ZIP_ENTRY_BYTES:
+        raise ValueError(f"{where}: {weights} is larger than {MAX_ZIP_ENTRY_BYTES:,} bytes; refused")
     try:
         state = torch.load(weights, map_location="cpu", weights_only=True)
     except Exception as e:  # noqa: BLE001  (torch raises many types on a bad or non-weights file)
