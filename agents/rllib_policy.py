@@ -271,7 +271,7 @@ def read_policy_json(folder: str) -> dict:
     """
     path = os.path.join(folder, POLICY_FILE)
     for p in (path, os.path.join(folder, WEIGHTS_FILE)):
-        if not os.path.isfile(p):
+        if not os.path.lexists(p):
             raise FileNotFoundError(f"RLlib policy {folder}: no {os.path.basename(p)}")
     from .safeio import check_env_id, check_regular
 

@@ -189,6 +189,9 @@ def default_run_dir(opts: TrainOptions) -> str:
 def _resume_point(opts: TrainOptions, total: int) -> dict:
     """The checkpoint to resume from, checked against the options (ValueError / FileNotFoundError)."""
     model_zip, stats, meta = resolve_agent_files(opts.resume)
+    from .loading import load_agent
+
+    load_agent(opts.resume)  # the whole checkpoint validated as data (env id, weights only, spaces, statistics)
     if meta.get("env_id") not in (None, opts.env_id):
         raise ValueError(
             f"resume: {opts.resume} is an agent of {meta['env_id']}, not --env-id {opts.env_id}; "
