@@ -3,12 +3,14 @@
 rl-zoo3 (``python -m rl_zoo3.enjoy`` / ``record_video``) reads a run as::
 
     <zoo folder>/<algo>/<env_id>_<exp id>/
-        <env_id>.zip                  the SB3 model (the same file as our model.zip)
+        <env_id>.zip                  the SB3 model (re-saved from our model.zip's weights)
         <env_id>/config.yml           the hyper-parameters, as rl-zoo3 writes them (env_wrapper, normalize ...)
         <env_id>/vecnormalize.pkl     the VecNormalize statistics, PICKLED (rl-zoo3's format)
 
 :func:`export` writes that from any agent folder of ours (``model.zip`` + ``vecnormalize.json`` +
-``agent.json``). The pickle is rl-zoo3's format, not ours: :func:`agents.loading.load_agent` refuses
+``agent.json``), loading it as data first (:func:`agents.loading.load_agent`): paths stay inside the zoo
+folder, ``config.yml`` holds validated literals only and the zip is re-saved from the weights.
+The pickle is rl-zoo3's format, not ours: :func:`agents.loading.load_agent` refuses
 it without ``trust=True`` (a pickle runs code when loaded), and so rl-zoo3's own loaders should only
 be pointed at zoo folders you made or trust. Then, for example::
 
