@@ -10,7 +10,8 @@ into --out (default runs/benchmark/<time>) and prints the table; ``--append-resu
 row per policy to ``results/<env_id>.csv``. Options: ``python evaluate.py --help``
 (:class:`agents.benchmark.BenchmarkOptions`). Agent folders load without unpickling anything
 (:func:`agents.loading.load_agent`); a folder whose statistics are a pickle is refused. Bad input prints
-one line and exits with status 2. torch runs on ``$UAVTRACK_TORCH_THREADS`` threads (default 1, worker
+one line and exits with status 2; Ctrl-C prints one line and exits with status 130, writing no results (they
+are written once every episode ran). torch runs on ``$UAVTRACK_TORCH_THREADS`` threads (default 1, worker
 processes too), this script's choice (:func:`agents.cli.set_torch_threads`).
 """
 

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import csv
 import hashlib
-import json
 import os
 import sys
 import time
@@ -41,7 +40,7 @@ def sha256(path: str) -> str:
 
 def _agent_origin(target: str) -> dict[str, Any]:
     from .agentfiles import resolve_agent_files
-    from .runfolder import run_of_checkpoint
+    from .runfolder import read_json, run_of_checkpoint
 
     model_zip, stats, meta = resolve_agent_files(target, trust=True)  # names only: nothing is loaded here
     files = [model_zip] + ([stats] if stats else [])
@@ -58,8 +57,7 @@ def _agent_origin(target: str) -> dict[str, Any]:
     for d in (folder, run_of_checkpoint(folder)):
         run_json = os.path.join(d, "run.json") if d else None
         if run_json and os.path.isfile(run_json):
-            with open(run_json) as f:
-                run = json.load(f)
+            run = read_json(run_json, "agent run record")  # bounded: the folder may come from someone else
             keep = ("git_commit", "seed", "n_envs", "total_timesteps", "final_timesteps", "hyperparams", "packages")
             out["run"] = {k: run[k] for k in keep if k in run}
             out["run"]["path"] = os.path.abspath(run_json)

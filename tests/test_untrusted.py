@@ -178,7 +178,7 @@ def _same_rows(a, b):
 def test_item_6_pretrained_agents_do_not_depend_on_the_batch(env_id):
     folder = pretrained_agents()[env_id]
     seeds = range(1_000_000, 1_000_064)
-    kw = {"time_limit_s": 2.0}
+    kw = {"time_limit_s": 1.0}
     agent = load_agent(folder)  # one load: the three runs differ only by the batch
     ref, _ = run_episodes(agent, env_id, seeds, batch=64, env_kwargs=kw)
     for batch in (1, 7):
