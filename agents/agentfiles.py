@@ -17,7 +17,25 @@ AGENT_FILE = "agent.json"
 MODEL_FILE = "model.zip"
 STATS_FORMAT = "uavtrack-vecnormalize-1"
 """The ``format`` tag of a ``vecnormalize.json`` file."""
-ALGOS = ("ppo", "sac")
+ALGOS = ("ppo", "sac", "ppo_lstm")
+"""The algorithms an agent folder may hold (``ppo_lstm``: sb3-contrib's RecurrentPPO, rl-zoo3's name)."""
+POLICIES_OF = {"ppo": ("MlpPolicy",), "sac": ("MlpPolicy",), "ppo_lstm": ("MlpLstmPolicy",)}
+"""The networks each algorithm's agents load without trust (rebuilt from agent.json)."""
+
+
+def algo_class(name: str):
+    """The SB3 (or sb3-contrib) class of algorithm ``name`` (:data:`ALGOS`), imported now."""
+    if name == "ppo_lstm":
+        from sb3_contrib import RecurrentPPO
+
+        return RecurrentPPO
+    from stable_baselines3 import PPO, SAC
+
+    if name not in ("ppo", "sac"):
+        raise ValueError(f"algo = {name!r} must be one of {ALGOS}")
+    return {"ppo": PPO, "sac": SAC}[name]
+
+
 _NN_NAMES = frozenset({"ReLU", "Tanh", "ELU", "GELU", "LeakyReLU", "SiLU", "Sigmoid"})
 """``"nn.<name>"`` values ``policy_kwargs`` in agent.json may hold (torch activation classes)."""
 
@@ -62,6 +80,13 @@ def _check_meta(meta, meta_path: str) -> dict:
             raise bad(f"action_low/action_high have lengths {len(lo)}/{len(hi)}; the action has 2 entries")
         if not all(a < b for a, b in zip(lo, hi, strict=True)):
             raise bad(f"action_low {lo} must lie below action_high {hi}")
+    if "decision" in meta:
+        from .decision import check_decision
+
+        try:
+            meta["decision"] = check_decision(meta["decision"], "decision")
+        except ValueError as e:
+            raise bad(str(e)) from None
     if "num_timesteps" in meta and not (isinstance(meta["num_timesteps"], int) and meta["num_timesteps"] >= 0):
         raise bad(f"num_timesteps = {meta['num_timesteps']!r} is not a non-negative integer")
     return meta

@@ -5,7 +5,7 @@ the horizon in view, crashes, reacquisitions, pixel error). :class:`TaskMetricsC
 runs the current policy, deterministic, on a fixed set of evaluation episodes through the
 benchmark's own episode loop (:func:`agents.episodes.run_episodes`, so the numbers are the
 harness's) and records the means under ``task/`` in the training logger (TensorBoard when
-``tensorboard_log`` is set), e.g. ``task/frac_horizon_in_view``, ``task/left_band``,
+``tensorboard_log`` is set), e.g. ``task/frac_horizon_detectable``, ``task/left_band``,
 ``task/reacquisitions``, ``task/rms_px``.
 """
 
@@ -17,6 +17,7 @@ import os
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
+from .decision import find_decision
 from .episodes import run_episodes
 from .loading import LoadedAgent
 from .metrics import METRIC_TABLE
@@ -59,8 +60,11 @@ class TaskMetricsCallback(BaseCallback):
         means, :data:`agents.metrics.METRIC_TABLE` names), e.g. to report to a tuner.
     """
 
-    def __init__(self, env_id, seeds, every, action_low, action_high, env_kwargs=None, verbose=0, report=None):
+    def __init__(
+        self, env_id, seeds, every, action_low, action_high, env_kwargs=None, verbose=0, report=None, algo="ppo"
+    ):
         super().__init__(verbose)
+        self.algo = algo
         self.report = report
         self.env_id, self.seeds, self.every = env_id, [int(s) for s in seeds], int(every)
         self.env_kwargs = dict(env_kwargs or {})
@@ -81,10 +85,13 @@ class TaskMetricsCallback(BaseCallback):
     def evaluate(self) -> dict:
         """Run the evaluation episodes now; record and return the metric means."""
         norm = _training_vec_normalize(self.training_env)
-        meta = {"env_id": self.env_id, "algo": type(self.model).__name__.lower(), "env_kwargs": self.env_kwargs}
+        meta = {"env_id": self.env_id, "algo": self.algo, "env_kwargs": self.env_kwargs}
         spec = find_spec(self.training_env)
         if spec is not None:
             meta["residual"] = spec
+        decision = find_decision(self.training_env)
+        if decision is not None:
+            meta["decision"] = decision
         policy = LoadedAgent(self.model, norm, self.low, self.high, meta, path="<training>")
         was_training = norm.training if norm is not None else None
         if norm is not None:
@@ -165,7 +172,9 @@ def _callbacks(
         # the same kind of env as training: EvalCallback syncs VecNormalize statistics through equal wrapper stacks
         kind = resolve_vec_env_kind(opts.vec_env)
         seed = EVAL_SEED_BASE + 100 * opts.seed
-        eval_env = make_train_vec_env(env_id, n_eval, seed, kind, train_kwargs, find_spec(train_env))
+        eval_env = make_train_vec_env(
+            env_id, n_eval, seed, kind, train_kwargs, find_spec(train_env), find_decision(train_env)
+        )
         if isinstance(train_env, VecNormalize):
             # frozen statistics: EvalCallback copies the training env's into it before every evaluation
             eval_env = VecNormalize(eval_env, training=False, norm_reward=False, **_eval_norm(norm_kwargs))
@@ -191,7 +200,11 @@ def _callbacks(
 
         box = action_space(env_config(env_id, train_kwargs))
         seeds = [EVAL_SEED_BASE + 100 * opts.seed + i for i in range(opts.task_episodes)]
-        cbs.append(TaskMetricsCallback(env_id, seeds, opts.eval_freq, box.low, box.high, train_kwargs, report=report))
+        cbs.append(
+            TaskMetricsCallback(
+                env_id, seeds, opts.eval_freq, box.low, box.high, train_kwargs, report=report, algo=opts.algo
+            )
+        )
     return CallbackList(cbs)
 
 

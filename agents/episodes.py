@@ -455,7 +455,9 @@ def _run_chunk(target, env_id, seeds, first, env_kwargs, backend, traj_episodes,
             obs, rew, term, trunc, truth, why = envs.step(np.where(active[:, None], a, 0.0), active)
             vis = truth["visible"].astype(bool)
             e = np.hypot(truth["pixel_true"][:, 0], truth["pixel_true"][:, 1])
-            tally.frame(active, rew, a / high, active & vis, e, truth["range"])
+            tally.frame(
+                active, rew, a / high, active & vis, e, truth["range"], active & truth["detectable"].astype(bool)
+            )
             for k, v in truth.items():
                 seen_truth[k][active] = v[active]
             px_hist.append(np.where(vis, e, np.nan))

@@ -15,10 +15,11 @@ from typing import Any
 import yaml
 
 HYPERPARAMS_DIR = os.path.join(os.path.dirname(__file__), "hyperparams")
-ALGOS = ("ppo",)
-"""The algorithms ``train.py --algo`` trains: those with a tuned yaml shipped in ``agents/hyperparams``.
-Only PPO has one (no SAC settings were ever tuned for these ids, and ``--algo sac`` used to fail on the
-missing sac.yml); loading still reads SAC agents (:data:`agents.agentfiles.ALGOS`)."""
+ALGOS = ("ppo", "ppo_lstm")
+"""The algorithms ``train.py --algo`` trains: those with a tuned yaml shipped in ``agents/hyperparams``
+(``ppo_lstm``: sb3-contrib's RecurrentPPO, rl-zoo3's name). No SAC settings were ever tuned for these
+ids (``--algo sac`` used to fail on the missing sac.yml); loading still reads SAC agents
+(:data:`agents.agentfiles.ALGOS`)."""
 
 
 def load_hyperparams(env_id: str, algo: str = "ppo", path: str | None = None) -> dict[str, Any]:
@@ -111,7 +112,7 @@ def parse_literal(text: str, where: str = "hyper-parameter"):
     return walk(tree.body)
 
 
-SETUP_KEYS = ("n_envs", "n_timesteps", "env_wrapper", "normalize", "policy", "env_kwargs", "residual")
+SETUP_KEYS = ("n_envs", "n_timesteps", "env_wrapper", "normalize", "policy", "env_kwargs", "residual", "decision")
 """The keys of a yaml entry that set up the run rather than the algorithm (:func:`split_hyperparams`)."""
 
 
@@ -120,9 +121,9 @@ def hyperparam_names(algo: str = "ppo") -> list[str]:
     arguments (those ``train`` does not set itself) and the setup keys (:data:`SETUP_KEYS`)."""
     import inspect
 
-    from stable_baselines3 import PPO, SAC
+    from .agentfiles import algo_class
 
-    cls = {"ppo": PPO, "sac": SAC}[algo]
+    cls = algo_class(algo)
     own = {"self", "policy", "env", "seed", "device", "verbose", "tensorboard_log", "_init_setup_model"}
     return sorted({*inspect.signature(cls.__init__).parameters} - own | set(SETUP_KEYS))
 
@@ -163,6 +164,15 @@ def split_hyperparams(hp: dict[str, Any], source: str = "hyper-parameters") -> t
         res = parse_literal(res, f"{source}: residual") if isinstance(res, str) else res
         try:
             setup["residual"] = check_spec(res)
+        except ValueError as e:
+            raise ValueError(f"{source}: {e}") from None
+    if "decision" in setup:  # the decision interval and observation stack (agents.decision): uavtrack's key
+        from .decision import check_decision
+
+        dec = setup["decision"]
+        dec = parse_literal(dec, f"{source}: decision") if isinstance(dec, str) else dec
+        try:
+            setup["decision"] = check_decision(dec)
         except ValueError as e:
             raise ValueError(f"{source}: {e}") from None
     if isinstance(hp.get("policy_kwargs"), str):

@@ -42,9 +42,11 @@ from .agentfiles import (  # noqa: F401  (re-exported: the loading API)
     MODEL_FILE,
     STATS_FORMAT,
     UntrustedFileError,
+    algo_class,
     check_observation,
     resolve_agent_files,
 )
+from .decision import DecisionMemory, check_decision, stacked_space
 from .normstats import convert_stats, load_vec_normalize, read_vec_normalize, save_vec_normalize  # noqa: F401
 from .weights import _zip_data, load_model_weights_only, load_weights, policy_kwargs_to_json  # noqa: F401
 from .wrappers import unit_to_physical
@@ -69,7 +71,20 @@ class LoadedAgent:
         self.num_timesteps = int(getattr(model, "num_timesteps", 0))
         self.path = path
         self.observation_space = model.observation_space
+        self.decision = check_decision(meta.get("decision"), f"{path}: decision")
+        self.recurrent = self.algo == "ppo_lstm" or hasattr(getattr(model, "policy", None), "lstm_actor")
+        self.stateful = self.recurrent or self.decision != check_decision(None)
+        if self.decision["stack"] > 1:  # the agent takes the raw observation; it stacks it itself
+            m, box = self.decision["stack"], model.observation_space
+            dim = box.shape[0] // m
+            if dim * m != box.shape[0]:
+                raise ValueError(f"{path}: a stack of {m} observations cannot make the model's {box.shape[0]} entries")
+            from gymnasium import spaces
+
+            self.observation_space = spaces.Box(box.low[:dim], box.high[:dim], dtype=box.dtype)
         self.residual = None
+        if meta.get("residual") is not None and self.stateful:
+            raise ValueError(f"{path}: a residual agent with a decision interval, stack or memory is not supported")
         if meta.get("residual") is not None:  # a residual agent: rebuild its baseline (agents.residual)
             import gymnasium as gym
 
@@ -87,13 +102,53 @@ class LoadedAgent:
             return obs
         return self.vec_normalize.normalize_obs(obs)
 
+    def _act(self, x, lstm, starts, deterministic):
+        """The network's physical actions on the network inputs ``x`` (B, n_in) (and the new LSTM state)."""
+        if self.recurrent:
+            u, lstm = self.model.predict(self.normalize(x), lstm, starts, deterministic)
+        else:
+            u, _ = self.model.predict(self.normalize(x), None, None, deterministic)
+        if self.unit:
+            return unit_to_physical(u, self.action_low, self.action_high), lstm
+        return np.clip(u, self.action_low, self.action_high), lstm
+
+    def _predict_stateful(self, obs, state, episode_start, deterministic):
+        """The decision interval, stack and recurrent memory of :mod:`agents.decision`: ``state`` is the
+        :class:`~agents.decision.DecisionMemory` of the previous call (None: every row starts afresh)."""
+        dim = self.observation_space.shape[0]
+        batch = obs.reshape(-1, dim).astype(np.float64)
+        n = len(batch)
+        mem = state if isinstance(state, DecisionMemory) and state.n == n and state.dim == dim else None
+        if mem is None:
+            mem, episode_start = DecisionMemory(self.decision, n, dim), None
+        decide, start = mem.begin(batch, episode_start)
+        if mem.held is None:
+            mem.held = np.zeros((n, 2))
+        idx = np.flatnonzero(decide)
+        if idx.size:
+            lstm = None
+            if self.recurrent and mem.recurrent is not None:
+                lstm = (mem.recurrent[0][:, idx], mem.recurrent[1][:, idx])
+            a, lstm = self._act(mem.stack[idx], lstm, start[idx], deterministic)
+            if self.recurrent:
+                if mem.recurrent is None:
+                    mem.recurrent = tuple(np.zeros((h.shape[0], n, h.shape[2]), h.dtype) for h in lstm)
+                mem.recurrent[0][:, idx], mem.recurrent[1][:, idx] = lstm
+            mem.held[idx] = a
+        return mem.held.reshape(obs.shape[:-1] + (2,)).astype(np.float32), mem
+
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         """SB3's predict protocol; ``observation`` (8,) or (B, 8) raw; returns physical actions.
 
+        An agent with a decision interval, an observation stack or a recurrent network returns its
+        memory (:class:`~agents.decision.DecisionMemory`) as ``state``: pass it back on the next call,
+        with ``episode_start`` True for the rows whose episode starts (``state=None``: all rows do).
         Raises ValueError on a wrong shape or a NaN/inf observation.
         """
         dim = self.observation_space.shape[0]
         obs = check_observation(observation, dim)
+        if self.stateful:
+            return self._predict_stateful(obs, state, episode_start, deterministic)
         if self.residual is not None:
             batch = obs.reshape(-1, dim)
             starts = None if episode_start is None else np.asarray(episode_start, bool).reshape(len(batch))
@@ -144,8 +199,6 @@ def load_agent(path: str, env_id: str | None = None, trust: bool = False) -> Loa
     not a valid model / statistics / metadata file, or spaces that do not match), each
     naming the path.
     """
-    from stable_baselines3 import PPO, SAC
-
     model_zip, stats, meta = resolve_agent_files(path, trust=trust)
     if env_id is not None:
         meta.setdefault("env_id", env_id)
@@ -159,12 +212,11 @@ def load_agent(path: str, env_id: str | None = None, trust: bool = False) -> Loa
         warnings.warn(
             f"loading {model_zip} with SB3's full load (trust=True): its pickled entries can run code", stacklevel=2
         )
-        algos = {"ppo": PPO, "sac": SAC}
-        order = [meta["algo"]] if meta.get("algo") in algos else list(algos)
+        order = [meta["algo"]] if meta.get("algo") in ALGOS else ["ppo", "sac"]
         model, errors = None, []
         for name in order:
             try:
-                model = algos[name].load(model_zip, device="cpu")
+                model = algo_class(name).load(model_zip, device="cpu")
                 meta.setdefault("algo", name)
                 break
             except Exception as e:  # noqa: BLE001  (SB3 raises many types on a bad archive)
@@ -181,6 +233,7 @@ def load_agent(path: str, env_id: str | None = None, trust: bool = False) -> Loa
             from .residual import residual_space
 
             obs_space = residual_space(obs_space, meta["residual"])
+        obs_space = stacked_space(obs_space, check_decision(meta.get("decision"))["stack"])
         if tuple(model.observation_space.shape) != tuple(obs_space.shape):
             raise ValueError(
                 f"agent {model_zip} observes shape {tuple(model.observation_space.shape)} but {meta['env_id']} "

@@ -14,15 +14,22 @@ other id is a ``"pursuit"`` id (the episode ends at overflight, on loss of view 
 ground). The persistent metrics are NaN on pursuit ids.
 
 Definitions (frames are the frames after each step, frame ``dt``, the horizon ``T`` frames
-= ``config.frame_steps``; "in view" is ``info["visible"]``, the target inside the image):
+= ``config.frame_steps``; "in view" is ``info["visible"]``, the target inside the image;
+"detectable" is ``info["detectable"]``, in the image AND within ``sensor.detection_range``,
+the geometric condition of a detection, not the random missed-detection draw; on ids without a
+detection range the two are the same):
 
-- ``frac_horizon_in_view``: in-view frames / ``T`` (an episode that ends early, e.g. a crash,
-  counts the rest of the horizon as out of view);
-- gaps: the maximal runs of out-of-view frames within the horizon, the frames after an early
+- ``frac_horizon_detectable``: detectable frames / ``T``, THE persistent score (:data:`SCORE`;
+  an episode that ends early, e.g. a crash, counts the rest of the horizon as not detectable).
+  On the v1 ids it is the reward's ``track`` term summed over the episode, divided by ``T``
+  (``task.track_detectable``; the env computes the flag once, in :func:`uavtrack_env.step.sense_rows`);
+- ``frac_horizon_in_view``: in-view frames / ``T`` at any range (a secondary column: a target
+  in the image beyond the detection range is no detection);
+- gaps: the maximal runs of not-detectable frames within the horizon, the frames after an early
   end included (so a crash at 100 s leaves a gap to 300 s). ``gap_median_s`` their median,
-  ``gap_max_s`` the longest [s]; no gap (never out of view): longest 0, median NaN;
-- ``reacquisitions``: out-of-view -> in-view transitions after the target was in view once
-  (so after the first loss);
+  ``gap_max_s`` the longest [s]; no gap (always detectable): longest 0, median NaN;
+- ``reacquisitions``: not-detectable -> detectable transitions after the target was detectable
+  once (so after the first loss);
 - ``left_band``: the episode ended ``crashed`` or ``ceiling`` (left the safe altitude band);
 - ``reached_target``: the episode ended ``overflight``, or ``crashed`` (ground contact on the
   pursuit ids, whose floor is the ground) within :data:`REACH_FACTOR` x ``task.min_range`` of
@@ -69,10 +76,11 @@ PURSUIT, PERSISTENT = ("pursuit",), ("persistent",)
 METRIC_TABLE = (
     Metric("time_in_view_s", "time in view [s]", 1, "mean", PURSUIT, PURSUIT, "in-view frames x dt"),
     Metric("frac_in_view", "frac. in view", 3, "mean", PURSUIT, (), "in-view frames / the episode's frames"),
-    Metric("frac_horizon_in_view", "frac. of horizon in view", 3, "mean", PERSISTENT, PERSISTENT, "in view / T"),
-    Metric("reacquisitions", "reacq.", 1, "mean", PERSISTENT, PERSISTENT, "out -> in view after the first loss"),
-    Metric("gap_median_s", "median gap [s]", 1, "mean", PERSISTENT, (), "median out-of-view gap"),
-    Metric("gap_max_s", "longest gap [s]", 1, "mean", PERSISTENT, PERSISTENT, "longest out-of-view gap"),
+    Metric("frac_horizon_detectable", "frac. detectable", 3, "mean", PERSISTENT, PERSISTENT, "detectable / T"),
+    Metric("frac_horizon_in_view", "frac. in view (any range)", 3, "mean", PERSISTENT, (), "in view / T"),
+    Metric("reacquisitions", "reacq.", 1, "mean", PERSISTENT, PERSISTENT, "regained detectability after a loss"),
+    Metric("gap_median_s", "median gap [s]", 1, "mean", PERSISTENT, (), "median not-detectable gap"),
+    Metric("gap_max_s", "longest gap [s]", 1, "mean", PERSISTENT, PERSISTENT, "longest not-detectable gap"),
     Metric("rms_px", "RMS px err (in view)", 1, "mean", BOTH, BOTH, "RMS true pixel distance from the centre"),
     Metric("return", "return", 1, "mean", BOTH, BOTH, "sum of rewards"),
     Metric("effort", "effort", 3, "mean", BOTH, PURSUIT, "mean ((phi_c/phi_max)^2 + (gamma_dot/gamma_dot_max)^2)/2"),
@@ -86,6 +94,11 @@ METRIC_TABLE = (
 )
 """The metrics, in table and CSV order."""
 METRICS = tuple(m.name for m in METRIC_TABLE)
+SCORE = {"pursuit": "time_in_view_s", "persistent": "frac_horizon_detectable"}
+"""Per env kind, the benchmark's score (higher is better): what searches, model selection and the
+headline tables rank by."""
+PERSISTENT_ONLY = ("frac_horizon_detectable", "frac_horizon_in_view", "reacquisitions", "gap_median_s", "gap_max_s")
+"""The metrics that are NaN on pursuit ids."""
 BY_NAME = {m.name: m for m in METRIC_TABLE}
 COUNT_METRICS = tuple(m.name for m in METRIC_TABLE if m.kind == "count")
 
@@ -120,24 +133,24 @@ def reached_target(end_reason: str, final_range: float, min_range: float, factor
     return end_reason == task.END_REASONS[task.CRASHED] and bool(near)
 
 
-def visibility_metrics(seen: Sequence[bool], horizon_frames: int, dt: float) -> dict[str, float]:
-    """The persistent metrics of one episode from its per-frame in-view flags.
+def visibility_metrics(detectable: Sequence[bool], horizon_frames: int, dt: float) -> dict[str, float]:
+    """The persistent metrics of one episode from its per-frame detectable flags (module docstring).
 
-    ``seen`` (frames,): in view after each step of the episode (its length may be below
-    ``horizon_frames`` when it ended early: the rest counts as out of view). Returns
-    ``frac_horizon_in_view``, ``reacquisitions``, ``gap_median_s``, ``gap_max_s``.
+    ``detectable`` (frames,): the target detectable after each step of the episode (its length may be
+    below ``horizon_frames`` when it ended early: the rest counts as not detectable). Returns
+    ``frac_horizon_detectable``, ``reacquisitions``, ``gap_median_s``, ``gap_max_s``.
     """
     s = np.zeros(horizon_frames, bool)
-    seen = np.asarray(seen, bool)[:horizon_frames]
+    seen = np.asarray(detectable, bool)[:horizon_frames]
     s[: seen.size] = seen
-    # run starts/ends of the out-of-view runs, by the edges of the padded indicator
+    # run starts/ends of the not-detectable runs, by the edges of the padded indicator
     out = np.concatenate([[0], (~s).astype(np.int8), [0]])
     edges = np.diff(out)
     gaps = (np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)) * dt
-    ever = np.cumsum(s) > 0  # in view at this frame or before
+    ever = np.cumsum(s) > 0  # detectable at this frame or before
     reacq = int(np.sum(s[1:] & ~s[:-1] & ever[:-1]))
     return {
-        "frac_horizon_in_view": float(s.sum() / horizon_frames),
+        "frac_horizon_detectable": float(s.sum() / horizon_frames),
         "reacquisitions": float(reacq),
         "gap_median_s": float(np.median(gaps)) if gaps.size else float("nan"),
         "gap_max_s": float(gaps.max()) if gaps.size else 0.0,
@@ -151,10 +164,11 @@ class Tally:
     def __init__(self, n: int):
         self.steps = np.zeros(n, np.int64)
         self.ret, self.effort, self.in_view = np.zeros(n), np.zeros(n), np.zeros(n, np.int64)
+        self.detectable = np.zeros(n, np.int64)
         self.sq_px = np.zeros(n)
         self.rerr_sq, self.rerr_n, self.rerr_last = np.zeros(n), np.zeros(n, np.int64), np.full(n, np.nan)
         self.final_range = np.full(n, np.nan)
-        self.seen = []  # per frame (n,) in view of the active rows
+        self.seen = []  # per frame (n,) detectable, of the active rows
 
     def range_estimate(self, range_hat, true_range, active):
         """The policy's range estimates (n,) (NaN: none) against the true ranges of the same frame."""
@@ -164,14 +178,17 @@ class Tally:
         self.rerr_n += has
         self.rerr_last = np.where(active, err, self.rerr_last)
 
-    def frame(self, active, rew, u, seen, px_err, true_range):
-        """One frame: rewards, the action ``u`` in units of its bounds, target in view, its pixel error, range."""
+    def frame(self, active, rew, u, seen, px_err, true_range, detectable=None):
+        """One frame: rewards, the action ``u`` in units of its bounds, target in view (``seen``, of the
+        active rows), its pixel error, range, and detectable (of the active rows; default: ``seen``)."""
+        det = np.asarray(seen if detectable is None else detectable, bool)
         self.ret += np.where(active, rew, 0.0)
         self.effort += np.where(active, 0.5 * (u[:, 0] ** 2 + u[:, 1] ** 2), 0.0)
         self.in_view += seen
+        self.detectable += det
         self.sq_px += np.where(seen, px_err**2, 0.0)
         self.final_range = np.where(active, true_range, self.final_range)
-        self.seen.append(np.asarray(seen, bool).copy())
+        self.seen.append(det.copy())
         self.steps += active
 
     def rows(self, first: int, seeds: Sequence[int], config, reasons: Sequence[str]) -> list[dict]:
@@ -183,11 +200,11 @@ class Tally:
             steps, in_view, rerr_n = self.steps[i], self.in_view[i], self.rerr_n[i]
             reached = reached_target(reasons[i], float(self.final_range[i]), config.task.min_range)
             nan = float("nan")
-            vis = (
-                visibility_metrics(seen[:steps, i], config.frame_steps, dt)
-                if persistent
-                else dict.fromkeys(("frac_horizon_in_view", "reacquisitions", "gap_median_s", "gap_max_s"), nan)
-            )
+            if persistent:
+                vis = visibility_metrics(seen[:steps, i], config.frame_steps, dt)
+                vis["frac_horizon_in_view"] = float(in_view / config.frame_steps)
+            else:
+                vis = dict.fromkeys(PERSISTENT_ONLY, nan)
             out.append(
                 {
                     "episode": first + i,

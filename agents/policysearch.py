@@ -28,7 +28,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from .episodes import HELDOUT_SEED_BASE, env_config, run_episodes
-from .metrics import is_persistent
+from .metrics import SCORE, is_persistent
 from .turnback import SPACE, TurnBackPolicy, policy_kwargs
 
 
@@ -94,13 +94,13 @@ def _refuse_existing(out: str) -> None:
 
 
 def evaluate_theta(env_id: str, seeds: list[int], theta: dict, env_kwargs: dict | None = None) -> np.ndarray:
-    """The fraction of the horizon in view of each episode ``seeds`` under :class:`TurnBackPolicy` with ``theta``
-    (names of :data:`SPACE`; ``{"a": -inf}``: the plain ``supervised_gl_sliding``)."""
+    """The score (fraction of the horizon detectable) of each episode ``seeds`` under :class:`TurnBackPolicy`
+    with ``theta`` (names of :data:`SPACE`; ``{"a": -inf}``: the plain ``supervised_gl_sliding``)."""
     kw = policy_kwargs(theta)
     rows, _ = run_episodes(
         lambda env: TurnBackPolicy(env, **kw), env_id, seeds, batch=len(seeds), env_kwargs=env_kwargs or {}
     )
-    return np.array([r["frac_horizon_in_view"] for r in rows])
+    return np.array([r[SCORE["persistent"]] for r in rows])
 
 
 def search(opts: SearchOptions, env_kwargs: dict | None = None) -> dict:

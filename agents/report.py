@@ -10,7 +10,7 @@ import warnings
 import numpy as np
 
 from .episodes import END_REASONS, policy_role
-from .metrics import BY_NAME, ENV_KINDS, METRIC_TABLE, METRICS, paired_metrics, table_metrics
+from .metrics import BY_NAME, ENV_KINDS, METRIC_TABLE, METRICS, SCORE, paired_metrics, table_metrics
 from .stats import performance_profile
 
 LABELS = {m.name: m.label for m in METRIC_TABLE}
@@ -29,7 +29,7 @@ END_LABELS = {
 """Short column names of end reasons (a reason not listed shows its own name)."""
 PROFILE_METRICS = {
     "pursuit": (("time_in_view_s", True), ("rms_px", False), ("return", True)),
-    "persistent": (("frac_horizon_in_view", True), ("gap_max_s", False), ("rms_px", False)),
+    "persistent": ((SCORE["persistent"], True), ("gap_max_s", False), ("rms_px", False)),
 }
 """Per env kind, the metrics plotted as performance profiles and whether higher is better."""
 CEILING_TAG = "privileged (ceiling)"
@@ -43,7 +43,7 @@ def ends_header() -> str:
 
 def summary_kind(per_policy: dict) -> str:
     """The env kind of one env id's summaries: persistent if any episode has a persistent metric."""
-    return "persistent" if any(s["frac_horizon_in_view"]["n"] for s in per_policy.values()) else "pursuit"
+    return "persistent" if any(s[SCORE["persistent"]]["n"] for s in per_policy.values()) else "pursuit"
 
 
 # --------------------------------------------------------------------------- tables
@@ -148,7 +148,7 @@ def write_results(out: str, episodes: dict, summary: dict, paired_results: dict,
 
 # --------------------------------------------------------------------------- plots
 def _episodes_kind(per_policy: dict) -> str:
-    finite = any(np.isfinite(ep["frac_horizon_in_view"]) for eps in per_policy.values() for ep in eps)
+    finite = any(np.isfinite(ep[SCORE["persistent"]]) for eps in per_policy.values() for ep in eps)
     return "persistent" if finite else "pursuit"
 
 

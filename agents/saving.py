@@ -41,11 +41,16 @@ def agent_metadata(model, env_id: str, algo: str, vec_normalize, env_kwargs: dic
         "vecnormalize": vec_normalize is not None,
         "env_kwargs": _jsonable(dict(env_kwargs or {})),
     }
+    from .decision import find_decision
     from .residual import find_spec
 
-    spec = find_spec(vec_normalize if vec_normalize is not None else getattr(model, "get_env", lambda: None)())
+    venv = vec_normalize if vec_normalize is not None else getattr(model, "get_env", lambda: None)()
+    spec = find_spec(venv)
     if spec is not None:
         meta["residual"] = spec
+    decision = find_decision(venv)
+    if decision is not None:
+        meta["decision"] = decision
     policy = getattr(model, "policy", None)
     if policy is not None:  # the architecture, so that load_agent rebuilds the network from data alone
         aliases = getattr(model, "policy_aliases", {})

@@ -8,7 +8,7 @@
     hyperparams:                           # a grid: every combination, each value a --hp override
       learning_rate: [3.0e-4, 1.0e-4]
     train: {eval_episodes: 4, task_episodes: 8, bench_episodes: 20}   # other TrainOptions fields
-    metric: frac_horizon_in_view          # an agents.metrics METRIC_TABLE name, measured on every env id
+    metric: frac_horizon_detectable       # an agents.metrics METRIC_TABLE name, measured on every env id
     mode: max                              # max | min (required when metric is given)
 
 The file is read with ``yaml.safe_load`` (no tags, no code); hyper-parameter values go
@@ -28,11 +28,11 @@ from dataclasses import dataclass, field
 from typing import Any
 
 TRIAL_METRIC_PREFIX = "benchmark/"
-"""Prefix of the trial's final-benchmark means in its last Tune report (``benchmark/frac_horizon_in_view``)."""
+"""Prefix of the trial's final-benchmark means in its last Tune report (``benchmark/frac_horizon_detectable``)."""
 SWEEP_SETS = ("env_id", "seed", "timesteps", "hp", "out", "resume", "overwrite", "progress_bar")
 """The TrainOptions fields the sweep sets itself (not allowed under ``train:``)."""
 KEYS = ("env_ids", "seeds", "timesteps", "hyperparams", "train", "metric", "mode")
-DEFAULT_METRIC, DEFAULT_MODE = "frac_horizon_in_view", "max"
+DEFAULT_METRIC, DEFAULT_MODE = "frac_horizon_detectable", "max"
 
 
 @dataclass

@@ -230,11 +230,12 @@ def train(opts: TrainOptions, report: Callable[[dict[str, Any]], None] | None = 
     learning saves ``<run>/interrupted`` and returns a summary with ``interrupted=True``
     and the ``resume_command``. Leaves the torch thread count as the caller set it.
     """
-    from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.vec_env import VecNormalize
 
+    from .agentfiles import algo_class
+
     opts.validate()
-    algo_cls = {"ppo": PPO, "sac": SAC}[opts.algo]
+    algo_cls = algo_class(opts.algo)
     hp_source = f"{hyperparams_path(opts.algo, opts.hyperparams)}: {opts.env_id}"
     hp = load_hyperparams(opts.env_id, opts.algo, opts.hyperparams)
     if opts.hp:
@@ -267,7 +268,9 @@ def train(opts: TrainOptions, report: Callable[[dict[str, Any]], None] | None = 
     norm_kwargs = dict(norm) if norm is not False else None
     if norm_kwargs is not None and "gamma" in algo_kwargs:
         norm_kwargs.setdefault("gamma", algo_kwargs["gamma"])
-    venv = make_train_vec_env(opts.env_id, n_envs, opts.seed, opts.vec_env, train_kwargs, setup.get("residual"))
+    venv = make_train_vec_env(
+        opts.env_id, n_envs, opts.seed, opts.vec_env, train_kwargs, setup.get("residual"), setup.get("decision")
+    )
     lock = None
     try:
         if norm_kwargs is not None:

@@ -13,12 +13,19 @@ def resolve_vec_env_kind(kind: str) -> str:
 
 
 def make_train_vec_env(
-    env_id: str, n_envs: int, seed: int, kind: str = "auto", env_kwargs: dict | None = None, residual=None
+    env_id: str,
+    n_envs: int,
+    seed: int,
+    kind: str = "auto",
+    env_kwargs: dict | None = None,
+    residual=None,
+    decision: dict | None = None,
 ):
     """An SB3 VecEnv of ``n_envs`` envs with unit actions (not yet normalised).
 
     ``residual`` (a spec of :mod:`agents.residual`): the unit actions are residuals on that
-    baseline's command (the batched env only).
+    baseline's command (the batched env only). ``decision`` (:func:`agents.decision.check_decision`):
+    act every ``frames`` frames on a stack of ``stack`` observations (:class:`~agents.decision.DecisionVecWrapper`).
 
     ``kind``: ``"fast"`` (or ``"auto"``) the batched vector env of :mod:`uavtrack_env.sb3`,
     ``"dummy"``/``"subproc"`` SB3's wrappers of single envs (the subproc workers import
@@ -29,6 +36,13 @@ def make_train_vec_env(
 
     import uavtrack_env  # noqa: F401  (registers the ids)
 
+    from .decision import DEFAULT, DecisionVecWrapper, check_decision
+
+    decision = check_decision(decision)
+    if decision != DEFAULT:
+        if residual is not None:
+            raise ValueError("decision: a residual agent with a decision interval or stack is not supported")
+        return DecisionVecWrapper(make_train_vec_env(env_id, n_envs, seed, kind, env_kwargs), **decision)
     env_kwargs = dict(env_kwargs or {})
     kind = resolve_vec_env_kind(kind)
     if residual is not None and kind != "fast":

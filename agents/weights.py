@@ -9,7 +9,7 @@ import zipfile
 
 import numpy as np
 
-from .agentfiles import _NN_NAMES, AGENT_FILE, _box_from_json
+from .agentfiles import _NN_NAMES, AGENT_FILE, ALGOS, POLICIES_OF, _box_from_json, algo_class
 
 
 def _zip_data(model_zip: str) -> dict:
@@ -94,17 +94,16 @@ def load_model_weights_only(model_zip: str, meta: dict, observation_space=None):
     entries; ``observation_space`` (the env's) is used when neither records one. Only
     ``MlpPolicy`` networks are supported. Raises ValueError naming the file.
     """
-    from stable_baselines3 import PPO, SAC
-
-    algos = {"ppo": PPO, "sac": SAC}
     data = _zip_data(model_zip)
     algo = meta.get("algo") or ("sac" if "buffer_size" in data else "ppo" if "n_epochs" in data else None)
-    if algo not in algos:
+    if algo not in ALGOS:
         raise ValueError(f"corrupt model file {model_zip}: cannot tell its algorithm (give {AGENT_FILE} an algo)")
-    cls = algos[algo]
-    policy = meta.get("policy", "MlpPolicy")
-    if policy != "MlpPolicy":
-        raise ValueError(f"{model_zip}: policy {policy!r}: only MlpPolicy networks load without trust=True")
+    cls = algo_class(algo)
+    policy = meta.get("policy", POLICIES_OF[algo][0])
+    if policy not in POLICIES_OF[algo]:
+        raise ValueError(
+            f"{model_zip}: policy {policy!r}: only {POLICIES_OF[algo]} networks of {algo} load without trust=True"
+        )
     if "policy_kwargs" in meta:
         pk = _policy_kwargs_from_json(meta["policy_kwargs"], AGENT_FILE)
     else:
@@ -139,7 +138,7 @@ def load_model_weights_only(model_zip: str, meta: dict, observation_space=None):
 
     extra = {"buffer_size": 1, "learning_starts": 0} if algo == "sac" else {}
     try:
-        model = cls(policy="MlpPolicy", env=None, device="cpu", _init_setup_model=False, **extra)
+        model = cls(policy=policy, env=None, device="cpu", _init_setup_model=False, **extra)
         model.observation_space, model.action_space = obs_space, act_space
         model.n_envs, model.policy_kwargs, model.use_sde = 1, pk, use_sde
         model._setup_model()

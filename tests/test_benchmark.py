@@ -206,12 +206,12 @@ def test_visibility_metrics_on_hand_made_sequences():
 
     # 10 frames flown of a 20-frame horizon (ended early): gaps of 3, 1 and 10 (the rest of the horizon) frames
     m = visibility_metrics([1, 1, 0, 0, 0, 1, 1, 1, 0, 1], horizon_frames=20, dt=0.5)
-    assert m == {"frac_horizon_in_view": 0.3, "reacquisitions": 2.0, "gap_median_s": 1.5, "gap_max_s": 5.0}
+    assert m == {"frac_horizon_detectable": 0.3, "reacquisitions": 2.0, "gap_median_s": 1.5, "gap_max_s": 5.0}
     # starting out of view: the first acquisition is no REacquisition
     m = visibility_metrics([0, 0, 1, 1, 0, 1], horizon_frames=6, dt=1.0)
     assert m["reacquisitions"] == 1.0 and m["gap_median_s"] == 1.5 and m["gap_max_s"] == 2.0
     m = visibility_metrics([1] * 8, horizon_frames=8, dt=0.05)  # never lost: no gap
-    assert m["frac_horizon_in_view"] == 1.0 and m["reacquisitions"] == 0 and m["gap_max_s"] == 0.0
+    assert m["frac_horizon_detectable"] == 1.0 and m["reacquisitions"] == 0 and m["gap_max_s"] == 0.0
     assert math.isnan(m["gap_median_s"])
     # random sequences against the run-length count
     rng = np.random.default_rng(7)
@@ -225,7 +225,7 @@ def test_visibility_metrics_on_hand_made_sequences():
         in_before = [any(v for v, _ in runs[:j]) for j in range(len(runs))]
         reacq = sum(1 for j, (v, _) in enumerate(runs) if v and j > 0 and in_before[j])
         m = visibility_metrics(seen, T, 0.05)
-        assert m["frac_horizon_in_view"] == pytest.approx(sum(full) / T)
+        assert m["frac_horizon_detectable"] == pytest.approx(sum(full) / T)
         assert m["reacquisitions"] == reacq
         assert m["gap_max_s"] == pytest.approx(max(gaps, default=0.0))
         if gaps:
@@ -306,7 +306,7 @@ def test_persistent_table_has_the_new_columns_and_the_ceiling_row(tmp_path):
 
     opts = BenchmarkOptions(
         policies=["gl_sliding", "privileged_racetrack"],
-        env_ids=["UAVTrack-Persistent-v0"],
+        env_ids=["UAVTrack-Persistent-v1"],
         episodes=3,
         out=str(tmp_path),
         plots=True,
@@ -316,10 +316,11 @@ def test_persistent_table_has_the_new_columns_and_the_ceiling_row(tmp_path):
         env_kwargs={"time_limit_s": 20.0},
     )
     res = run_benchmark(opts)
-    eps = res["episodes"]["UAVTrack-Persistent-v0"]
+    eps = res["episodes"]["UAVTrack-Persistent-v1"]
     for e in eps["privileged_racetrack"] + eps["gl_sliding"]:
         assert e["frac_horizon_in_view"] == pytest.approx(e["time_in_view_s"] / 20.0)
         assert e["left_band"] == float(e["end_reason"] in ("crashed", "ceiling"))
+        assert e["frac_horizon_detectable"] <= e["frac_horizon_in_view"]
     assert all(e["end_reason"] == "time_limit" for e in eps["privileged_racetrack"])
     assert all(e["end_reason"] == "crashed" for e in eps["gl_sliding"])  # a pursuit law dives into the floor
     assert all(e["frac_horizon_in_view"] < e["frac_in_view"] for e in eps["gl_sliding"])  # the rest: out of view
@@ -329,15 +330,15 @@ def test_persistent_table_has_the_new_columns_and_the_ceiling_row(tmp_path):
     assert "crashes (#)" in head and "time in view [s]" not in head
     ceiling = next(line for line in table.splitlines() if CEILING_TAG in line)
     assert ceiling.startswith("| privileged_racetrack") and table.index("| gl_sliding") < table.index(ceiling)
-    assert res["paired"]["UAVTrack-Persistent-v0"] == {}  # the ceiling is no baseline and no agent
+    assert res["paired"]["UAVTrack-Persistent-v1"] == {}  # the ceiling is no baseline and no agent
     assert len(res["plots"]) == 4  # box plots, performance profiles, pixel error, trajectories
     # with an agent: paired against the baseline only, on the persistent paired metrics
-    agent = [dict(e, frac_horizon_in_view=e["frac_horizon_in_view"] + 0.1) for e in eps["gl_sliding"]]
+    agent = [dict(e, frac_horizon_detectable=e["frac_horizon_detectable"] + 0.1) for e in eps["gl_sliding"]]
     per = {"agent": agent, **eps}
     roles = {"agent": "agent", "gl_sliding": "baseline", "privileged_racetrack": "privileged"}
     pr = paired_comparisons({"P": per}, 100, 100, {"P": "persistent"}, roles)
     assert list(pr["P"]) == ["agent - gl_sliding"]
-    assert pr["P"]["agent - gl_sliding"]["frac_horizon_in_view"]["mean_diff"] == pytest.approx(0.1)
+    assert pr["P"]["agent - gl_sliding"]["frac_horizon_detectable"]["mean_diff"] == pytest.approx(0.1)
     summary = {"P": {p: summarize(e, n_boot=50) for p, e in per.items()}}
     assert "agent - gl_sliding" in format_table(summary, pr, {"P": "persistent"}, roles)
 

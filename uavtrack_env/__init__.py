@@ -28,6 +28,8 @@ ENV_IDS = {
     "UAVTrack-Maneuver-v0": "maneuver",
     "UAVTrack-Persistent-v0": "persistent",
     "UAVTrack-Persistent-Maneuver-v0": "persistent_maneuver",
+    "UAVTrack-Persistent-v1": "persistent_v1",
+    "UAVTrack-Persistent-Maneuver-v1": "persistent_maneuver_v1",
 }
 """Registered id -> preset (see :mod:`uavtrack_env.presets`)."""
 

@@ -312,9 +312,9 @@ class TaskParams(_Validated):
         ``time_limit`` at ``time_limit_s``. ``[altitude_floor, altitude_ceiling]`` is the
         safe altitude band; leaving it above costs ``penalty_crash`` too.
 
-        Reward per frame (see :func:`uavtrack_env.task.reward_terms`)::
+        Reward per frame (see :func:`uavtrack_env.task.reward_terms_e`)::
 
-            r = w_view * visible * (1 - w_center_frac * min(e, 1))
+            r = w_view * seen * (1 - w_center_frac * min(e, 1))
                 - w_effort * ((phi_c / phi_max)^2 + (gamma_dot / gamma_dot_max)^2) / 2
                 - penalty_lost * [target_lost] - penalty_crash * [crashed or ceiling]
                 - penalty_overflight * [overflight]
@@ -341,6 +341,7 @@ class TaskParams(_Validated):
     w_band: float = 0.0
     band_margin: float = 20.0
     rk4_substeps: int = 1
+    track_detectable: bool = False
 
     _ranges = {
         "time_limit_s": (0.0, 1e6, True, False),
@@ -360,6 +361,8 @@ class TaskParams(_Validated):
     }
 
     def _validate_more(self):
+        if not isinstance(self.track_detectable, bool):
+            raise ValueError(f"TaskParams.track_detectable = {self.track_detectable!r} must be True or False")
         for name in ("lost_frames", "rk4_substeps"):
             v = getattr(self, name)
             if int(v) != v:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from .params import EnvConfig, ScenarioParams, SensorParams, TargetParams, TaskParams
 
 
@@ -84,12 +86,68 @@ def persistent_maneuver_config() -> EnvConfig:
     )
 
 
+PERSISTENT_V1_TASK = PERSISTENT_TASK.replace(
+    w_center_frac=0.0,
+    w_effort=0.005,
+    w_band=0.0,
+    penalty_crash=100.0,
+    track_detectable=True,
+)
+"""The v1 persistent task: the reward is the score. Per frame ``+1`` when the target is detectable (in
+the image and within :data:`DETECTION_RANGE`), minus a small effort term (at most ``w_effort`` =
+0.005 per frame, 30 over the 6,000 frames); leaving the band ends the episode with ``-penalty_crash``
+= -100. No centring and no band-proximity term (centring stays a reported metric). The undiscounted
+return is the metric times the horizon's frames, minus the effort, minus 100 on a band exit, so it
+ranks policies as the metric does (measured: docs/persistent_v1.md). Why 100 makes a dive into the
+floor never pay, for discount factors up to 0.999: :func:`crash_penalty_bound`."""
+
+
+def crash_penalty_bound(config: EnvConfig, discount: float = 1.0, decision_frames: int = 1) -> float:
+    """The smallest ``penalty_crash`` above which leaving the altitude band never pays (v1 reward).
+
+    Take any policy that leaves the band, and ``t*`` the last decision at which leaving was still
+    avoidable. From then on the exit comes within ``N`` frames: a maximal pull-up (``gamma_dot_max``)
+    brings gamma from at worst ``-gamma_max`` to 0 in ``gamma_max / gamma_dot_max`` seconds, after
+    which the altitude no longer falls, and every other command gives a lower (or equal) altitude at
+    every instant (``h' = V_g sin(gamma)`` is monotone in gamma, gamma in the command); if that pull-up
+    still reaches the floor, every command does, no later. So ``N <= ceil(frame_rate gamma_max /
+    gamma_dot_max) + decision_frames`` (an action held over ``decision_frames`` frames makes the last
+    avoidable decision up to that many frames earlier; the ceiling mirrors the floor). The policy that
+    copies it to ``t*`` and then pulls out and flies level turns (in the band for ever) loses at most
+    the ``N`` rewards of +1 before the exit and pays at most ``w_effort`` per remaining frame, against
+    ``-penalty_crash`` at the exit. Leaving never pays, undiscounted, when
+    ``penalty > N + w_effort T`` (``T`` the horizon's frames) and, with a per-frame discount ``d <
+    1``, when ``d^N penalty > N + w_effort / (1 - d)``. Returns the larger of the two (the
+    undiscounted one alone for ``discount = 1``).
+    """
+    ac, tk = config.aircraft, config.task
+    n = math.ceil(config.camera.frame_rate * ac.gamma_max / ac.gamma_dot_max) + int(decision_frames)
+    undiscounted = n + tk.w_effort * config.frame_steps
+    if discount >= 1.0:
+        return undiscounted
+    return max(undiscounted, (n + tk.w_effort / (1.0 - discount)) / discount**n)
+
+
+def persistent_v1_config() -> EnvConfig:
+    """``UAVTrack-Persistent-v1``: ``UAVTrack-Persistent-v0`` with the reward of
+    :data:`PERSISTENT_V1_TASK` (dynamics, starts, target, sensor, band and horizon unchanged: the
+    same seed gives the same episode under the same actions)."""
+    return persistent_config().replace(task=PERSISTENT_V1_TASK)
+
+
+def persistent_maneuver_v1_config() -> EnvConfig:
+    """``UAVTrack-Persistent-Maneuver-v1``: ``UAVTrack-Persistent-Maneuver-v0`` with the v1 reward."""
+    return persistent_maneuver_config().replace(task=PERSISTENT_V1_TASK)
+
+
 PRESETS = {
     "paper": paper_config,
     "random": random_config,
     "maneuver": maneuver_config,
     "persistent": persistent_config,
     "persistent_maneuver": persistent_maneuver_config,
+    "persistent_v1": persistent_v1_config,
+    "persistent_maneuver_v1": persistent_maneuver_v1_config,
 }
 
 

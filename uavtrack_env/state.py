@@ -62,7 +62,11 @@ FLOAT_COLUMNS = (
     Column("la0", "memory", "last clipped roll command phi^c [rad]"),
     Column("la1", "memory", "last clipped flight-path-angle rate [rad/s]"),
     Column("reward", "output", "the last step's reward: the sum of the reward terms"),
-    Column("track", "reward", "w_view [visible] (1 - w_center_frac min(e, 1))"),
+    Column(
+        "track",
+        "reward",
+        "w_view [seen] (1 - w_center_frac min(e, 1)); seen = detectable if track_detectable else visible",
+    ),
     Column("effort", "reward", "-w_effort/2 ((phi^c/phi_max)^2 + (gamma_dot/gamma_dot_max)^2)"),
     Column("end", "reward", "minus the penalty of the end reason, on the last step"),
     Column("range", "truth", "range r from the UAV to the target [m]"),
@@ -76,6 +80,7 @@ FLOAT_COLUMNS = (
     Column("fix_n", "memory", "geolocated ground position of the latest observed detection, north [m]"),
     Column("fix_e", "memory", "geolocated ground position of the latest observed detection, east [m]"),
     Column("band", "reward", "-w_band clip(1 - d / band_margin, 0, 1)^2, d the distance to the nearer band edge"),
+    Column("detectable", "truth", "1 if the target is detectable: in the image and within detection_range (the score)"),
 )
 """Rows of ``BatchCore.fsT``."""
 
@@ -131,6 +136,7 @@ PARAMS = (
     ("penalty_lost", "task.penalty_lost"),
     ("w_band", "task.w_band"),
     ("band_margin", "task.band_margin"),
+    ("track_detectable", "task.track_detectable"),
 ) + tuple((f"mount{k}", None) for k in range(MOUNT_SIZE))
 """Slots of ``P``: (name, attribute path in :class:`EnvConfig`); the mount entries come
 from :func:`uavtrack_env.camera.mount_e`."""
@@ -173,6 +179,9 @@ INFO_KEYS = (
     InfoKey("xi", "f", F.XI, float, "target elevation, positive up [rad]"),
     InfoKey("pixel_true", "f", (F.EPS_X, F.EPS_Y), float, "noise-free pixel (eps_x, eps_y) [px]"),
     InfoKey("visible", "f", F.VISIBLE, bool, "the target is in the image"),
+    InfoKey(
+        "detectable", "f", F.DETECTABLE, bool, "in the image and within the detection range (the persistent score)"
+    ),
     InfoKey("time", "time", None, float, "time since reset [s]"),
     InfoKey("detected", "obs", 2, bool, "the observation carries a fresh detection"),
 )

@@ -141,6 +141,7 @@ def sense_rows(r, ri, reset, s, fs, ints, buf, noise, obs, prm):
     fs[F.EPS_X, r] = ex
     fs[F.EPS_Y, r] = ey
     fs[F.VISIBLE, r] = 1.0 * visible
+    fs[F.DETECTABLE, r] = 1.0 * detectable
     fs[F.CERR, r] = task.centre_error(ex, ey, prm[P.HALF_WIDTH])
 
 
@@ -164,7 +165,8 @@ def step_rows(r, ri, U, s, fs, ints, buf, noise, obs, prm):
     lost = where(visible, 0, ints[I.LOST, r] + 1)
     ints[I.LOST, r] = lost
     code = task.end_code_e(-s[PD, r], fs[F.RANGE, r], lost, frame, prm)
-    terms = task.reward_terms_e(x, visible, fs[F.CERR, r], u0, u1, code, prm)
+    seen = where(prm[P.TRACK_DETECTABLE] > 0.5, fs[F.DETECTABLE, r] > 0.5, visible)  # what the track term counts
+    terms = task.reward_terms_e(x, seen, fs[F.CERR, r], u0, u1, code, prm)
     reward = 0.0
     for k in range(len(REWARD_ROWS)):
         fs[REWARD_ROWS[k], r] = terms[k]

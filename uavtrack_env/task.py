@@ -72,13 +72,15 @@ def centre_error(eps_x, eps_y, half_width):
     return np.hypot(eps_x, eps_y) / half_width
 
 
-def reward_terms_e(x, visible, e, phi_c, gamma_dot, end_code, prm):
-    """Reward terms (track, effort, end, band), elementwise; ``x`` the joint state after the step
+def reward_terms_e(x, seen, e, phi_c, gamma_dot, end_code, prm):
+    """Reward terms (track, effort, end, band), elementwise; ``seen`` the frames the track term
+    counts (the target in the image, or, with ``task.track_detectable``, detectable: in the image
+    and within the detection range, the persistent v1 score); ``x`` the joint state after the step
     (a 12-tuple, for terms that depend on it), weights from the parameter vector ``prm``
     (:data:`uavtrack_env.state.P`). The order is :data:`uavtrack_env.state.REWARD_TERMS`.
 
     .. math::
-        r_{track} = w_{view} [\\text{visible}] (1 - w_{cf} \\min(e, 1)),\\quad
+        r_{track} = w_{view} [\\text{seen}] (1 - w_{cf} \\min(e, 1)),\\quad
         r_{effort} = -\\frac{w_{effort}}{2}\\left((\\phi^c/\\phi_{max})^2
                      + (\\dot\\gamma/\\dot\\gamma_{max})^2\\right),\\quad
         r_{end} = -P_{reason},\\quad
@@ -88,7 +90,7 @@ def reward_terms_e(x, visible, e, phi_c, gamma_dot, end_code, prm):
     ``d_m`` = ``band_margin``. Bounded per step: ``r in [-max(P) - w_effort - w_band, w_view]``.
     """
     w_view = prm[P.W_VIEW]
-    track = where(visible, w_view * (1.0 - prm[P.W_CENTER_FRAC] * np.minimum(e, 1.0)), 0.0)
+    track = where(seen, w_view * (1.0 - prm[P.W_CENTER_FRAC] * np.minimum(e, 1.0)), 0.0)
     a, b = phi_c / prm[P.PHI_MAX], gamma_dot / prm[P.GAMMA_DOT_MAX]
     effort = -0.5 * prm[P.W_EFFORT] * (a * a + b * b)
     penalty = where(end_code == TARGET_LOST, prm[P.PENALTY_LOST], 0.0)

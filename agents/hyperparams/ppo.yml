@@ -83,3 +83,29 @@ UAVTrack-Persistent-v0: &persistent
 
 UAVTrack-Persistent-Maneuver-v0:
   <<: *persistent
+# Persistent tracking v1 (docs/persistent_v1.md): the registered reward is the score (+1 per frame
+# detectable, -100 on leaving the band), so training uses it unchanged (no env_kwargs). Plain PPO, no
+# baseline inside: the policy acts every 10 frames (2 decisions per second; `decision` is uavtrack's key,
+# agents/decision.py) on a stack of its last 4 decision-time observations (2 s of memory), gamma 0.992 per
+# decision (1 / (1 - gamma) = 125 decisions = 62.5 s, one approach / break-off / return cycle). 128 envs x
+# 128 decisions per rollout, large minibatches (the learner limits PPO on 2 cores). n_timesteps counts
+# decisions (10 frames each).
+UAVTrack-Persistent-v1: &persistent_v1
+  n_envs: 128
+  n_timesteps: !!float 2e7
+  policy: 'MlpPolicy'
+  decision: "{'frames': 10, 'stack': 4}"
+  normalize: "{'norm_obs': True, 'norm_reward': True}"
+  n_steps: 128
+  batch_size: 8192
+  n_epochs: 4
+  gamma: 0.992
+  gae_lambda: 0.95
+  learning_rate: !!float 3e-4
+  ent_coef: 0.0
+  clip_range: 0.2
+  max_grad_norm: 0.5
+  vf_coef: 0.5
+  policy_kwargs: "dict(net_arch=[128, 128], log_std_init=-1.0)"
+UAVTrack-Persistent-Maneuver-v1:
+  <<: *persistent_v1

@@ -14,5 +14,5 @@ timesteps: 2000000
 hyperparams:
   learning_rate: [3.0e-4, 1.0e-4]
 train: {eval_episodes: 4, task_episodes: 8, bench_episodes: 20}
-metric: frac_horizon_in_view
+metric: frac_horizon_detectable
 mode: max

@@ -1,0 +1,165 @@
+"""The decision interval and the observation stack of a learned agent: the same rule in training and evaluation.
+
+An agent with ``decision = {"frames": k, "stack": m}`` (agent.json; the yaml key ``decision``):
+
+- **acts every k frames**: its action is held for k frames (the env's frame rate is unchanged: the
+  physics, the camera and the score still run at 20 Hz); in training the k frames' rewards are summed
+  into one transition, so the discount ``gamma`` is per decision (``1 / (1 - gamma)`` decisions = ``k /
+  (frame_rate (1 - gamma))`` seconds of horizon);
+- **sees a stack of its last m decision-time observations**, newest first, ``(o_t, o_{t-k}, ...,
+  o_{t-(m-1)k})`` flattened to ``m * obs_dim`` entries; at an episode's first decision the stack is that
+  first observation repeated (no zeros: every entry is an observation the env could give).
+
+``k = m = 1`` is the plain agent (no wrapper, bitwise). Training: :class:`DecisionVecWrapper` on the
+unit-action VecEnv (below ``VecNormalize``, which then normalises the stacked observation entrywise).
+Evaluation: :class:`DecisionMemory`, carried by :meth:`agents.loading.LoadedAgent.predict` as its
+``state`` (SB3's predict protocol), so that every front end (the harness, rl-zoo's ``enjoy``, a user's
+loop) flies the agent exactly as it was trained.
+
+One approximation, in training only: a VecEnv steps all its envs together, so when an episode ends
+inside a held action (a band exit; the time limit falls on a decision when k divides the horizon's
+frames) SB3's same-step reset has already started the next episode, which flies the rest of the held
+action before its first decision; those frames' rewards are credited to no transition. Evaluation has
+no such frames (each episode's first decision is at its first frame).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+from stable_baselines3.common.vec_env import VecEnvWrapper
+
+MAX_FRAMES = 100
+"""Largest decision interval (5 s at 20 Hz)."""
+MAX_STACK = 32
+"""Largest observation stack."""
+DEFAULT = {"frames": 1, "stack": 1}
+
+
+def check_decision(spec, where: str = "decision") -> dict:
+    """``spec`` (a dict with ``frames`` and/or ``stack``, or None) as a validated ``{"frames", "stack"}``;
+    ValueError naming ``where``, the field and its range."""
+    if spec is None:
+        return dict(DEFAULT)
+    if not isinstance(spec, dict):
+        raise ValueError(f"{where} must be a dict {{'frames': k, 'stack': m}}, got {spec!r}")
+    unknown = sorted(set(map(str, spec)) - set(DEFAULT))
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {unknown} (allowed: {sorted(DEFAULT)})")
+    out = dict(DEFAULT)
+    for key, hi in (("frames", MAX_FRAMES), ("stack", MAX_STACK)):
+        if key in spec:
+            v = spec[key]
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 1 <= int(v) <= hi:
+                raise ValueError(f"{where}.{key} = {v!r} must be an integer in [1, {hi}]")
+            out[key] = int(v)
+    return out
+
+
+def stacked_space(box: spaces.Box, stack: int) -> spaces.Box:
+    """The observation space of a stack of ``stack`` observations of ``box`` (bounds tiled)."""
+    if stack == 1:
+        return box
+    return spaces.Box(np.tile(box.low, stack), np.tile(box.high, stack), dtype=box.dtype)
+
+
+def find_decision(venv) -> dict | None:
+    """The decision spec of the first :class:`DecisionVecWrapper` in an SB3 wrapper stack (None: none)."""
+    while venv is not None:
+        if isinstance(venv, DecisionVecWrapper):
+            return dict(venv.spec)
+        venv = getattr(venv, "venv", None)
+    return None
+
+
+class DecisionVecWrapper(VecEnvWrapper):
+    """Hold each action for ``frames`` frames (rewards summed) and stack ``stack`` decision-time observations.
+
+    Wraps an SB3 VecEnv with SB3's same-step reset (the module docstring's approximation applies to an
+    episode that ends inside a held action). The info of a transition is that of its last frame, or of
+    the frame its episode ended on (with ``terminal_observation`` stacked like the observations).
+    """
+
+    def __init__(self, venv, frames: int = 1, stack: int = 1):
+        self.spec = check_decision({"frames": frames, "stack": stack})
+        self.k, self.m = self.spec["frames"], self.spec["stack"]
+        super().__init__(venv, observation_space=stacked_space(venv.observation_space, self.m))
+        self._dim = int(venv.observation_space.shape[0])
+        self._stack = None
+        self._actions = None
+
+    def _fresh(self, obs):
+        """Stacks of one observation repeated: ``(n, m * dim)``."""
+        return np.tile(obs, (1, self.m))
+
+    def reset(self):
+        obs = self.venv.reset()
+        self._stack = self._fresh(obs)
+        return self._stack.copy()
+
+    def step_async(self, actions):
+        self._actions = actions
+
+    def step_wait(self):
+        n, d = self.num_envs, self._dim
+        total = np.zeros(n)
+        ended = np.zeros(n, bool)
+        out_infos: list = [None] * n
+        terminal = {}
+        for j in range(self.k):
+            self.venv.step_async(self._actions)
+            obs, rew, dones, infos = self.venv.step_wait()
+            live = ~ended
+            total += np.where(live, rew, 0.0)
+            for i in np.flatnonzero(dones & live):
+                out_infos[i] = infos[i]
+                if "terminal_observation" in infos[i]:
+                    terminal[i] = infos[i]["terminal_observation"]
+            ended |= dones
+            if j == self.k - 1:
+                for i in np.flatnonzero(~ended):
+                    out_infos[i] = infos[i]
+        stack = self._stack
+        if self.m > 1:
+            stack = np.concatenate([obs, stack[:, : (self.m - 1) * d]], axis=1)  # newest first
+        else:
+            stack = obs.copy()
+        for i, t in terminal.items():
+            info = dict(out_infos[i])
+            info["terminal_observation"] = np.concatenate([t, self._stack[i, : (self.m - 1) * d]])
+            out_infos[i] = info
+        if ended.any():
+            stack[ended] = self._fresh(obs[ended])
+        self._stack = stack
+        return stack.copy(), total.astype(np.float32), ended, out_infos
+
+
+class DecisionMemory:
+    """The evaluation side of the rule: per row, the held action, the frames since the last decision and
+    the observation stack. A :class:`~agents.loading.LoadedAgent` returns it as its predict ``state``."""
+
+    def __init__(self, spec: dict, n: int, dim: int):
+        self.k, self.m = spec["frames"], spec["stack"]
+        self.n, self.dim = n, dim
+        self.count = np.zeros(n, np.int64)
+        self.stack = np.zeros((n, self.m * dim), np.float64)
+        self.held = None
+        self.recurrent = None  # a recurrent network's hidden state, per row (LoadedAgent's)
+
+    def begin(self, obs: np.ndarray, episode_start) -> tuple[np.ndarray, np.ndarray]:
+        """Take the frame's raw observations ``(n, dim)``; return the rows that decide now and the rows
+        that start afresh (``episode_start``, or all on the first call), as bool masks; the deciding rows'
+        stacks then hold this observation first."""
+        start = np.ones(self.n, bool) if episode_start is None else np.asarray(episode_start, bool).reshape(self.n)
+        if self.held is None:
+            start = np.ones(self.n, bool)
+        decide = start | (self.count % self.k == 0)
+        push = decide & ~start
+        if push.any():
+            d = self.dim
+            self.stack[push] = np.concatenate([obs[push], self.stack[push, : (self.m - 1) * d]], axis=1)
+        if start.any():
+            self.stack[start] = np.tile(obs[start], (1, self.m))
+            self.count[start] = 0
+        self.count += 1
+        return decide, start
