@@ -3,8 +3,9 @@
 Identical episodes: episode ``i`` of an env id is started with ``reset(seed=seed_base + i)``
 for every policy, so every policy meets the same initial geometry, target path and sensor
 noise (the env draws them from streams that depend on the seed alone, never on the
-actions; see :mod:`uavtrack_env.core`). Held-out episodes start at
-:data:`HELDOUT_SEED_BASE`, above every seed training uses.
+actions; see :mod:`uavtrack_env.core`). The seeds come from the named splits of
+:mod:`agents.splits` (``--split train | validation | test``; default validation): the published
+tables are the test split's, scored once; ``--select`` (choose the best policy) refuses test seeds.
 
 This module holds the options (:class:`BenchmarkOptions`, the flags of ``python evaluate.py``)
 and the orchestration (:func:`run_benchmark`); the work is done by
@@ -48,9 +49,10 @@ from .episodes import (
     run_episodes,
     vector_backend_available,
 )
-from .metrics import METRIC_TABLE, METRICS, env_kind, is_persistent, paired_metrics, table_metrics
+from .metrics import METRIC_TABLE, METRICS, SCORE, env_kind, is_persistent, paired_metrics, table_metrics
 from .report import LABELS, PAIRED_METRICS, TABLE_METRICS, format_table, make_plots, write_results
 from .results import append_results, provenance
+from .splits import SPLITS, check_selection, split_of, split_seeds
 from .stats import bootstrap_ci, paired, sign_flip_pvalue, summarize
 
 __all__ = [
@@ -119,8 +121,23 @@ class BenchmarkOptions:
     episodes: int = field(
         default=100, metadata={"help": "episodes per (policy, env id); episode i uses seed seed_base + i"}
     )
-    seed_base: int = field(
-        default=HELDOUT_SEED_BASE, metadata={"help": "seed of episode 0 (the default is the held-out benchmark seeds)"}
+    split: str = field(
+        default="validation",
+        metadata={
+            "help": "named seeds (agents.splits): train, validation (choose as often as you like) or test (the "
+            "published tables: run once per release, never to choose)"
+        },
+    )
+    seed_base: int | None = field(
+        default=None,
+        metadata={"help": "seed of episode 0 instead of the split's first (e.g. 1000000: the v0 tables' seeds)"},
+    )
+    select: bool = field(
+        default=False,
+        metadata={
+            "help": "choose the best policy per env id by the score (agents.metrics.SCORE), written to "
+            "selected.json; refused on test seeds"
+        },
     )
     batch: int = field(default=100, metadata={"help": "episodes run at once through the vector env"})
     out: str | None = field(default=None, metadata={"help": "output folder; None: runs/benchmark/<time>"})
@@ -155,9 +172,22 @@ class BenchmarkOptions:
     )
     results_note: str = field(default="", metadata={"help": "the note column of the appended results rows"})
 
+    def seeds(self) -> list[int]:
+        """The episodes' seeds: ``seed_base + i``, or the split's ``i``-th seed."""
+        if self.seed_base is not None:
+            return [self.seed_base + i for i in range(self.episodes)]
+        return split_seeds(self.split, self.episodes)
+
     def validate(self):
         if self.episodes < 1:
             raise ValueError(f"episodes = {self.episodes} must be >= 1")
+        if self.split not in SPLITS:
+            raise ValueError(f"split = {self.split!r} must be one of {tuple(SPLITS)}")
+        if self.seed_base is not None and (isinstance(self.seed_base, bool) or self.seed_base < 0):
+            raise ValueError(f"seed_base = {self.seed_base!r} must be a non-negative integer")
+        seeds = self.seeds()
+        if self.select:
+            check_selection(seeds, "--select")
         if self.batch < 1:
             raise ValueError(f"batch = {self.batch} must be >= 1")
         if self.backend not in ("auto", "vector", "single"):
@@ -181,7 +211,7 @@ class BenchmarkOptions:
         if self.append_results is not None:
             from .results import check_comparable
 
-            check_comparable(self.env_kwargs, self.seed_base)
+            check_comparable(self.env_kwargs, seeds[0])
 
 
 def _jobs(opts: BenchmarkOptions, env_ids: list[str]) -> list[tuple[str, str, str]]:
@@ -287,7 +317,7 @@ def run_benchmark(opts: BenchmarkOptions) -> dict[str, Any]:
     if os.path.isdir(out) and os.listdir(out) and not opts.overwrite:
         raise ValueError(f"--out {out} is not empty: refused (earlier results would be overwritten); pass --overwrite")
     os.makedirs(out, exist_ok=True)
-    seeds = [opts.seed_base + i for i in range(opts.episodes)]
+    seeds = opts.seeds()
     jobs = _jobs(opts, env_ids)
     t0 = time.perf_counter()
     results = _run_jobs(jobs, seeds, opts)
@@ -312,11 +342,17 @@ def run_benchmark(opts: BenchmarkOptions) -> dict[str, Any]:
         "env_kinds": kinds,
         "roles": roles,
         "seeds": [seeds[0], seeds[-1]],
+        "split": split_of(seeds[0]),
         "wall_time_s": wall,
         "provenance": prov,
     }
     write_results(out, episodes, summary, paired_results, table, run_info)
     plots = make_plots(out, episodes, series, opts.traj_episode, kinds) if opts.plots else []
+    selected = select_best(summary, kinds) if opts.select else None
+    if selected is not None:
+        from .runfolder import write_json
+
+        write_json(os.path.join(out, "selected.json"), {"split": split_of(seeds[0]), "selected": selected})
     results_files = []
     if opts.append_results is not None:
         results_files = append_results(opts.append_results, summary, kinds, roles, prov, opts, opts.results_note)
@@ -331,7 +367,20 @@ def run_benchmark(opts: BenchmarkOptions) -> dict[str, Any]:
         "wall_time_s": wall,
         "provenance": prov,
         "results_files": results_files,
+        "selected": selected,
     }
+
+
+def select_best(summary: dict, kinds: dict) -> dict:
+    """``{env_id: {"policy", "score", "metric"}}``: per env id, the policy with the highest mean score
+    (:data:`agents.metrics.SCORE` of the env's kind). The caller checks the seeds
+    (:func:`agents.splits.check_selection`)."""
+    out = {}
+    for env_id, per in summary.items():
+        metric = SCORE[kinds[env_id]]
+        best = max(per, key=lambda p: per[p][metric]["mean"])
+        out[env_id] = {"policy": best, "score": per[best][metric]["mean"], "metric": metric}
+    return out
 
 
 if __name__ == "__main__":  # python -m agents.benchmark: say what to run (the commands import this module)

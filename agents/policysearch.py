@@ -27,8 +27,9 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .episodes import HELDOUT_SEED_BASE, env_config, run_episodes
+from .episodes import env_config, run_episodes
 from .metrics import SCORE, is_persistent
+from .splits import SPLITS, split_of
 from .turnback import SPACE, TurnBackPolicy, policy_kwargs
 
 
@@ -69,8 +70,12 @@ class SearchOptions:
             raise ValueError(f"env_id = {self.env_id} is not a persistent id (the metric is the horizon in view)")
         if self.episodes < 2 or self.population < 2 or not 1 <= self.elites < self.population or self.generations < 1:
             raise ValueError("episodes >= 2, population >= 2, 1 <= elites < population and generations >= 1 required")
-        if self.seed_base + self.episodes > HELDOUT_SEED_BASE:
-            raise ValueError(f"seed_base + episodes must stay below the held-out seeds ({HELDOUT_SEED_BASE})")
+        if (
+            self.seed_base < 0
+            or split_of(self.seed_base) != "train"
+            or split_of(self.seed_base + self.episodes - 1) != "train"
+        ):
+            raise ValueError(f"seed_base + [0, episodes) must lie in the train seeds {SPLITS['train']} (agents.splits)")
         bad = [k for k in self.params if k not in SPACE]
         if bad or not self.params or len(set(self.params)) != len(self.params):
             raise ValueError(f"params = {self.params}: distinct names of {list(SPACE)} required")

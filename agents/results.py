@@ -141,13 +141,19 @@ def results_columns(kind: str) -> list[str]:
 
 
 def check_comparable(env_kwargs: dict, seed_base: int) -> None:
-    """ValueError unless the run is comparable with the results files' rows (registered env, held-out seeds)."""
-    from .episodes import HELDOUT_SEED_BASE
+    """ValueError unless the run is comparable with the results files' rows: the registered env, and the
+    episodes from the first test seed (:data:`agents.splits.SPLITS`) or, for the v0 tables, the first
+    seed of :data:`agents.splits.LEGACY_HELDOUT`."""
+    from .splits import LEGACY_HELDOUT, SPLITS
 
     if env_kwargs:
         raise ValueError(f"--append-results: rows are measured on the registered envs; drop --env-kwargs {env_kwargs}")
-    if seed_base != HELDOUT_SEED_BASE:
-        raise ValueError(f"--append-results: rows must use the held-out seeds (--seed-base {HELDOUT_SEED_BASE})")
+    starts = (SPLITS["test"][0], LEGACY_HELDOUT[0])
+    if seed_base not in starts:
+        raise ValueError(
+            f"--append-results: rows start at the first test seed (--split test: {starts[0]}) or at the v0 "
+            f"tables' first held-out seed (--seed-base {starts[1]}), not {seed_base}"
+        )
 
 
 def _source(origin: dict) -> str:
@@ -198,7 +204,7 @@ def append_results(folder: str, summary: dict, kinds: dict, roles: dict, prov: d
                 "role": roles.get(label, ""),
                 "source": _source(origin),
                 "episodes": s["n"],
-                "seed_base": opts.seed_base,
+                "seed_base": opts.seeds()[0],
                 "uavtrack": prov.get("uavtrack") or "",
                 "git_commit": prov.get("git_commit") or "",
                 "agent_sha256": "",

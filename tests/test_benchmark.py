@@ -58,7 +58,7 @@ def test_harness_twice_gives_identical_metrics(tmp_path):
     a, b = run(tmp_path / "a", 1), run(tmp_path / "b", 2)  # also: results do not depend on the worker count
     assert _strip(a["episodes"]) == _strip(b["episodes"])
     eps = a["episodes"]["UAVTrack-v0"]["gl_range"]
-    assert [e["seed"] for e in eps] == [1_000_000 + i for i in range(4)]
+    assert [e["seed"] for e in eps] == [500_000 + i for i in range(4)]  # the default split: validation
     assert all(math.isfinite(e["range_err_final"]) for e in eps)  # GL_range's diagnostics() give range_hat
     assert all(math.isnan(e["range_err_final"]) for e in a["episodes"]["UAVTrack-v0"]["gl_sliding"])
     for name in ("episodes.csv", "episodes.json", "summary.json", "table.md"):
@@ -308,6 +308,7 @@ def test_persistent_table_has_the_new_columns_and_the_ceiling_row(tmp_path):
         policies=["gl_sliding", "privileged_racetrack"],
         env_ids=["UAVTrack-Persistent-v1"],
         episodes=3,
+        seed_base=1_000_000,  # episodes where the pursuit law reaches the floor within 20 s
         out=str(tmp_path),
         plots=True,
         progress_bar=False,

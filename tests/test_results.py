@@ -146,6 +146,7 @@ def test_git_commit_only_from_a_checkout(tmp_path):
 def test_append_results_adds_comparable_rows(tmp_path, plugin, capsys):
     results = tmp_path / "results"
     argv = ["--policies", "gl_range", f"mine={plugin}:make", "--env-ids", "UAVTrack-v0", "--episodes", "2"]
+    argv += ["--seed-base", "1000000"]  # the v0 tables' seeds (agents.splits.LEGACY_HELDOUT)
     argv += ["--append-results", str(results), "--results-note", "test row", *FAST]
     for _ in range(2):
         assert evaluate_main(argv) == 0, capsys.readouterr().err
@@ -161,7 +162,7 @@ def test_append_results_adds_comparable_rows(tmp_path, plugin, capsys):
     assert r["schema"] == "uavtrack-results-1" and r["time_in_view_s_iqm"]
     assert sum(int(r[f"end_{e}"]) for e in ("crashed", "overflight", "target_lost", "time_limit", "ceiling")) == 2
     # only comparable runs: the registered env and the held-out seeds
-    for extra, text in ((["--env-kwargs", SHORT], "registered envs"), (["--seed-base", "0"], "held-out seeds")):
+    for extra, text in ((["--env-kwargs", SHORT], "registered envs"), (["--seed-base", "0"], "first test seed")):
         assert evaluate_main([*argv, *extra]) == 2
         assert text in capsys.readouterr().err
     # a file with other columns is refused, not mixed
@@ -180,7 +181,8 @@ def test_the_repository_results_files_have_this_versions_columns():
             header = next(csv.reader(f))
         kind = "persistent" if "Persistent" in name else "pursuit"
         assert header == results_columns(kind), name
-        assert rows and all(r["env_id"] == name.removesuffix(".csv") and r["seed_base"] == "1000000" for r in rows)
+        first = "2000000" if name.endswith("-v1.csv") else "1000000"  # v1: the test split; v0: the v0 tables' seeds
+        assert rows and all(r["env_id"] == name.removesuffix(".csv") and r["seed_base"] == first for r in rows)
 
 
 def test_iqm_and_performance_profiles_against_hand_computed_values():

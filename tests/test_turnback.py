@@ -75,7 +75,7 @@ def test_the_search_finds_a_rule_no_worse_than_the_law_on_its_episodes(tmp_path)
     cands = np.array([c for h in r["history"] for c in h["candidates"]])
     assert (cands[:, 0] >= SPACE["a"].lo).all() and (np.abs(cands[:, 1]) <= SPACE["eta_ref_deg"].hi).all()  # clipped
     assert search(opts, env_kwargs=kw)["history"] == r["history"]  # seeded: reproducible
-    with pytest.raises(ValueError, match="held-out"):
+    with pytest.raises(ValueError, match="train seeds"):
         SearchOptions(env_id=ENV_ID, out=str(tmp_path / "x.json"), seed_base=999_990, episodes=48).validate()
     with pytest.raises(ValueError, match="2 values for 1 params"):
         SearchOptions(env_id=ENV_ID, out=str(tmp_path / "x.json"), params=["b"], mean=[1.0, 2.0]).validate()
