@@ -53,7 +53,7 @@ from .metrics import METRIC_TABLE, METRICS, SCORE, env_kind, is_persistent, pair
 from .report import LABELS, PAIRED_METRICS, TABLE_METRICS, format_table, make_plots, write_results
 from .results import append_results, provenance
 from .splits import SPLITS, check_selection, split_of, split_seeds
-from .stats import bootstrap_ci, paired, sign_flip_pvalue, summarize
+from .stats import bootstrap_ci, paired, reward_alignment, sign_flip_pvalue, summarize
 
 __all__ = [
     "END_REASONS",
@@ -336,6 +336,12 @@ def run_benchmark(opts: BenchmarkOptions) -> dict[str, Any]:
     summary = {e: {p: summarize(eps, opts.n_boot) for p, eps in per.items()} for e, per in episodes.items()}
     paired_results = paired_comparisons(episodes, opts.n_boot, opts.n_perm, kinds, roles)
     table = format_table(summary, paired_results, kinds, roles)
+    alignment = {e: reward_alignment(per, SCORE[kinds[e]]) for e, per in episodes.items()}
+    table += "\n\n" + "\n".join(
+        f"Reward alignment on {e}: Spearman(return, {SCORE[kinds[e]]}) = "
+        f"{a_['spearman']:+.3f} over {a_['n']} (policy, episode) rows"
+        for e, a_ in alignment.items()
+    )
     prov = provenance(jobs, env_ids, opts.env_kwargs)
     run_info = {
         "options": {f.name: getattr(opts, f.name) for f in fields(opts)},
@@ -343,6 +349,7 @@ def run_benchmark(opts: BenchmarkOptions) -> dict[str, Any]:
         "roles": roles,
         "seeds": [seeds[0], seeds[-1]],
         "split": split_of(seeds[0]),
+        "reward_alignment": alignment,
         "wall_time_s": wall,
         "provenance": prov,
     }
@@ -368,6 +375,7 @@ def run_benchmark(opts: BenchmarkOptions) -> dict[str, Any]:
         "provenance": prov,
         "results_files": results_files,
         "selected": selected,
+        "reward_alignment": alignment,
     }
 
 

@@ -154,3 +154,23 @@ def paired(a: Sequence[dict], b: Sequence[dict], metric: str, n_boot: int = 10_0
     d = np.array([ep[metric] - by_seed[ep["seed"]] for ep in a if ep["seed"] in by_seed], dtype=np.float64)
     mean, lo, hi = bootstrap_ci(d, n_boot)
     return {"mean_diff": mean, "lo": lo, "hi": hi, "p": sign_flip_pvalue(d, n_perm), "n": int(np.isfinite(d).sum())}
+
+
+def spearman(x, y) -> float:
+    """Spearman's rank correlation of ``x`` and ``y`` (ties get their mean rank); NaN when either is constant."""
+    from scipy.stats import rankdata
+
+    rx, ry = rankdata(np.asarray(x, float)), rankdata(np.asarray(y, float))
+    if rx.std() == 0 or ry.std() == 0:
+        return float("nan")
+    return float(np.corrcoef(rx, ry)[0, 1])
+
+
+def reward_alignment(per_policy: dict, score: str) -> dict:
+    """How the episode return ranks the episodes and policies against ``score`` (the benchmark's metric):
+    ``{"spearman": over every (policy, episode), "n": rows, "within": {policy: Spearman over its episodes}}``.
+    A reward is aligned when its undiscounted return ranks as the score does: 1 is perfect."""
+    rets = [e["return"] for eps in per_policy.values() for e in eps]
+    scores = [e[score] for eps in per_policy.values() for e in eps]
+    within = {p: spearman([e["return"] for e in eps], [e[score] for e in eps]) for p, eps in per_policy.items()}
+    return {"spearman": spearman(rets, scores), "n": len(rets), "within": within}
