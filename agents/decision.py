@@ -143,7 +143,8 @@ class DecisionMemory:
         self.n, self.dim = n, dim
         self.count = np.zeros(n, np.int64)
         self.stack = np.zeros((n, self.m * dim), np.float64)
-        self.held = None
+        self.held = None  # the actions being held (LoadedAgent's)
+        self.started = False
         self.recurrent = None  # a recurrent network's hidden state, per row (LoadedAgent's)
 
     def begin(self, obs: np.ndarray, episode_start) -> tuple[np.ndarray, np.ndarray]:
@@ -151,8 +152,8 @@ class DecisionMemory:
         that start afresh (``episode_start``, or all on the first call), as bool masks; the deciding rows'
         stacks then hold this observation first."""
         start = np.ones(self.n, bool) if episode_start is None else np.asarray(episode_start, bool).reshape(self.n)
-        if self.held is None:
-            start = np.ones(self.n, bool)
+        if not self.started:
+            start, self.started = np.ones(self.n, bool), True
         decide = start | (self.count % self.k == 0)
         push = decide & ~start
         if push.any():
