@@ -233,7 +233,8 @@ def check_values(algo_kwargs: dict, setup: dict, source: str, algo: str | None =
     """ValueError naming ``source`` and the key unless every value has the type its use needs.
 
     ``normalize``: false/true or a dict of :data:`NORMALIZE_TYPES`; ``n_envs``/``n_timesteps``: numbers;
-    ``policy``: ``MlpPolicy``; ``env_wrapper``: names (strings); ``env_kwargs``: a dict; each algorithm
+    ``policy``: the algorithm's network (:data:`agents.agentfiles.POLICIES_OF`); ``env_wrapper``: names
+    (strings); ``env_kwargs``: a dict; each algorithm
     argument: the type of its default in the constructor (PPO's or SAC's: a float default takes any
     finite number, an int one an integer, a bool one true/false, ``None`` a number or, for ``*_kwargs``,
     a dict; ``policy_kwargs`` a dict).
@@ -260,8 +261,11 @@ def check_values(algo_kwargs: dict, setup: dict, source: str, algo: str | None =
     for k in ("n_envs", "n_timesteps"):
         if k in setup and not _is_num(setup[k]):
             raise bad(k, setup[k], "a number")
-    if setup.get("policy", "MlpPolicy") != "MlpPolicy":
-        raise bad("policy", setup["policy"], "MlpPolicy")
+    from .agentfiles import POLICIES_OF, algo_class
+
+    policies = POLICIES_OF[algo] if algo in POLICIES_OF else sorted({p for v in POLICIES_OF.values() for p in v})
+    if setup.get("policy", policies[0]) not in policies:
+        raise bad("policy", setup["policy"], f"one of {list(policies)}")
     wrapper = setup.get("env_wrapper")
     if wrapper is not None and not (
         isinstance(wrapper, str) or isinstance(wrapper, list) and all(isinstance(w, str | dict) for w in wrapper)
@@ -270,7 +274,7 @@ def check_values(algo_kwargs: dict, setup: dict, source: str, algo: str | None =
     if not isinstance(setup.get("env_kwargs", {}), dict):
         raise bad("env_kwargs", setup["env_kwargs"], "a dict")
     params = {}
-    for cls in (PPO, SAC) if algo is None else ({"ppo": PPO, "sac": SAC}[algo],):
+    for cls in (PPO, SAC) if algo is None else (algo_class(algo),):
         for name, p in inspect.signature(cls.__init__).parameters.items():
             params.setdefault(name, []).append(p.default)
     for k, v in algo_kwargs.items():
