@@ -131,7 +131,7 @@ class RacetrackPlanner(GuidancePolicy):
     def __init__(self, env, params: RacetrackParams | None = None, **overrides):
         super().__init__(env)
         p = params if params is not None else RacetrackParams()
-        self.params = p = RacetrackParams(**{**{f.name: getattr(p, f.name) for f in fields(p)}, **overrides})
+        self.params = p = type(p)(**{**{f.name: getattr(p, f.name) for f in fields(p)}, **overrides})  # a subclass's own
         ac, tk, cam = self.config.aircraft, self.config.task, self.config.camera
         self.gamma_lim = ac.gamma_max - math.radians(p.gamma_margin_deg)
         self.h_lo = tk.altitude_floor + p.floor_margin
@@ -242,6 +242,18 @@ class RacetrackPlanner(GuidancePolicy):
         g_hi = np.where(hi_room >= 0, reach(np.maximum(hi_room, 0.0)), -recover(hi_room))
         return g_lo, np.maximum(g_hi, g_lo)
 
+    # ------------------------------------------------------------------ hooks (:mod:`baselines.privileged_weave`)
+    def _leg(self, h, speed):
+        """Horizontal distance from the target at which a departure turns back [m]: ``self.leg`` (a float)
+        here; a subclass may return one per row from the altitude ``h`` (n,) and target speed ``speed`` (n,)."""
+        return self.leg
+
+    def _approach_course(self, bearing, rel, v_t, speed, v_hat, moving, dep):
+        """The APPROACH course (n,) [rad]: the target's ``bearing`` minus ``offset_deg`` (target right of the
+        nose). ``rel``: target minus UAV, horizontal (n, 2) [m]; ``v_t``, ``speed``, ``v_hat``, ``moving``: the
+        target velocity estimate, its norm, its direction (0 at rest), whether it moves; ``dep``: rows departing."""
+        return bearing - self.offset
+
     def _command(self, obs, starts, eta, xi, truth=None):
         p, k = self.params, self.k
         n = obs.shape[0]
@@ -274,16 +286,18 @@ class RacetrackPlanner(GuidancePolicy):
         self.t_dep = np.where(brk, truth["time"], self.t_dep)
         # back to APPROACH: `leg` metres from the target (along the departure course for the constant-velocity
         # target), or after the time such a leg takes (a manoeuvring target may follow the UAV)
-        too_long = truth["time"] - self.t_dep > p.max_depart_factor * self.leg / k.V_g
+        leg = self._leg(h, speed)
+        too_long = truth["time"] - self.t_dep > p.max_depart_factor * leg / k.V_g
         # near the horizon: turn back once the approach from here would outlast the episode
         closing = np.maximum(k.V_g - speed, p.v_close_min)
         late = d / closing + self.t_turn >= self.horizon - truth["time"]
-        ret = dep & ((d >= self.leg) | too_long | late)
+        ret = dep & ((d >= leg) | too_long | late)
         self.mode = np.where(ret, APPROACH, self.mode)
         dep = self.mode == DEPART
 
         # course and flight-path angle per mode
-        chi_d = np.where(dep, np.arctan2(self.u_dep[:, 1], self.u_dep[:, 0]), bearing - self.offset)
+        approach = self._approach_course(bearing, rel, v_t, speed, v_hat, moving, dep)
+        chi_d = np.where(dep, np.arctan2(self.u_dep[:, 1], self.u_dep[:, 0]), approach)
         gamma_view = np.clip(g_alt, elev - self.window, elev + self.window)
         gamma_d = np.where(dep, g_alt, gamma_view)
         gamma_d = np.clip(np.clip(gamma_d, g_lo, g_hi), -self.gamma_lim, self.gamma_lim)

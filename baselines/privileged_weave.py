@@ -1,0 +1,139 @@
+"""PRIVILEGED weaving racetrack: the ceiling row of the persistent v1 tables (issue 19, "a real reference ceiling").
+
+**This policy reads the ground truth**, as :class:`~baselines.privileged.RacetrackPlanner` (the truth
+protocol of :mod:`baselines.privileged`: ``privileged = True``, :meth:`observe_truth` before every
+``predict``). It is an upper reference, never a baseline.
+
+It is the racetrack (approach by deviated pursuit, break off, depart against the target's motion,
+return) with three changes, each a hook of :class:`~baselines.privileged.RacetrackPlanner`:
+
+WEAVE     the approach holds the target ``offset`` to the right OR to the left of the nose (``side``
+          +1 / -1 per row). Seen from the target, the UAV's bearing off the target's backward track
+          is ``psi``; once ``|psi|`` exceeds ``weave_deg`` (and the UAV is ``weave_min_m`` off the track)
+          the side flips to the one whose pursuit turns ``psi`` back toward 0. A one-sided pursuit of a
+          moving target drifts around it (its lateral speed V sin(offset) swings the line of sight)
+          and closes ever faster; the weave stays in the cone behind the target, where the line of
+          sight closes at about ``V cos(offset) - v_t``. A target at rest (``v_moving``) has no track:
+          the side stays +1 (the racetrack's spiral).
+EDGE      the offset grows with the target's speed, from ``offset_deg`` at ``v_slow`` to ``offset_fast_deg``
+          (near the image's half-width, 30 deg) at ``v_fast``: a fast target closes at ``V cos(offset) -
+          v_t``, a few m/s, so one approach lasts most of the horizon.
+RANGE     a departure turns back early enough that the return turn ends inside the detection range
+          (:data:`uavtrack_env.presets.DETECTION_RANGE` via the env's config): the horizontal leg is
+          at most ``sqrt((R_det - range_margin)^2 - h^2) - R_turn - v_t t_turn`` (the turn radius and
+          the target's run during a half turn), so the frames in view are frames a detector reports.
+
+For the constant-velocity id the target's speed estimate is exact after one frame (its
+differenced truth), so the offset schedule is a choice made per episode from the truth.
+
+How the defaults were found: see :class:`WeaveParams` (``python -m agents.weave_search``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from uavtrack_env.dynamics import wrap_angle
+
+from .privileged import RacetrackParams, RacetrackPlanner
+
+
+@dataclass(frozen=True)
+class WeaveParams(RacetrackParams):
+    """Tuning of :class:`WeavePlanner`: :class:`~baselines.privileged.RacetrackParams` plus the weave, the
+    speed-scheduled offset and the range margin (SI, angles in degrees where named ``*_deg``).
+
+    The defaults: see the module docstring of :mod:`agents.weave_search` (the search that chose them).
+    """
+
+    weave_deg: float = 4.0
+    """The side flips once the UAV is this far off the target's backward track, seen from the target [deg]."""
+    weave_min_m: float = 10.0
+    """... and at least this far off it laterally [m] (no chattering near the target)."""
+    offset_fast_deg: float = 27.0
+    """The offset at and above ``v_fast`` [deg] (the image's half-width is 30 deg)."""
+    v_slow: float = 3.0
+    """Up to this target speed the offset is ``offset_deg`` [m/s]; linear in between."""
+    v_fast: float = 9.0
+    """From this target speed on the offset is ``offset_fast_deg`` [m/s]."""
+    range_margin: float = 20.0
+    """The return turn ends this far inside the detection range [m]."""
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.v_fast < self.v_slow:
+            raise ValueError(f"WeaveParams.v_fast = {self.v_fast} must be >= v_slow = {self.v_slow}")
+
+
+class WeavePlanner(RacetrackPlanner):
+    """PRIVILEGED truth-based weaving racetrack (module docstring): an upper reference, not a baseline.
+
+    Parameters
+    ----------
+    env : gymnasium Env, VectorEnv, SB3 VecEnv or EnvConfig
+    params : WeaveParams, optional
+    **overrides
+        Fields of :class:`WeaveParams`.
+
+    Attributes
+    ----------
+    side : float array (n,)
+        +1: the approach holds the target right of the nose, -1: left (after the last call).
+    """
+
+    privileged = True
+
+    def __init__(self, env, params: WeaveParams | None = None, **overrides):
+        super().__init__(env, params if params is not None else WeaveParams(), **overrides)
+        p = self.params
+        if not isinstance(p, WeaveParams):
+            raise TypeError(f"params must be WeaveParams, got {type(p).__name__}")
+        ac = self.config.aircraft
+        self.r_turn = ac.V_g**2 / (ac.g * math.tan(ac.phi_max))  # turn radius at full bank [m]
+        self.r_det = self.config.sensor.detection_range
+        self.side = None
+
+    # ------------------------------------------------------------------ per-row state
+    def _reset_rows(self, n, starts, truth):
+        fresh = self.mode is None or self.mode.shape[0] != n
+        super()._reset_rows(n, starts, truth)
+        if fresh or self.side is None or self.side.shape[0] != n:
+            self.side = np.ones(n)
+        else:
+            self.side[starts] = 1.0
+
+    # ------------------------------------------------------------------ the hooks
+    def offset_for(self, speed):
+        """The approach offset [rad] for target speeds ``speed`` (n,) [m/s] (the EDGE schedule)."""
+        p = self.params
+        span = max(p.v_fast - p.v_slow, 1e-9)
+        w = np.clip((np.asarray(speed) - p.v_slow) / span, 0.0, 1.0)
+        return np.radians(p.offset_deg + w * (p.offset_fast_deg - p.offset_deg))
+
+    def _leg(self, h, speed):
+        p = self.params
+        reach = np.sqrt(np.maximum((self.r_det - p.range_margin) ** 2 - h**2, 0.0))
+        cap = reach - self.r_turn - speed * self.t_turn
+        return np.minimum(self.leg, np.maximum(cap, 0.0))
+
+    def _approach_course(self, bearing, rel, v_t, speed, v_hat, moving, dep):
+        p, V = self.params, self.k.V_g
+        off = self.offset_for(speed)
+        pos = -rel  # the UAV relative to the target
+        back = -v_hat  # the target's backward track (0 at rest)
+        psi = np.arctan2(back[:, 0] * pos[:, 1] - back[:, 1] * pos[:, 0], np.sum(back * pos, axis=1))
+        lateral = np.hypot(pos[:, 0], pos[:, 1]) * np.abs(np.sin(psi))
+        # the rate of psi under each side: the UAV relative to the target moves at V u(chi) - v_t
+        rates = []
+        for s in (1.0, -1.0):
+            chi = bearing - s * off
+            vr = V * np.stack([np.cos(chi), np.sin(chi)], axis=-1) - v_t
+            rates.append(pos[:, 0] * vr[:, 1] - pos[:, 1] * vr[:, 0])  # |pos|^2 d(psi)/dt
+        want = np.where(psi * rates[0] <= psi * rates[1], 1.0, -1.0)  # the side that turns psi back harder
+        flip = moving & ~dep & (np.abs(psi) > math.radians(p.weave_deg)) & (lateral > p.weave_min_m)
+        self.side = np.where(flip, want, self.side)
+        self.side = np.where(moving, self.side, 1.0)
+        return wrap_angle(bearing - self.side * off)
