@@ -254,6 +254,10 @@ class RacetrackPlanner(GuidancePolicy):
         target velocity estimate, its norm, its direction (0 at rest), whether it moves; ``dep``: rows departing."""
         return bearing - self.offset
 
+    def _course_rate(self, chi_d, chi, rel, v_t, dep):
+        """The commanded course rate (n,) [rad/s]: ``k_chi`` times the course error ``chi_d - chi``."""
+        return self.params.k_chi * wrap_angle(chi_d - chi)
+
     def _command(self, obs, starts, eta, xi, truth=None):
         p, k = self.params, self.k
         n = obs.shape[0]
@@ -301,7 +305,7 @@ class RacetrackPlanner(GuidancePolicy):
         gamma_view = np.clip(g_alt, elev - self.window, elev + self.window)
         gamma_d = np.where(dep, g_alt, gamma_view)
         gamma_d = np.clip(np.clip(gamma_d, g_lo, g_hi), -self.gamma_lim, self.gamma_lim)
-        chi_rate = p.k_chi * wrap_angle(chi_d - chi)
+        chi_rate = self._course_rate(chi_d, chi, rel, v_t, dep)
         phi_c = np.arctan(k.V_g * chi_rate / k.g)
         gamma_dot = p.k_gamma * (gamma_d - gamma)
         return np.stack([phi_c, gamma_dot], axis=-1)

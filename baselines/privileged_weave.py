@@ -49,6 +49,8 @@ class WeaveParams(RacetrackParams):
     The defaults: see the module docstring of :mod:`agents.weave_search` (the search that chose them).
     """
 
+    k_ff: float = 1.0
+    """Fraction of the line of sight's turn rate fed forward into the approach's course rate (no lag)."""
     weave_deg: float = 4.0
     """The side flips once the UAV is this far off the target's backward track, seen from the target [deg]."""
     weave_min_m: float = 10.0
@@ -137,3 +139,12 @@ class WeavePlanner(RacetrackPlanner):
         self.side = np.where(flip, want, self.side)
         self.side = np.where(moving, self.side, 1.0)
         return wrap_angle(bearing - self.side * off)
+
+    def _course_rate(self, chi_d, chi, rel, v_t, dep):
+        """The racetrack's course rate plus, on approach, ``k_ff`` times the bearing's rate (the target's
+        line of sight turns at ``cross(rel, v_t - v_uav) / |rel|^2``): no steady lag behind a turning bearing."""
+        base = super()._course_rate(chi_d, chi, rel, v_t, dep)
+        v_uav = self.k.V_g * np.stack([np.cos(chi), np.sin(chi)], axis=-1)
+        vr = v_t - v_uav
+        rate = (rel[:, 0] * vr[:, 1] - rel[:, 1] * vr[:, 0]) / np.maximum(np.sum(rel * rel, axis=1), 1.0)
+        return base + np.where(dep, 0.0, self.params.k_ff * rate)
