@@ -62,6 +62,8 @@ SPACE = {
     "h_ref": Dim(100.0, 25.0, 60.0, 200.0),
     "view_margin_deg": Dim(6.0, 2.0, 1.0, 15.0),
     "range_margin": Dim(20.0, 10.0, 0.0, 100.0),
+    "close_extra": Dim(1.0, 0.7, 0.0, 4.0),
+    "k_ff": Dim(0.5, 0.3, 0.0, 1.0),
 }
 """Searched :class:`~baselines.privileged_weave.WeaveParams` fields: initial mean and std, range."""
 

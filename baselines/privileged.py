@@ -254,6 +254,11 @@ class RacetrackPlanner(GuidancePolicy):
         target velocity estimate, its norm, its direction (0 at rest), whether it moves; ``dep``: rows departing."""
         return bearing - self.offset
 
+    def _closing(self, speed):
+        """The closing speed (n,) [m/s] the horizon rule assumes for an approach: ``V_g - speed``, at least
+        ``v_close_min``."""
+        return np.maximum(self.k.V_g - speed, self.params.v_close_min)
+
     def _course_rate(self, chi_d, chi, rel, v_t, dep):
         """The commanded course rate (n,) [rad/s]: ``k_chi`` times the course error ``chi_d - chi``."""
         return self.params.k_chi * wrap_angle(chi_d - chi)
@@ -293,7 +298,7 @@ class RacetrackPlanner(GuidancePolicy):
         leg = self._leg(h, speed)
         too_long = truth["time"] - self.t_dep > p.max_depart_factor * leg / k.V_g
         # near the horizon: turn back once the approach from here would outlast the episode
-        closing = np.maximum(k.V_g - speed, p.v_close_min)
+        closing = self._closing(speed)
         late = d / closing + self.t_turn >= self.horizon - truth["time"]
         ret = dep & ((d >= leg) | too_long | late)
         self.mode = np.where(ret, APPROACH, self.mode)

@@ -61,6 +61,8 @@ class WeaveParams(RacetrackParams):
     """Up to this target speed the offset is ``offset_deg`` [m/s]; linear in between."""
     v_fast: float = 9.0
     """From this target speed on the offset is ``offset_fast_deg`` [m/s]."""
+    close_extra: float = 1.0
+    """The horizon rule assumes the approach closes this much faster than ``V cos(offset) - v_t`` [m/s] (the flips)."""
     range_margin: float = 20.0
     """The return turn ends this far inside the detection range [m]."""
 
@@ -148,3 +150,9 @@ class WeavePlanner(RacetrackPlanner):
         vr = v_t - v_uav
         rate = (rel[:, 0] * vr[:, 1] - rel[:, 1] * vr[:, 0]) / np.maximum(np.sum(rel * rel, axis=1), 1.0)
         return base + np.where(dep, 0.0, self.params.k_ff * rate)
+
+    def _closing(self, speed):
+        """The weave's closing speed from behind, ``V cos(offset) - v_t + close_extra`` (at least ``v_close_min``), for the
+        horizon rule (the racetrack's ``V - v_t`` overstates it and turns back too early)."""
+        p = self.params
+        return np.maximum(self.k.V_g * np.cos(self.offset_for(speed)) - speed + p.close_extra, p.v_close_min)
