@@ -72,7 +72,7 @@ def check_seeds(seeds) -> list[int]:
     """``seeds`` as ints; refuses test seeds (>= :data:`TEST_FIRST`) and negative ones."""
     seeds = [int(s) for s in seeds]
     if any(s < 0 or s >= TEST_FIRST for s in seeds):
-        raise ValueError(f"seeds must lie in the train or validation ranges (below {TEST_FIRST}): test seeds are refused")
+        raise ValueError(f"seeds must lie in the train or validation ranges (below {TEST_FIRST}): test seeds refused")
     return seeds
 
 
@@ -293,8 +293,8 @@ def main(argv=None) -> int:
             ev["train_score"] = c_["score"]
             ev["score"] = float(np.mean([ev[e]["weave"] - ev[e]["crashes"] / a.episodes for e in IDS]))
             results.append(ev)
-            print(f"train {c_['score']:.4f} validation {ev['score']:.4f} "
-                  + " ".join(f"{e}: {ev[e]['paired']['diff']:+.4f} crashes {ev[e]['crashes']}" for e in IDS))  # fmt: skip
+            diffs = " ".join(f"{e}: {ev[e]['paired']['diff']:+.4f} crashes {ev[e]['crashes']}" for e in IDS)
+            print(f"train {c_['score']:.4f} validation {ev['score']:.4f} {diffs}")
         if a.out:
             with open(a.out, "w") as f:
                 json.dump(results, f, indent=1)

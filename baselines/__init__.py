@@ -16,6 +16,7 @@ from .excitation import ExcitationPolicy
 from .geo_range import GeoRange
 from .policy import GuidancePolicy
 from .privileged import RacetrackPlanner
+from .privileged_weave import WeavePlanner
 from .sliding_mode import SlidingModePolicy, sliding_mode_command
 from .supervised import SupervisedGLRange, SupervisedGLSliding
 from .target_ekf import TargetEKF
@@ -30,6 +31,7 @@ POLICIES = {
     "supervised_gl_sliding_clock": SupervisedGLSlidingClock,  # + an onboard clock, the hand-set turn-back rule
     "supervised_gl_sliding_deviated": SupervisedGLSlidingDeviated,  # + a hand-set deviated pursuit in TRACK
     "privileged_racetrack": RacetrackPlanner,  # PRIVILEGED (reads the truth): a ceiling, never a baseline
+    "privileged_weave": WeavePlanner,  # PRIVILEGED: the racetrack weaving behind the target, the v1 ceiling row
 }
 """Policy name -> class (constructed as ``POLICIES[name](env)``); a class with ``privileged = True``
 is a reference, not a baseline (the harness tells them apart)."""
@@ -49,6 +51,7 @@ __all__ = [
     "SupervisedGLSlidingDeviated",
     "TargetEKF",
     "TurnBackPolicy",
+    "WeavePlanner",
     "backstepping_command",
     "sliding_mode_command",
 ]

@@ -131,7 +131,8 @@ class RacetrackPlanner(GuidancePolicy):
     def __init__(self, env, params: RacetrackParams | None = None, **overrides):
         super().__init__(env)
         p = params if params is not None else RacetrackParams()
-        self.params = p = type(p)(**{**{f.name: getattr(p, f.name) for f in fields(p)}, **overrides})  # a subclass's own
+        # type(p): a subclass's params class keeps its own fields
+        self.params = p = type(p)(**{**{f.name: getattr(p, f.name) for f in fields(p)}, **overrides})
         ac, tk, cam = self.config.aircraft, self.config.task, self.config.camera
         self.gamma_lim = ac.gamma_max - math.radians(p.gamma_margin_deg)
         self.h_lo = tk.altitude_floor + p.floor_margin

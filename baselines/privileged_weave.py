@@ -152,7 +152,7 @@ class WeavePlanner(RacetrackPlanner):
         return base + np.where(dep, 0.0, self.params.k_ff * rate)
 
     def _closing(self, speed):
-        """The weave's closing speed from behind, ``V cos(offset) - v_t + close_extra`` (at least ``v_close_min``), for the
-        horizon rule (the racetrack's ``V - v_t`` overstates it and turns back too early)."""
+        """The weave's closing speed from behind, ``V cos(offset) - v_t + close_extra`` (at least ``v_close_min``),
+        for the horizon rule (the racetrack's ``V - v_t`` overstates it: it turns back too early)."""
         p = self.params
         return np.maximum(self.k.V_g * np.cos(self.offset_for(speed)) - speed + p.close_extra, p.v_close_min)
