@@ -186,8 +186,10 @@ def score(params: dict, seeds: list[int]) -> tuple[float, dict]:
     return total, per
 
 
-def cem(episodes=40, population=12, elites=4, generations=5, noise=0.1, seed=0, params=None, log=print) -> dict:
-    """Noisy CEM over ``params`` (names of :data:`SPACE`) on the first ``episodes`` train seeds of both ids."""
+def cem(episodes=40, population=12, elites=4, generations=5, noise=0.1, seed=0, params=None, log=print,
+        checkpoint=None) -> dict:  # fmt: skip
+    """Noisy CEM over ``params`` (names of :data:`SPACE`) on the first ``episodes`` train seeds of both ids;
+    ``checkpoint(flown)`` after every generation (the candidates flown so far)."""
     names = list(params or SPACE)
     rng = np.random.default_rng(seed)
     seeds = seed_range("train", episodes)
@@ -212,6 +214,8 @@ def cem(episodes=40, population=12, elites=4, generations=5, noise=0.1, seed=0, 
         order = np.argsort(-scores)
         elite = cands[order[:elites]]
         mu, sd = elite.mean(axis=0), np.hypot(elite.std(axis=0), noise * sd0) + 1e-3 * (hi - lo)
+        if checkpoint is not None:
+            checkpoint(flown)
         log(f"generation {g}: best {scores[order[0]]:.4f}, mean {scores.mean():.4f}, "
             f"{time.perf_counter() - t0:.0f} s")  # fmt: skip
     mean_theta = {k: float(v) for k, v in zip(names, mu, strict=True)}
@@ -276,7 +280,13 @@ def main(argv=None) -> int:
         if path and os.path.exists(path):
             raise SystemExit(f"{path} exists: refused")
     if a.cmd == "search":
-        res = cem(a.episodes, a.population, a.elites, a.generations, seed=a.seed, params=a.params)
+
+        def checkpoint(flown):  # the candidates so far (a search cut short can still be validated)
+            with open(a.out + ".partial", "w") as f:
+                json.dump({"flown": flown}, f)
+
+        res = cem(a.episodes, a.population, a.elites, a.generations, seed=a.seed, params=a.params,
+                  checkpoint=checkpoint)  # fmt: skip
         res["command"] = "python -m agents.weave_search " + " ".join(sys.argv[1:] if argv is None else argv)
         with open(a.out, "w") as f:
             json.dump(res, f, indent=1)
