@@ -17,9 +17,13 @@ from agents.episodes import (
     privileged_references,
     run_episodes,
 )
+from agents.weave_search import detectable_episodes, racetrack, seed_range, weave
 from baselines import POLICIES
-from baselines.privileged import DEPART, RacetrackPlanner
+from baselines.ceiling_bound import bin_bounds, edge_bound, kinematic_bound, start_ranges, view_angle
+from baselines.privileged import DEPART, RacetrackParams, RacetrackPlanner
+from baselines.privileged_weave import WeaveParams, WeavePlanner
 from uavtrack_env.dynamics import wrap_angle
+from uavtrack_env.presets import DETECTION_RANGE
 
 ENV = "UAVTrack-Persistent-v0"
 
@@ -137,3 +141,101 @@ def test_racetrack_through_a_target_at_rest_reacquires_and_keeps_it_in_view_long
     assert all(e["end_reason"] == "time_limit" and e["left_band"] == 0 for e in m)
     assert all(e["reacquisitions"] >= 1 for e in m)  # broke off, came back
     assert np.mean([e["frac_horizon_in_view"] for e in m]) > 0.5  # a pursuit law on the nose: ~0.07 (it crashes)
+
+
+# --------------------------------------------------------------------------- the weaving planner (issue 19's ceiling)
+MANEUVER = "UAVTrack-Persistent-Maneuver-v0"
+
+
+def test_weave_registered_as_a_privileged_reference_not_a_baseline():
+    assert POLICIES["privileged_weave"] is WeavePlanner and WeavePlanner.privileged is True
+    assert issubclass(WeavePlanner, RacetrackPlanner)  # the racetrack's machinery, not a copy
+    assert policy_role("privileged_weave") == "privileged" and "privileged_weave" in privileged_references()
+    assert "privileged_weave" not in available_baselines() and "privileged_weave" in default_policies(ENV)
+    assert "PRIVILEGED" in WeavePlanner.__doc__
+    pol = WeavePlanner(gym.make(ENV).unwrapped.config, leg=500.0, weave_deg=3.0)
+    assert isinstance(pol.params, WeaveParams) and pol.params.leg == 500.0 and pol.params.weave_deg == 3.0
+    assert RacetrackPlanner(gym.make(ENV).unwrapped.config).params == RacetrackParams()  # the racetrack keeps its own
+    with pytest.raises(ValueError, match="v_fast"):
+        WeaveParams(v_slow=5.0, v_fast=4.0)
+    with pytest.raises(RuntimeError, match="observe_truth"):  # the truth protocol is the racetrack's
+        env = _vec(2)
+        obs, _ = env.reset(seed=[0, 1])
+        WeavePlanner(env).predict(obs)
+
+
+def test_weave_never_leaves_the_band_and_keeps_its_legs_inside_detection_range():
+    for env_id in (ENV, MANEUVER):
+        m, _ = run_episodes("privileged_weave", env_id, [11, 12, 13, 14], batch=4)
+        assert all(e["end_reason"] == "time_limit" and e["left_band"] == 0 for e in m), env_id
+    pol = WeavePlanner(gym.make(ENV).unwrapped.config)
+    assert pol.r_det == DETECTION_RANGE  # the env's own detection range
+    h, v = np.array([60.0, 100.0, 250.0]), np.array([0.0, 6.0, 12.0])
+    leg = pol._leg(h, v)
+    # the return turn (radius R, the target's run during a half turn) ends inside the detection range
+    far = np.hypot(leg + pol.r_turn + v * pol.t_turn, h)
+    assert np.all(far <= DETECTION_RANGE - pol.params.range_margin + 1e-9) and np.all(leg > 0)
+
+
+def _weave_log(seconds, **params):
+    """A target moving West at 10 m/s, the UAV 500 m East of it (right behind it): side, psi, visible per frame."""
+    sc = {"kind": "paper", "paper_uav_ne": (0.0, 500.0), "paper_target_ne": (0.0, 0.0),
+          "paper_target_heading_deg": -90.0, "paper_target_speed": 10.0, "paper_chi0_deg": -90.0}  # fmt: skip
+    env = _vec(1, time_limit_s=seconds, scenario=sc)
+    pol = WeavePlanner(env, **params)
+    obs, info = env.reset(seed=[0])
+    side, psi, vis = [], [], []
+    for t in range(int(round(seconds * 20))):
+        pol.observe_truth(info)
+        a, _ = pol.predict(obs, episode_start=np.array([t == 0]))
+        pos = info["uav_ned"][0, :2] - info["target_ned"][0, :2]
+        psi.append(math.degrees(math.atan2(-pos[0], pos[1])))  # off the backward track (East), positive North
+        side.append(pol.side[0])
+        vis.append(bool(info["visible"][0]))
+        obs, _, term, trunc, info = env.step(a)
+        assert not term.any()
+        if trunc.any():
+            break
+    return np.array(side), np.abs(np.array(psi)), np.array(vis)
+
+
+def test_weaving_flips_the_side_and_stays_behind_the_target():
+    side, psi, vis = _weave_log(60.0)
+    flips = np.count_nonzero(np.diff(side) != 0)
+    assert flips >= 3 and set(np.unique(side)) == {-1.0, 1.0}
+    assert psi.max() < 2 * WeaveParams().weave_deg + 2.0  # in the cone behind the target
+    assert vis.mean() > 0.9
+    one_side, psi1, _ = _weave_log(60.0, weave_deg=180.0)  # the weave off: the racetrack's one-sided pursuit
+    assert np.all(one_side == 1.0) and psi1.max() > 20.0  # drifts around the target
+
+
+def test_weave_beats_the_racetrack_on_fixed_train_episodes():
+    seeds = seed_range("train", 8)
+    for env_id in (ENV, MANEUVER):
+        w = detectable_episodes(weave(), env_id, seeds)
+        r = detectable_episodes(racetrack, env_id, seeds)
+        assert w["left_band"].sum() == 0
+        assert w["detectable"].mean() - r["detectable"].mean() > 0.01, env_id
+
+
+def test_kinematic_bound_against_hand_computed_values():
+    # v_t = 0, r0 = 500 m, floor 40 m, V = 15 m/s, T = 300 s, the edge (30 deg):
+    # (500 - 40 + 15 * 300) / (15 * (1 + cos 30 deg) * 300) = 4960 / 8397.11 = 0.59068
+    assert kinematic_bound(0.0, 500.0, V=15.0, fov_deg=60.0, horizon=300.0, r_min=40.0, corner=False) == (
+        pytest.approx(4960.0 / (15.0 * (1.0 + math.sqrt(3.0) / 2.0) * 300.0))
+    )
+    assert 4960.0 / (15.0 * (1.0 + math.sqrt(3.0) / 2.0) * 300.0) == pytest.approx(0.59068, abs=1e-5)
+    # the corner: atan(sqrt(2) tan 30 deg) = atan(sqrt(2/3)) = 39.23 deg
+    assert math.degrees(view_angle(60.0)) == pytest.approx(39.2315, abs=1e-4)
+    # a target faster than V cos(corner) = 11.62 m/s is never lost: the bound is 1
+    assert kinematic_bound(11.7, 300.0, V=15.0, fov_deg=60.0, horizon=300.0, r_min=40.0) == 1.0
+    assert kinematic_bound(11.7, 300.0, V=15.0, fov_deg=60.0, horizon=300.0, r_min=40.0, corner=False) < 1.0
+    # the per-bin table rises with speed, the corner above the edge, both at most 1
+    edge, corner = bin_bounds(), bin_bounds(corner=True)
+    assert all(np.diff(edge) > 0) and all(e < c <= 1.0 for e, c in zip(edge, corner, strict=True))
+    # the start's 3-D ranges: horizontal 300-700 m, altitude 60-150 m, each uniform (the preset's scenario)
+    r0 = start_ranges()
+    assert r0.min() == pytest.approx(math.hypot(300.0, 60.0)) and r0.max() == pytest.approx(math.hypot(700.0, 150.0))
+    assert edge_bound(0.0) == pytest.approx(
+        np.mean((r0 - 40.0 + 15.0 * 300.0) / (15.0 * (1.0 + math.sqrt(3.0) / 2.0) * 300.0))
+    )
