@@ -229,6 +229,9 @@ def cem(episodes=40, population=12, elites=4, generations=5, noise=0.1, seed=0, 
             "wall_time_s": time.perf_counter() - t0}  # fmt: skip
 
 
+_RACETRACK: dict = {}
+
+
 def evaluate(params: dict, split: str = "validation", episodes: int = 100) -> dict:
     """``WeavePlanner(**params)`` against ``privileged_racetrack`` on the first ``episodes`` seeds of ``split``
     of both ids: paired difference, crashes, per-speed-bin means (beside :func:`baselines.ceiling_bound.bin_bounds`)."""
@@ -238,7 +241,10 @@ def evaluate(params: dict, split: str = "validation", episodes: int = 100) -> di
     out = {"split": split, "seeds": [seeds[0], seeds[-1]], "params": params}
     for env_id in IDS:
         w = detectable_episodes(weave(**params), env_id, seeds)
-        r = detectable_episodes(racetrack, env_id, seeds)
+        key = (env_id, seeds[0], len(seeds))
+        if key not in _RACETRACK:  # the reference is flown once per episode set
+            _RACETRACK[key] = detectable_episodes(racetrack, env_id, seeds)
+        r = _RACETRACK[key]
         bound = episode_bound(w["speed"], w["range0"])
         edge = episode_bound(w["speed"], w["range0"], corner=False)
         out[env_id] = {
