@@ -176,33 +176,35 @@ def speed_bins(speed, values) -> list[dict]:
 
 
 # --------------------------------------------------------------------------- the search
-def score(params: dict, seeds: list[int]) -> tuple[float, dict]:
-    """The search's objective: mean over :data:`IDS` of the mean fraction detectable, a crash scoring 0."""
+def score(params: dict, seeds: list[int], ids=IDS) -> tuple[float, dict]:
+    """The search's objective: mean over ``ids`` of the mean fraction detectable, a crash scoring 0."""
     per = {}
-    for env_id in IDS:
+    for env_id in ids:
         r = detectable_episodes(weave(**params), env_id, seeds)
         per[env_id] = {"frac": float(r["detectable"].mean()), "crashes": int(r["left_band"].sum())}
-    total = float(np.mean([per[e]["frac"] - per[e]["crashes"] / len(seeds) for e in IDS]))
+    total = float(np.mean([per[e]["frac"] - per[e]["crashes"] / len(seeds) for e in ids]))
     return total, per
 
 
 def cem(episodes=40, population=12, elites=4, generations=5, noise=0.1, seed=0, params=None, log=print,
-        checkpoint=None) -> dict:  # fmt: skip
-    """Noisy CEM over ``params`` (names of :data:`SPACE`) on the first ``episodes`` train seeds of both ids;
-    ``checkpoint(flown)`` after every generation (the candidates flown so far)."""
+        checkpoint=None, ids=IDS, start=None, std_scale=1.0) -> dict:  # fmt: skip
+    """Noisy CEM over ``params`` (names of :data:`SPACE`) on the first ``episodes`` train seeds of ``ids``;
+    ``checkpoint(flown)`` after every generation (the candidates flown so far); ``start``: the initial mean
+    (default SPACE's means; fields outside ``params`` are held at these values), ``std_scale`` times SPACE's std."""
     names = list(params or SPACE)
+    fixed = {k: v for k, v in (start or {}).items() if k not in names}
     rng = np.random.default_rng(seed)
     seeds = seed_range("train", episodes)
-    mu = np.array([SPACE[k].mean for k in names])
-    sd = sd0 = np.array([SPACE[k].std for k in names])
+    mu = np.array([(start or {}).get(k, SPACE[k].mean) for k in names])
+    sd = sd0 = std_scale * np.array([SPACE[k].std for k in names])
     lo, hi = (np.array([getattr(SPACE[k], e) for k in names]) for e in ("lo", "hi"))
     flown, t0 = [], time.perf_counter()
 
     def fly(x):
-        theta = {k: float(v) for k, v in zip(names, x, strict=True)}
+        theta = {**fixed, **{k: float(v) for k, v in zip(names, x, strict=True)}}
         if theta.get("v_fast", 1) < theta.get("v_slow", 0):
             theta["v_fast"] = theta["v_slow"]
-        s, per = score(theta, seeds)
+        s, per = score(theta, seeds, ids)
         flown.append({"theta": theta, "score": s, "per_id": per})
         return s
 
@@ -221,8 +223,8 @@ def cem(episodes=40, population=12, elites=4, generations=5, noise=0.1, seed=0, 
     mean_theta = {k: float(v) for k, v in zip(names, mu, strict=True)}
     fly(mu)
     flown[-1]["final_mean"] = True
-    base = {e: float(detectable_episodes(racetrack, e, seeds)["detectable"].mean()) for e in IDS}
-    return {"train_seeds": [seeds[0], seeds[-1]], "episodes": episodes, "params": names,
+    base = {e: float(detectable_episodes(racetrack, e, seeds)["detectable"].mean()) for e in ids}
+    return {"train_seeds": [seeds[0], seeds[-1]], "episodes": episodes, "params": names, "ids": list(ids),
             "options": {"population": population, "elites": elites, "generations": generations, "noise": noise,
                         "seed": seed},
             "racetrack_train": base, "final_mean": mean_theta, "flown": flown,
@@ -272,6 +274,9 @@ def main(argv=None) -> int:
     s.add_argument("--generations", type=int, default=5)
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--params", nargs="*", default=list(SPACE))
+    s.add_argument("--ids", nargs="+", default=list(IDS))
+    s.add_argument("--start", default="", help="JSON of the initial mean (e.g. a validated candidate's params)")
+    s.add_argument("--std-scale", type=float, default=1.0)
     v = sub.add_parser("validate", help="the best candidates of a search on validation seeds")
     v.add_argument("--result", required=True, nargs="+")
     v.add_argument("--top", type=int, default=4)
@@ -291,8 +296,9 @@ def main(argv=None) -> int:
             with open(a.out + ".partial", "w") as f:
                 json.dump({"flown": flown}, f)
 
+        start = json.loads(a.start) if a.start else None
         res = cem(a.episodes, a.population, a.elites, a.generations, seed=a.seed, params=a.params,
-                  checkpoint=checkpoint)  # fmt: skip
+                  checkpoint=checkpoint, ids=a.ids, start=start, std_scale=a.std_scale)  # fmt: skip
         res["command"] = "python -m agents.weave_search " + " ".join(sys.argv[1:] if argv is None else argv)
         with open(a.out, "w") as f:
             json.dump(res, f, indent=1)
