@@ -44,26 +44,46 @@ from .privileged import RacetrackParams, RacetrackPlanner
 @dataclass(frozen=True)
 class WeaveParams(RacetrackParams):
     """Tuning of :class:`WeavePlanner`: :class:`~baselines.privileged.RacetrackParams` plus the weave, the
-    speed-scheduled offset and the range margin (SI, angles in degrees where named ``*_deg``).
+    speed-scheduled offset, the range margin, the horizon rule's closing speed and the course feed-forward
+    (SI, angles in degrees where named ``*_deg``).
 
-    The defaults: see the module docstring of :mod:`agents.weave_search` (the search that chose them).
+    The defaults (one set for both persistent ids) were found by :mod:`agents.weave_search`, on the v1
+    metric (the fraction of the horizon detectable), 2 CPU-bound runs of the noisy CEM and one choice:
+
+    1. ``python -m agents.weave_search search --out search1.json --episodes 40 --population 12 --elites 4
+       --generations 6 --seed 0``: all 12 fields of ``agents.weave_search.SPACE`` from its means, train
+       seeds 0-39 of ``UAVTrack-Persistent-v0`` and ``-Maneuver-v0`` (74 candidates); its best 4 flown on
+       validation seeds 500000-500099 (``validate --result search1.json --top 4``), the best of them
+       (validation mean 0.6762) the start of
+    2. ``search --out search_cv.json --ids UAVTrack-Persistent-v0 --episodes 48 --population 12 --elites 4
+       --generations 5 --seed 1 --std-scale 0.6 --start <that candidate>``: train seeds 0-47 of the
+       constant-velocity id only (62 candidates);
+    3. ``validate --result search_cv.json --top 3 --episodes 100``: validation seeds 500000-500099 of both
+       ids; the chosen candidate had the best mean over the two ids (0.6774), rounded to 2 decimals here.
+
+    The fields the search left alone keep the racetrack's values. ``docs/ceiling.md`` has the validation
+    figures; the test seeds were never flown.
     """
 
-    k_ff: float = 1.0
+    h_ref: float = 150.33
+    leg: float = 683.96
+    offset_deg: float = 25.07
+    view_margin_deg: float = 6.74
+    k_ff: float = 0.73
     """Fraction of the line of sight's turn rate fed forward into the approach's course rate (no lag)."""
-    weave_deg: float = 4.0
+    weave_deg: float = 4.97
     """The side flips once the UAV is this far off the target's backward track, seen from the target [deg]."""
-    weave_min_m: float = 10.0
+    weave_min_m: float = 12.65
     """... and at least this far off it laterally [m] (no chattering near the target)."""
-    offset_fast_deg: float = 27.0
+    offset_fast_deg: float = 25.11
     """The offset at and above ``v_fast`` [deg] (the image's half-width is 30 deg)."""
-    v_slow: float = 3.0
+    v_slow: float = 6.06
     """Up to this target speed the offset is ``offset_deg`` [m/s]; linear in between."""
-    v_fast: float = 9.0
+    v_fast: float = 7.21
     """From this target speed on the offset is ``offset_fast_deg`` [m/s]."""
-    close_extra: float = 1.0
+    close_extra: float = 0.47
     """The horizon rule assumes the approach closes this much faster than ``V cos(offset) - v_t`` [m/s] (the flips)."""
-    range_margin: float = 20.0
+    range_margin: float = 6.2
     """The return turn ends this far inside the detection range [m]."""
 
     def __post_init__(self):
