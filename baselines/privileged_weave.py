@@ -5,7 +5,8 @@ protocol of :mod:`baselines.privileged`: ``privileged = True``, :meth:`observe_t
 ``predict``). It is an upper reference, never a baseline.
 
 It is the racetrack (approach by deviated pursuit, break off, depart against the target's motion,
-return) with three changes, each a hook of :class:`~baselines.privileged.RacetrackPlanner`:
+return) with five changes, each a hook of :class:`~baselines.privileged.RacetrackPlanner` (which stays
+bitwise what it was):
 
 WEAVE     the approach holds the target ``offset`` to the right OR to the left of the nose (``side``
           +1 / -1 per row). Seen from the target, the UAV's bearing off the target's backward track
@@ -22,11 +23,18 @@ RANGE     a departure turns back early enough that the return turn ends inside t
           (:data:`uavtrack_env.presets.DETECTION_RANGE` via the env's config): the horizontal leg is
           at most ``sqrt((R_det - range_margin)^2 - h^2) - R_turn - v_t t_turn`` (the turn radius and
           the target's run during a half turn), so the frames in view are frames a detector reports.
+FEED-FWD  on approach the course-rate command adds ``k_ff`` times the line of sight's turn rate (from the
+          truth), so the held offset does not lag a turning bearing (``_course_rate``).
+HORIZON   the last approach starts when ``d / (V cos(offset) - v_t + close_extra)`` would outlast the episode
+          (``_closing``; the racetrack's ``V - v_t`` overstates the weave's closing speed).
 
 For the constant-velocity id the target's speed estimate is exact after one frame (its
 differenced truth), so the offset schedule is a choice made per episode from the truth.
 
-How the defaults were found: see :class:`WeaveParams` (``python -m agents.weave_search``).
+How the defaults were found (train-seed CEM, validation-seed choice): :class:`WeaveParams`; the search:
+:mod:`agents.weave_search`; the validation figures and the kinematic bound beside them: ``docs/ceiling.md``.
+The search settled on a nearly flat offset (25.1 deg): larger ones lost the target over the image's side
+edge more often than their slower closing gained.
 """
 
 from __future__ import annotations

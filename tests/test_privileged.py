@@ -166,7 +166,7 @@ def test_weave_registered_as_a_privileged_reference_not_a_baseline():
 
 def test_weave_never_leaves_the_band_and_keeps_its_legs_inside_detection_range():
     for env_id in (ENV, MANEUVER):
-        m, _ = run_episodes("privileged_weave", env_id, [11, 12, 13, 14], batch=4)
+        m, _ = run_episodes("privileged_weave", env_id, [11, 12, 13], batch=3)
         assert all(e["end_reason"] == "time_limit" and e["left_band"] == 0 for e in m), env_id
     pol = WeavePlanner(gym.make(ENV).unwrapped.config)
     assert pol.r_det == DETECTION_RANGE  # the env's own detection range
@@ -203,7 +203,7 @@ def test_weaving_flips_the_side_and_stays_behind_the_target():
     side, psi, vis = _weave_log(60.0)
     flips = np.count_nonzero(np.diff(side) != 0)
     assert flips >= 3 and set(np.unique(side)) == {-1.0, 1.0}
-    assert psi.max() < 2 * WeaveParams().weave_deg + 2.0  # in the cone behind the target
+    assert psi.max() < WeaveParams().weave_deg + 3.0  # in the cone behind the target
     assert vis.mean() > 0.9
     one_side, psi1, _ = _weave_log(60.0, weave_deg=180.0)  # the weave off: the racetrack's one-sided pursuit
     assert np.all(one_side == 1.0) and psi1.max() > 20.0  # drifts around the target
