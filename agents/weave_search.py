@@ -33,6 +33,8 @@ import numpy as np
 
 IDS = ("UAVTrack-Persistent-v0", "UAVTrack-Persistent-Maneuver-v0")
 """The persistent ids (their v1 versions repeat the episodes and score the detectable fraction)."""
+# The seed protocol's ranges. This branch predates ``agents/splits.py`` (main's single source of truth,
+# ``SPLITS``, the same ranges): on merging, import them from there (and ``check_selection``) instead.
 TRAIN = (0, 500_000)
 """Seed range [lo, hi) for tuning and search (issue 19)."""
 VALIDATION = (500_000, 1_000_000)
