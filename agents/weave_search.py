@@ -10,8 +10,8 @@ config.sensor.detection_range``); frames after an early end (leaving the altitud
 not detectable. :func:`detectable_episodes` computes it from the truth of the v0 ids, whose
 episodes the v1 ids repeat (same seeds, same episodes).
 
-Seeds (issue 19's protocol): :data:`TRAIN` for the search, :data:`VALIDATION` for the choice among
-the search's best candidates; the test seeds (2,000,000 and above) are refused (:func:`check_seeds`).
+Seeds (:mod:`agents.splits`): ``train`` for the search, ``validation`` for the choice among the search's
+best candidates; test seeds are refused (:func:`check_seeds`).
 
 The search is the cross-entropy method of :mod:`agents.policysearch` (noisy CEM, Szita & Lorincz
 2006) over :data:`SPACE`, each candidate flown on the same ``episodes`` train seeds of BOTH ids; its
@@ -31,16 +31,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .splits import SELECTABLE, check_selection, split_seeds
+
 IDS = ("UAVTrack-Persistent-v0", "UAVTrack-Persistent-Maneuver-v0")
 """The persistent ids (their v1 versions repeat the episodes and score the detectable fraction)."""
-# The seed protocol's ranges. This branch predates ``agents/splits.py`` (main's single source of truth,
-# ``SPLITS``, the same ranges): on merging, import them from there (and ``check_selection``) instead.
-TRAIN = (0, 500_000)
-"""Seed range [lo, hi) for tuning and search (issue 19)."""
-VALIDATION = (500_000, 1_000_000)
-"""Seed range [lo, hi) for the choice among candidates (issue 19)."""
-TEST_FIRST = 2_000_000
-"""The test seeds start here: never flown by this module."""
 SPEED_BINS = ((0.0, 3.0), (3.0, 6.0), (6.0, 9.0), (9.0, 12.0))
 """Episode-mean target speed bins [m/s] of issue 19's table (the last one closed above)."""
 
@@ -71,19 +65,17 @@ SPACE = {
 
 
 def check_seeds(seeds) -> list[int]:
-    """``seeds`` as ints; refuses test seeds (>= :data:`TEST_FIRST`) and negative ones."""
+    """``seeds`` as ints; refuses any outside the train and validation splits (``agents.splits.check_selection``)."""
     seeds = [int(s) for s in seeds]
-    if any(s < 0 or s >= TEST_FIRST for s in seeds):
-        raise ValueError(f"seeds must lie in the train or validation ranges (below {TEST_FIRST}): test seeds refused")
+    check_selection(seeds, "agents.weave_search")
     return seeds
 
 
 def seed_range(name: str, n: int) -> list[int]:
-    """The first ``n`` seeds of ``"train"`` or ``"validation"``."""
-    lo, hi = {"train": TRAIN, "validation": VALIDATION}[name]
-    if n > hi - lo:
-        raise ValueError(f"{name} has {hi - lo} seeds, {n} asked")
-    return list(range(lo, lo + n))
+    """The first ``n`` seeds of ``"train"`` or ``"validation"`` (:func:`agents.splits.split_seeds`)."""
+    if name not in SELECTABLE:
+        raise ValueError(f"split = {name!r}: the search flies only {SELECTABLE}")
+    return split_seeds(name, n)
 
 
 def detectable_episodes(factory, env_id: str, seeds, batch: int = 100) -> dict[str, np.ndarray]:
