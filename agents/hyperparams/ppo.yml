@@ -47,7 +47,7 @@ UAVTrack-Paper-v0:
 # supervisor's command, and it sees the observation + that command + the supervisor's mode. The
 # supervisor carries the memory (its target tracker on the geolocation fixes) and the structure;
 # plain PPO from scratch with the same budget stayed below the supervisor (see ppo_plain.yml and
-# the README's Training section). Chosen for wall-clock time on 2 CPU cores: 256 envs on the
+# docs/training.md). Chosen for wall-clock time on 2 CPU cores: 256 envs on the
 # batched vector env, large minibatches (the learner's per-minibatch cost limits PPO here).
 # gamma 0.998 (a 25 s horizon: one approach-break-off-return cycle). penalty_crash 500 in
 # training (the registered ids use 100; see ppo_plain.yml for why). Conservative residuals:

@@ -2,7 +2,7 @@
 # ppo.yml.   python train.py --env-id UAVTrack-Persistent-v0 --hyperparams agents/hyperparams/ppo_plain.yml
 # Persistent tracking (300 s episodes, 6000 frames): chosen for wall-clock time to a good policy
 # on 2 CPU cores: many envs on the batched vector env and large minibatches (the learner's
-# per-minibatch cost, not the env, limits PPO here; see the README's Speed section).
+# per-minibatch cost, not the env, limits PPO here; see docs/speed.md).
 # gamma 0.998 (a 25 s horizon: one approach-break-off-return cycle). penalty_crash 500 in
 # training (the registered ids use 100): with 100, leaving the band after a long dive toward the
 # target is worth it under a 0.998 discount (about 500 frames of view, then -100), and every agent
@@ -11,7 +11,7 @@
 # The registered reward's centring term stays (w_center_frac 0.5): a run without it (0.0) still
 # left the band in 16 of 16 evaluation episodes at 4.5M steps, where this one had none at 2M.
 # Memory: the observation's own navigation entries (the latest fix, dead-reckoned, and the time
-# since it); a target-tracker feature memory learned slower in one trial and was dropped (README, Training).
+# since it); a target-tracker feature memory learned slower in one trial and was dropped (docs/training.md).
 UAVTrack-Persistent-v0: &persistent
   n_envs: 256
   n_timesteps: !!float 3e7
