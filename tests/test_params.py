@@ -16,9 +16,11 @@ from uavtrack_env.params import (
     SensorParams,
     TargetParams,
     TaskParams,
+    UnknownParameterError,
     make_config,
 )
 from uavtrack_env.presets import preset_config
+from uavtrack_env.sb3 import make_sb3_vec_env
 
 
 def test_defaults_are_the_errata_values():
@@ -105,7 +107,7 @@ def test_make_config_overrides_and_errors():
         make_config(wind=3.0)
     with pytest.raises(ValueError, match="SensorParams.sigma_px"):
         make_config(sensor={"sigma_px": -1.0})
-    with pytest.raises(ValueError, match="bad field for CameraParams"):
+    with pytest.raises(ValueError, match="unknown CameraParams field 'zoom'; CameraParams's fields are M, az_deg"):
         make_config(camera={"zoom": 2.0})
     with pytest.raises(ValueError, match="EnvConfig.camera"):
         EnvConfig(camera="wide")
@@ -133,3 +135,30 @@ def test_gym_make_rejects_bad_parameters(kwargs, field):
 def test_frozen():
     with pytest.raises(AttributeError):
         EnvConfig().camera.M = 10
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: gym.make("UAVTrack-v0", frameskip=4),
+        lambda: gym.make_vec("UAVTrack-v0", 2, vectorization_mode="vector_entry_point", frameskip=4),
+        lambda: make_sb3_vec_env("UAVTrack-v0", 2, frameskip=4),
+        lambda: make_config(frameskip=4),
+    ],
+    ids=["make", "make_vec", "sb3", "make_config"],
+)
+def test_an_unknown_keyword_is_a_type_error_and_a_value_error_naming_it_and_the_allowed(make):
+    # TypeError: what Python raises for an unexpected keyword (TorchRL's GymEnv probes frameskip= and
+    # catches it); ValueError: what callers of the other bad-parameter errors already catch
+    with pytest.raises(TypeError, match="unknown environment parameter 'frameskip'") as e:
+        make()
+    assert isinstance(e.value, ValueError) and isinstance(e.value, UnknownParameterError)
+    msg = str(e.value)
+    assert "allowed are a sub-config (aircraft, camera, sensor, target, scenario, task" in msg
+    assert "sigma_px" in msg and "time_limit_s" in msg
+
+
+def test_an_unknown_sub_config_field_is_a_type_error_listing_that_sub_configs_fields():
+    with pytest.raises(TypeError, match=r"unknown SensorParams field 'sigma' \(did you mean 'sigma_px'\?\)") as e:
+        make_config(sensor={"sigma": 1.0})
+    assert isinstance(e.value, ValueError) and "SensorParams's fields are" in str(e.value)

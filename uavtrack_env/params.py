@@ -459,12 +459,48 @@ _FIELD_TYPES = {
 }
 
 
+class UnknownParameterError(TypeError, ValueError):
+    """An environment keyword that is no parameter (``gym.make("UAVTrack-v0", frameskip=4)``).
+
+    A ``TypeError``, as Python raises for an unexpected keyword argument (clients such as TorchRL's
+    ``GymEnv`` probe optional keywords and catch it), and a ``ValueError``, as every other bad
+    environment parameter, so ``except ValueError`` keeps working. The message names the keyword and
+    what is allowed.
+    """
+
+
+def _allowed(group: str | None = None) -> str:
+    if group is not None:
+        names = sorted(f.name for f in fields(_FIELD_TYPES[group]))
+        return f"{_FIELD_TYPES[group].__name__}'s fields are {', '.join(names)}"
+    names = sorted(f.name for cls in _FIELD_TYPES.values() for f in fields(cls))
+    return (
+        f"allowed are a sub-config ({', '.join(_FIELD_TYPES)}: a params object or a dict of its fields) "
+        f"or one field of them: {', '.join(names)}"
+    )
+
+
+def _unknown(key: str, group: str | None = None) -> UnknownParameterError:
+    import difflib
+
+    pool = (
+        [f.name for f in fields(_FIELD_TYPES[group])]
+        if group is not None
+        else [*_FIELD_TYPES, *(f.name for cls in _FIELD_TYPES.values() for f in fields(cls))]
+    )
+    close = difflib.get_close_matches(key, pool, n=3)
+    hint = f" (did you mean {' or '.join(map(repr, close))}?)" if close else ""
+    where = f"{_FIELD_TYPES[group].__name__} field" if group is not None else "environment parameter"
+    return UnknownParameterError(f"unknown {where} {key!r}{hint}; {_allowed(group)}")
+
+
 def make_config(config: EnvConfig | None = None, **overrides) -> EnvConfig:
     """Build an :class:`EnvConfig` from ``config`` and keyword overrides.
 
     Overrides are either whole sub-configs (``camera=CameraParams(...)``), dicts of
     fields for a sub-config (``camera={"fov_deg": 90}``), or dotted-free flat field
-    names that exist in exactly one sub-config (``sigma_px=2.0``).
+    names that exist in exactly one sub-config (``sigma_px=2.0``). A name that is none of
+    these raises :class:`UnknownParameterError` (a ``TypeError`` and a ``ValueError``).
     """
     config = config if config is not None else EnvConfig()
     groups: dict[str, dict] = {}
@@ -479,12 +515,12 @@ def make_config(config: EnvConfig | None = None, **overrides) -> EnvConfig:
             continue
         owners = [g for g, cls in _FIELD_TYPES.items() if key in {f.name for f in fields(cls)}]
         if len(owners) != 1:
-            raise ValueError(f"unknown environment parameter {key!r}")
+            raise _unknown(key)
         groups.setdefault(owners[0], {})[key] = value
     for g, changes in groups.items():
-        try:
-            sub = replace(getattr(config, g), **changes)
-        except TypeError as e:
-            raise ValueError(f"bad field for {_FIELD_TYPES[g].__name__}: {e}") from None
-        config = replace(config, **{g: sub})
+        names = {f.name for f in fields(_FIELD_TYPES[g])}
+        for key in changes:
+            if key not in names:
+                raise _unknown(key, g)
+        config = replace(config, **{g: replace(getattr(config, g), **changes)})
     return config
