@@ -16,7 +16,7 @@ from uavtrack_env import camera, task
 from uavtrack_env.core import BatchCore
 from uavtrack_env.env import UAVTrackEnv
 from uavtrack_env.presets import preset_config
-from uavtrack_env.state import REWARD_TERMS, info_batch, parameter_vector
+from uavtrack_env.state import INFO_KEYS, REWARD_TERMS, info_batch, parameter_vector
 
 IDS = list(uavtrack_env.ENV_IDS)
 
@@ -178,12 +178,24 @@ INFO_SHAPES = {
 def test_info_keys_shapes_and_consistency(env_id):
     env = gym.make(env_id)
     obs, info = env.reset(seed=3)
+    keys = set(info)  # the same keys at every step, reset included (Tianshou's buffer needs that)
+    assert keys == {*INFO_SHAPES, "time", "detected", "reward_terms", "end_reason"}
+    assert info["reward_terms"] == dict.fromkeys(REWARD_TERMS, 0.0) and info["end_reason"] == ""
     steps = 0
     while True:
+        assert set(info) == keys
         for k, shape in INFO_SHAPES.items():
             assert np.shape(info[k]) == shape, k
             assert np.all(np.isfinite(info[k])), k
-        assert isinstance(info["visible"], bool)
+        # numpy values, not Python floats and bools (TorchRL's info readers build specs from them)
+        for key in INFO_KEYS:
+            v = info[key.name]
+            if isinstance(key.rows, tuple):
+                assert type(v) is np.ndarray and v.dtype == np.float64, key.name
+            else:
+                assert type(v) is (np.bool_ if key.kind is bool else np.float64), (key.name, type(v))
+        assert set(info["reward_terms"]) == set(REWARD_TERMS)
+        assert all(type(v) is np.float64 for v in info["reward_terms"].values())
         # the truth is self-consistent, from first principles
         d = info["target_ned"] - info["uav_ned"]
         phi, gamma, chi = info["uav_attitude"]
@@ -198,14 +210,12 @@ def test_info_keys_shapes_and_consistency(env_id):
             e2, x2 = camera.pixels_to_angles(px[0], px[1], phi, gamma, env.unwrapped.camera_f)
             assert np.angle(np.exp(1j * (e2 - info["eta"]))) == pytest.approx(0.0, abs=1e-9)
             assert x2 == pytest.approx(info["xi"], abs=1e-9)
-        if steps > 0:
-            assert set(info["reward_terms"]) == set(REWARD_TERMS)
         obs, r, term, trunc, info = env.step(centring_action(obs))
         steps += 1
         if term or trunc:
             assert info["end_reason"] in task.END_REASONS[1:]
             break
-        assert "end_reason" not in info
+        assert info["end_reason"] == ""
     assert steps > 100
 
 

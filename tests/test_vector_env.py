@@ -18,6 +18,7 @@ from uavtrack_env import core, dynamics, seeding
 from uavtrack_env.core import BatchCore
 from uavtrack_env.env import UAVTrackEnv
 from uavtrack_env.presets import preset_config
+from uavtrack_env.state import REWARD_TERMS
 from uavtrack_env.vector_env import UAVTrackVectorEnv
 
 IDS = list(uavtrack_env.ENV_IDS)
@@ -34,9 +35,15 @@ def hard_actions(rng, n, t):
 
 
 def assert_infos_equal(a, b, path="infos"):
+    """``a`` our vector infos, ``b`` SyncVectorEnv's of single envs: the same keys, dtypes and values."""
     assert set(a) == set(b), f"{path}: keys differ {sorted(set(a) ^ set(b))}"
     for k in a:
         x, y = a[k], b[k]
+        if isinstance(y, np.ndarray) and y.dtype == object and x.dtype == np.bool_:
+            # SyncVectorEnv stacks np.bool_ values (the single env's) into an object array: np.bool_ is
+            # no np.number; entries without an info stay None (ours: False)
+            assert all(v is None or type(v) is np.bool_ for v in y), f"{path}[{k}]"
+            y = np.array([False if v is None else v for v in y], dtype=np.bool_)
         if isinstance(x, dict):
             assert_infos_equal(x, y, f"{path}[{k}]")
         elif x.dtype == object:
@@ -133,13 +140,16 @@ def test_next_step_autoreset():
     rng = np.random.default_rng(2)
     _, _, term, trunc, info = _run_until_done(env, rng)
     done = term | trunc
-    assert info["_end_reason"].tolist() == done.tolist()
+    assert info["_end_reason"].all()  # every env carries every key; "" where the episode runs
     assert all(r in ("target_lost", "crashed", "overflight", "time_limit") for r in info["end_reason"][done])
+    assert all(r == "" for r in info["end_reason"][~done])
     obs, rew, term2, trunc2, info2 = env.step(hard_actions(rng, 3, 0))
     # the ended envs start over: reward 0, not done, the first observation of a new episode
     assert np.all(rew[done] == 0.0) and not term2[done].any() and not trunc2[done].any()
-    assert np.all(info2["time"][done] == 0.0) and not info2["_reward_terms"][done].any()
-    assert np.all(info2["time"][~done] > 0.0) and info2["_reward_terms"][~done].all()
+    assert np.all(info2["time"][done] == 0.0) and info2["_reward_terms"].all()
+    assert all(np.all(info2["reward_terms"][k][done] == 0.0) for k in REWARD_TERMS)  # a reset's terms
+    assert all(r == "" for r in info2["end_reason"][done])
+    assert np.all(info2["time"][~done] > 0.0)
     assert np.all(obs[done, 3] == 0.0)  # time since detection restarts
 
 

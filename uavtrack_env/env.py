@@ -127,10 +127,12 @@ class UAVTrackEnv(CameraConstants, gym.Env):
 
     ## Info
 
-    Every step: ``uav_ned`` (3,), ``uav_attitude`` (phi, gamma, chi), ``target_ned``
-    (3,), ``range``, ``rho``, ``eta``, ``xi``, ``pixel_true`` (eps_x, eps_y) [px],
-    ``visible``, ``time`` [s], ``detected``, ``reward_terms``; on the last step
-    ``end_reason``.
+    The same keys at every step, reset included (replay buffers such as Tianshou's need that):
+    ``uav_ned`` (3,), ``uav_attitude`` (phi, gamma, chi), ``target_ned`` (3,) (float64 arrays),
+    ``range``, ``rho``, ``eta``, ``xi``, ``time`` [s] (``np.float64``), ``pixel_true``
+    (eps_x, eps_y) [px] (float64 array), ``visible``, ``detected`` (``np.bool_``),
+    ``reward_terms`` (a dict of ``np.float64``; zeros at reset) and ``end_reason`` (``""``
+    while the episode runs, at reset too).
 
     ## Version History
 
@@ -161,6 +163,7 @@ class UAVTrackEnv(CameraConstants, gym.Env):
         if self.render_mode is not None:
             self._history = [self.core.sT[:, 0].copy()]
         info = state.info_single(self.core, 0, stepped=False)
+        info["end_reason"] = ""
         if self.render_mode == "human":
             self.render()
         return self.core.obs[0].copy(), info
@@ -173,8 +176,8 @@ class UAVTrackEnv(CameraConstants, gym.Env):
         info = state.info_single(core, 0, stepped=True)
         code = int(core.intsT[_CODE, 0])
         terminated, truncated = end_flags(code)  # Python bools for an int code
+        info["end_reason"] = END_REASONS[code]  # "" while the episode runs
         if code:
-            info["end_reason"] = END_REASONS[code]
             self._needs_reset = True
         if self._history is not None:
             self._history.append(core.sT[:, 0].copy())

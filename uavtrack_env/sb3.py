@@ -32,9 +32,9 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
 
 from . import ENV_IDS, state
 from .core import BatchCore, as_actions
-from .frontend import CameraConstants, action_space, build_config, episode_seeds, observation_space
+from .frontend import END_REASON_ARRAY, CameraConstants, action_space, build_config, episode_seeds, observation_space
 from .state import F, I
-from .task import END_REASONS, TIME_LIMIT
+from .task import TIME_LIMIT
 
 
 def _preset_of(env_id: str) -> str:
@@ -79,7 +79,7 @@ class UAVTrackSB3VecEnv(CameraConstants, VecEnv):
         self._reset_seeds()
         self._reset_options()
         self._started = True
-        self.reset_infos = self._info_list(stepped=False)
+        self.reset_infos = self._info_list(stepped=False, reasons=[""] * self.num_envs)
         return self.core.obs.copy()
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -93,31 +93,32 @@ class UAVTrackSB3VecEnv(CameraConstants, VecEnv):
         code = c.intsT[I.CODE].copy()
         rewards = c.fsT[F.REWARD].astype(np.float32)
         dones = code > 0
-        infos = self._info_list(stepped=True, truncated=code == TIME_LIMIT)
+        infos = self._info_list(stepped=True, reasons=END_REASON_ARRAY[code].tolist(), truncated=code == TIME_LIMIT)
         ended = np.flatnonzero(dones)
         if len(ended):
             terminal = c.obs[ended].copy()
             for j, i in enumerate(ended):
-                infos[i]["end_reason"] = END_REASONS[code[i]]
                 infos[i]["terminal_observation"] = terminal[j]
             self._reset_envs(ended)
-            fresh = self._info_list(stepped=False, rows=ended)
+            fresh = self._info_list(stepped=False, rows=ended, reasons=[""] * len(ended))
             for j, i in enumerate(ended):
                 self.reset_infos[i] = fresh[j]
         return c.obs.copy(), rewards, dones, infos
 
-    def _info_list(self, stepped, rows=None, truncated=None):
-        """Per-env info dicts (the single env's keys; ``"TimeLimit.truncated"`` from the bool array
-        ``truncated`` (n,) when given)."""
+    def _info_list(self, stepped, reasons, rows=None, truncated=None):
+        """Per-env info dicts (the single env's keys, ``end_reason`` from the list ``reasons`` of the rows;
+        ``"TimeLimit.truncated"`` from the bool array ``truncated`` (n,) when given)."""
         batch = state.info_batch(self.core, stepped)
-        terms = batch.pop("reward_terms", {})
+        terms = batch.pop("reward_terms")
         if rows is not None:  # only these rows (the freshly reset ones)
             rows = np.asarray(rows)
             batch = {k: v[rows] for k, v in batch.items()}
             terms = {k: v[rows] for k, v in terms.items()}
-        # one list per key (scalars as Python numbers, vectors as row views), then one dict per row
-        cols = [v.tolist() if v.ndim == 1 else list(v) for v in batch.values()]
-        cols += [v.tolist() for v in terms.values()]
+        batch["end_reason"] = reasons
+        # one list per key (scalars as numpy scalars, as the single env's, vectors as row views), then one
+        # dict per row
+        cols = [list(v) for v in batch.values()]
+        cols += [list(v) for v in terms.values()]
         if truncated is not None:
             cols.append(truncated.tolist())
         return list(map(_row_builder(tuple(batch), tuple(terms), truncated is not None), *cols))

@@ -200,8 +200,9 @@ _TERMS = tuple(zip(REWARD_TERMS, REWARD_ROWS, strict=True))
 
 def info_batch(core, stepped: bool, rows=None) -> dict:
     """The info of envs ``rows`` (default all) of ``core`` as arrays with a leading env
-    axis (copies): :data:`INFO_KEYS`, and ``reward_terms`` (a dict of arrays) if
-    ``stepped``."""
+    axis (copies): :data:`INFO_KEYS` (float64 or bool) and ``reward_terms`` (a dict of float64
+    arrays: the step's terms if ``stepped``, zeros after a reset). ``end_reason`` is the front
+    ends' (it needs the step's end code)."""
     cols = slice(None) if rows is None else np.asarray(rows, dtype=np.int64)
     srcs = {"s": core.sT, "f": core.fsT, "obs": core.obsT}
     out = {}
@@ -215,6 +216,9 @@ def info_batch(core, stepped: bool, rows=None) -> dict:
         out[name] = v > 0.5 if is_bool else np.array(v, dtype=np.float64)
     if stepped:
         out["reward_terms"] = {n: core.fsT[r, cols].copy() for n, r in _TERMS}
+    else:
+        n_rows = core.fsT[0, cols].shape[0]
+        out["reward_terms"] = {n: np.zeros(n_rows) for n, _ in _TERMS}
     return out
 
 
@@ -227,20 +231,20 @@ _FRAME = int(I.FRAME)
 
 
 def info_single(core, i: int, stepped: bool) -> dict:
-    """The info of env ``i`` alone: arrays (views of fresh copies) for vector keys, Python
-    scalars otherwise (the single env's hot path: the plan split by kind once, at import)."""
+    """The info of env ``i`` alone, every key at every step: float64 arrays (views of fresh copies)
+    for vector keys, numpy scalars (``np.float64``, ``np.bool_``) otherwise, and ``reward_terms``
+    (``np.float64``; zeros after a reset). The single env's hot path: the plan split by kind once,
+    at import; scalars indexed one by one (cheaper than ``list`` of the whole column)."""
     s, f = core.sT[:, i].copy(), core.fsT[:, i].copy()
-    fl = f.tolist()
     out = {n: (s[idx] if from_s else f[idx]) for n, from_s, idx in _VECS}
     for n, k in _F_SCALARS:
-        out[n] = fl[k]
+        out[n] = f[k]
     for n, k in _F_BOOLS:
-        out[n] = fl[k] > 0.5
+        out[n] = f[k] > 0.5
     for n in _TIME_KEYS:
-        out[n] = int(core.intsT[_FRAME, i]) * core.dt
+        out[n] = np.float64(int(core.intsT[_FRAME, i]) * core.dt)
+    obs = core.obsT
     for n, k, is_bool in _OBS_KEYS:
-        v = float(core.obsT[k, i])
-        out[n] = v > 0.5 if is_bool else v
-    if stepped:
-        out["reward_terms"] = {n: fl[r] for n, r in _TERMS}
+        out[n] = obs[k, i] > 0.5 if is_bool else np.float64(obs[k, i])
+    out["reward_terms"] = {n: f[r] for n, r in _TERMS} if stepped else {n: np.float64(0.0) for n, _ in _TERMS}
     return out

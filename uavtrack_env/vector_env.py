@@ -67,9 +67,11 @@ class UAVTrackVectorEnv(CameraConstants, VectorEnv):
         The core's step implementation (None: numba when installed and not disabled by
         ``UAVTRACK_NO_NUMBA=1``).
 
-    Infos are Gymnasium vector infos: each key of the single env's info holds an array
-    with a leading env axis and ``"_key"`` masks which envs carry it. ``end_reason`` is
-    an object array of strings, set (mask True) on the envs whose episode ended.
+    Infos are Gymnasium vector infos: each key of the single env's info, at every step and
+    reset, holds an array with a leading env axis and ``"_key"`` masks which envs carry it
+    (all of them, except the envs a ``reset_mask`` leaves out). ``end_reason`` is an object
+    array of strings ("" where the episode runs); ``reward_terms`` are zeros for an env that
+    was just reset.
     """
 
     metadata = {"render_modes": [], "render_fps": 20, "autoreset_mode": AutoresetMode.NEXT_STEP}
@@ -175,8 +177,7 @@ class UAVTrackVectorEnv(CameraConstants, VectorEnv):
                 rewards[restart] = 0.0
                 terminations[restart] = False
                 truncations[restart] = False
-                done[restart] = False
-            infos = self._infos(stepped=True, done=done)
+            infos = self._infos(stepped=True)
             if len(restart):
                 self._unmark_stepped(infos, restart)
             self._autoreset = terminations | truncations
@@ -187,7 +188,7 @@ class UAVTrackVectorEnv(CameraConstants, VectorEnv):
             final_obs = np.full(self.num_envs, None, dtype=object)
             for i in ended:
                 final_obs[i] = c.obs[i].copy()
-            final_info = self._infos(stepped=True, mask=done, done=done)
+            final_info = self._infos(stepped=True, mask=done)
             self._reset_envs(ended)
         infos = self._infos(stepped=True)
         if len(ended):
@@ -197,41 +198,37 @@ class UAVTrackVectorEnv(CameraConstants, VectorEnv):
         return c.obs.copy(), rewards, terminations, truncations, infos
 
     # ------------------------------------------------------------------ infos
-    def _infos(self, stepped, mask=None, done=None):
-        """Vector infos of the current state (all envs; ``mask`` the envs that carry them)."""
+    def _infos(self, stepped, mask=None):
+        """Vector infos of the current state (all envs; ``mask`` the envs that carry them): every key
+        of the single env's info, ``end_reason`` from each env's end code ("" while it runs)."""
         c = self.core
         n = self.num_envs
         full = mask is None
         mask = np.ones(n, dtype=bool) if full else mask
         info = state.info_batch(c, stepped)
-        terms_now = info.pop("reward_terms", None)
+        terms_now = info.pop("reward_terms")
         out = {}
         for k, v in info.items():
             if not full:
                 v = np.where(mask.reshape((n,) + (1,) * (v.ndim - 1)), v, np.zeros_like(v))
             out[k], out["_" + k] = v, mask.copy()
-        if stepped:
-            terms = {}
-            for k, v in terms_now.items():
-                terms[k] = v if full else np.where(mask, v, 0.0)
-                terms["_" + k] = mask.copy()
-            out["reward_terms"], out["_reward_terms"] = terms, mask.copy()
-            if done is not None and done.any():
-                reasons = np.full(n, None, dtype=object)
-                reasons[done] = END_REASON_ARRAY[c.intsT[I.CODE, done]]
-                out["end_reason"], out["_end_reason"] = reasons, done.copy()
+        terms = {}
+        for k, v in terms_now.items():
+            terms[k] = v if full else np.where(mask, v, 0.0)
+            terms["_" + k] = mask.copy()
+        out["reward_terms"], out["_reward_terms"] = terms, mask.copy()
+        reasons = END_REASON_ARRAY[c.intsT[I.CODE]]
+        if not full:
+            reasons[~mask] = None  # as SyncVectorEnv leaves the entries of envs without an info
+        out["end_reason"], out["_end_reason"] = reasons, mask.copy()
         return out
 
     @staticmethod
     def _unmark_stepped(infos, rows):
-        """Envs ``rows`` were just reset: their info is a reset info, without reward terms."""
+        """Envs ``rows`` were just reset: their info is a reset info (reward terms zero, end_reason "")."""
         rt = infos["reward_terms"]
         for k in REWARD_TERMS:
             rt[k][rows] = 0.0
-            rt["_" + k][rows] = False
-        infos["_reward_terms"][rows] = False
-        if not infos["_reward_terms"].any():
-            del infos["reward_terms"], infos["_reward_terms"]
 
     def close_extras(self, **kwargs):
         pass
