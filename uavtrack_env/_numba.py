@@ -8,11 +8,14 @@ drivers below loop over the envs, calling the composition with one env index. Th
 SeedSequence hash of :mod:`uavtrack_env.seeding` is compiled too.
 
 Importing this module raises ImportError when numba is missing; :func:`uavtrack_env.core.backend`
-then falls back to numpy. Compiled code is cached on disk (``cache=True``); the cache key
-includes a hash of the sources compiled here, so an edit to any of them recompiles. The
-first use compiles for about 5-10 s (2-core machine); later processes load the cache.
+then falls back to numpy. Compiled code is cached on disk, in a user cache directory
+(:func:`uavtrack_env.cache.numba_cache_dir`, not numba's default ``__pycache__`` inside the
+installed package); the cache key includes a hash of the sources compiled here, so an edit to any
+of them recompiles. The first use compiles for about 5-10 s (2-core machine); later processes load
+the cache.
 
-This module changes no process-wide setting (no LLVM options, no thread count).
+This module changes no process-wide setting (no LLVM options, no thread count, no environment
+variable, no numba config): the cache directory is given to its own functions only.
 """
 
 from __future__ import annotations
@@ -22,9 +25,11 @@ import hashlib
 import numba
 import numpy as np
 from numba import types
+from numba.core import caching
 from numba.extending import overload, register_jitable
 
 from . import _ops, camera, dynamics, frames, geolocation, geometry, seeding, state, step, task
+from .cache import numba_cache_dir
 from .state import I
 
 _MODULES = (_ops, frames, dynamics, geometry, camera, geolocation, task, state, seeding, step)
@@ -76,6 +81,38 @@ for _fn in _JITABLE:
     register_jitable(_fn)
 
 
+class _UserCacheLocator(caching._SourceFileBackedLocatorMixin, caching._CacheLocator):
+    """numba's user-provided-directory locator, with :func:`~uavtrack_env.cache.numba_cache_dir` as the
+    directory (numba reads its ``NUMBA_CACHE_DIR`` once, at import; this one is ours alone)."""
+
+    def __init__(self, py_func, py_file):
+        self._py_file = py_file
+        self._lineno = py_func.__code__.co_firstlineno
+        self._cache_path = str(numba_cache_dir() / self.get_suitable_cache_subpath(py_file))
+
+    def get_cache_path(self):
+        return self._cache_path
+
+
+class _CacheImpl(caching.CompileResultCacheImpl):
+    # ours only; no fallback into the package's __pycache__ (an unwritable directory: no cache)
+    _locator_classes = [_UserCacheLocator]
+
+
+class _FunctionCache(caching.FunctionCache):
+    _impl_class = _CacheImpl
+
+
+def _cached(dispatcher):
+    """``dispatcher`` (not yet compiled) caching to the user cache directory: what ``cache=True``
+    (``Dispatcher.enable_caching``) does, with our locator; without a writable directory, no cache."""
+    try:
+        dispatcher._cache = _FunctionCache(dispatcher.py_func)
+    except RuntimeError:  # no locator: the directory cannot be created or written
+        pass
+    return dispatcher
+
+
 def _source_hash():
     h = hashlib.sha256()
     for m in (*_MODULES, __import__(__name__, fromlist=["_"])):
@@ -90,7 +127,8 @@ def _drivers(stamp):
     BAD_ACTION, NOT_FINITE = step.BAD_ACTION, step.NOT_FINITE
     step_rows, sense_rows, view_rows = step.step_rows, step.sense_rows, step.view_rows
 
-    @numba.njit(cache=True, error_model="numpy")
+    @_cached
+    @numba.njit(error_model="numpy")
     def step_all(U, s, fs, ints, buf, noise, obs, prm):
         # BAD_ACTION: a NaN/inf action (nothing moved); NOT_FINITE: a state is not finite after
         # the step; else the number of envs whose next frame needs draws
@@ -108,19 +146,21 @@ def _drivers(stamp):
                 bad += s[k, i] - s[k, i]  # 0 for a finite entry, NaN for NaN or +-inf
         return need if bad == 0.0 else NOT_FINITE
 
-    @numba.njit(cache=True, error_model="numpy")
+    @_cached
+    @numba.njit(error_model="numpy")
     def sense_all(rows, reset, s, fs, ints, buf, noise, obs, prm):
         for j in range(rows.shape[0] + 0 * stamp):
             sense_rows(rows[j], rows[j], reset, s, fs, ints, buf, noise, obs, prm)
 
-    @numba.njit(cache=True, error_model="numpy")
+    @_cached
+    @numba.njit(error_model="numpy")
     def view_all(rows, s, prm):
         out = np.empty(rows.shape[0] + 0 * stamp, dtype=np.bool_)
         for j in range(rows.shape[0]):
             out[j] = view_rows(rows[j], s, prm)
         return out
 
-    spawn_words = numba.njit(cache=True)(seeding.spawn_words)
+    spawn_words = _cached(numba.njit(seeding.spawn_words))
     return step_all, sense_all, view_all, spawn_words
 
 
