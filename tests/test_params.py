@@ -154,11 +154,12 @@ def test_an_unknown_keyword_is_a_type_error_and_a_value_error_naming_it_and_the_
         make()
     assert isinstance(e.value, ValueError) and isinstance(e.value, UnknownParameterError)
     msg = str(e.value)
+    assert "unexpected keyword argument 'frameskip'" in msg  # Python's wording, which TorchRL's GymEnv matches
     assert "allowed are a sub-config (aircraft, camera, sensor, target, scenario, task" in msg
     assert "sigma_px" in msg and "time_limit_s" in msg
 
 
 def test_an_unknown_sub_config_field_is_a_type_error_listing_that_sub_configs_fields():
-    with pytest.raises(TypeError, match=r"unknown SensorParams field 'sigma' \(did you mean 'sigma_px'\?\)") as e:
+    with pytest.raises(TypeError, match=r"unknown SensorParams field 'sigma'; did you mean 'sigma_px'\?") as e:
         make_config(sensor={"sigma": 1.0})
     assert isinstance(e.value, ValueError) and "SensorParams's fields are" in str(e.value)

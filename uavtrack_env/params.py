@@ -489,9 +489,13 @@ def _unknown(key: str, group: str | None = None) -> UnknownParameterError:
         else [*_FIELD_TYPES, *(f.name for cls in _FIELD_TYPES.values() for f in fields(cls))]
     )
     close = difflib.get_close_matches(key, pool, n=3)
-    hint = f" (did you mean {' or '.join(map(repr, close))}?)" if close else ""
-    where = f"{_FIELD_TYPES[group].__name__} field" if group is not None else "environment parameter"
-    return UnknownParameterError(f"unknown {where} {key!r}{hint}; {_allowed(group)}")
+    hint = f"; did you mean {' or '.join(map(repr, close))}?" if close else ""
+    if group is not None:
+        return UnknownParameterError(f"unknown {_FIELD_TYPES[group].__name__} field {key!r}{hint}; {_allowed(group)}")
+    # Python's own wording too: clients match it (TorchRL's GymEnv retries without its frameskip=)
+    return UnknownParameterError(
+        f"unknown environment parameter {key!r} (unexpected keyword argument {key!r}){hint}; {_allowed()}"
+    )
 
 
 def make_config(config: EnvConfig | None = None, **overrides) -> EnvConfig:
