@@ -16,6 +16,7 @@ from uavtrack_env.state import INFO_KEYS
 TRUTH = ["range", "rho", "eta", "xi", "time", "visible", "detected"]
 
 
+@pytest.mark.slow
 def test_torchrl_gymenv_persistent_passes_check_env_specs_with_info_readers():
     pytest.importorskip("torchrl", reason="TorchRL is not installed (pip install torchrl)")
     import torch

@@ -118,3 +118,15 @@ def test_readme_resume_paths_match_the_checkpoint_folders_training_writes():
         paths = re.findall(r"checkpoints/(step_\w+)", _read(name))
         assert paths and all(re.fullmatch(r"step_\d{9}", p) for p in paths), (name, paths)
     assert 'format(step=f"{self.model.num_timesteps:09d}")' in _read("agents/callbacks.py")
+
+
+def test_ci_runs_the_readmes_install_and_test_commands_exactly():
+    """.ci/run's lines after ``# README-install`` and ``# README-test`` are the Quickstart's first two lines."""
+    readme = _read("README.md")
+    block = readme.split("## Quickstart", 1)[1].split("```bash\n", 1)[1].split("```", 1)[0].splitlines()
+    install, test = block[0], block[1]
+    assert install.startswith("pip install ") and '-e ".[dev]"' in install and test == "python -m pytest -q"
+    ci = _read(".ci/run").splitlines()
+    assert ci[ci.index("# README-install") + 1] == install
+    assert ci[ci.index("# README-test") + 1] == test
+    assert "set -euo pipefail" in ci

@@ -48,6 +48,7 @@ def test_trailing_gap_counts_the_frames_out_of_view_at_the_end():
     assert gap.tolist() == [0.75, 0.0, 1.0]
 
 
+@pytest.mark.slow
 def test_persistent_headroom_measures_against_the_harness(tmp_path):
     """Short episodes: the base row is the harness's supervised law, the oracle bounds every variant."""
     import numpy as np

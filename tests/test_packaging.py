@@ -42,12 +42,15 @@ def _source_tree(dst) -> str:
 def test_wheel_ships_the_agents_the_hyperparameters_the_scripts_and_the_license(tmp_path):
     src = _source_tree(tmp_path / "src")
     res = subprocess.run(
-        [PY, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp_path / "dist"), src],
+        [PY, "-m", "pip", "wheel", "--no-deps", "-v", "-w", str(tmp_path / "dist"), src],
         capture_output=True,
         text=True,
         timeout=300,
     )
     assert res.returncode == 0, res.stderr[-3000:]
+    # setuptools' build output (shown with -v): no warning, e.g. no "Package would be ignored"
+    build_log = res.stdout + res.stderr
+    assert "would be ignored" not in build_log and "Warning:" not in build_log, build_log[-3000:]
     (wheel,) = glob.glob(str(tmp_path / "dist" / "uavtrack-*.whl"))
     with zipfile.ZipFile(wheel) as z:
         names = set(z.namelist())
@@ -61,8 +64,20 @@ def test_wheel_ships_the_agents_the_hyperparameters_the_scripts_and_the_license(
     assert {"agents/py.typed", "baselines/py.typed", "uavtrack_env/py.typed"} <= names
     assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names)
     assert not any(n.startswith(("tests/", "docs/", "examples/")) or n in ("train.py", "evaluate.py") for n in names)
+    # the checkout's examples/ as uavtrack_examples (README: mine=uavtrack_examples.custom_policy:...)
+    examples = {os.path.basename(f) for f in glob.glob(os.path.join(REPO, "examples", "*.py"))}
+    assert examples and {f"uavtrack_examples/{f}" for f in examples} <= names
     for script, target in _pyproject()["project"]["scripts"].items():
         assert f"{script} = {target}" in entry_points
+    # the wheel's examples import from the installed files alone (outside any checkout)
+    site = tmp_path / "site"
+    with zipfile.ZipFile(wheel) as z:
+        z.extractall(site, [n for n in names if n.startswith("uavtrack_examples/")])
+    code = "import uavtrack_examples.custom_policy as m; print(m.__file__, m.ProportionalPolicy.__name__)"
+    out = subprocess.run([PY, "-c", code], cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(site)},
+                         capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.startswith(str(site)) and "ProportionalPolicy" in out.stdout
 
 
 def test_console_scripts_name_functions_that_exist():
@@ -105,6 +120,7 @@ def test_paper_command_writes_into_the_working_directory(tmp_path, monkeypatch):
     assert seen == [["--out", "figures", "--seed", "3"], ["--out", "elsewhere"]]
 
 
+@pytest.mark.slow
 def test_paper_reproduction_writes_its_figures_under_the_cwd(tmp_path, monkeypatch):
     from agents.commands import paper_main
 

@@ -18,11 +18,12 @@ from agents.benchmark import BenchmarkOptions, run_benchmark
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 ENV_ID = "UAVTrack-Persistent-v0"
+NEEDS_RAY = 'needs the ray extra: pip install -e ".[ray]"'
 
 
 @pytest.fixture(scope="module")
 def ray_local():
-    ray = pytest.importorskip("ray")
+    ray = pytest.importorskip("ray", reason=NEEDS_RAY)
     yield ray
     ray.shutdown()
 
@@ -87,8 +88,13 @@ def test_chunks_run_on_two_ray_workers(ray_local, tmp_path):
 
 
 def test_ray_options_are_checked():
+    # checked before Ray is imported: runs without the extra too
     with pytest.raises(ValueError, match="workers = 2 and ray_address"):
         BenchmarkOptions(policies=["gl_range"], env_ids=[ENV_ID], ray_address="local", workers=2).validate()
+
+
+def test_ray_cpus_is_checked_once_ray_is_there():
+    pytest.importorskip("ray", reason=NEEDS_RAY)  # validate() imports Ray before it looks at ray_cpus
     with pytest.raises(ValueError, match="ray_cpus = 2: .*only with ray_address local"):
         BenchmarkOptions(policies=["gl_range"], env_ids=[ENV_ID], ray_address="auto", ray_cpus=2).validate()
 

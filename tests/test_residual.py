@@ -118,6 +118,7 @@ def test_zero_residual_is_the_baseline_and_bad_specs_are_refused():
             check_spec(bad)
 
 
+@pytest.mark.slow
 def test_train_py_command_line_on_the_persistent_id_with_the_shipped_yaml(tmp_path):
     """`python train.py --env-id UAVTrack-Persistent-v0 --timesteps <small> --out <tmp>` with the shipped yaml."""
     import os

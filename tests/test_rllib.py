@@ -112,7 +112,7 @@ def test_bad_yaml_names_file_and_key(tmp_path, entry, message):
 # --------------------------------------------------------------------------- with Ray
 @pytest.fixture(scope="module")
 def ray_local():
-    pytest.importorskip("ray.rllib")
+    pytest.importorskip("ray.rllib", reason='needs the ray extra: pip install -e ".[ray]"')
     from agents.rayutil import init_ray
 
     ray = init_ray(num_cpus=2)

@@ -556,6 +556,7 @@ def test_resume_into_the_run_keeps_its_history(tmp_path, tiny_hp):
     assert segs[1]["resumed_from"].endswith("final/model.zip") and rec["final_timesteps"] == 512
 
 
+@pytest.mark.slow
 def test_sigint_saves_an_interrupted_checkpoint_that_resumes(tmp_path, tiny_hp):
     run = tmp_path / "run"
     cmd = [PY, os.path.join(REPO, "train.py"), "--out", str(run), "--hyperparams", tiny_hp, "--timesteps", "500000"]
@@ -630,6 +631,7 @@ def test_saves_are_atomic(tmp_path, agent_copy):
     assert sorted(os.listdir(tmp_path)) == sorted(["agent", "saved"])
 
 
+@pytest.mark.slow
 def test_evaluate_refuses_a_non_empty_out_and_changes_nothing(tmp_path):
     import subprocess
     import sys

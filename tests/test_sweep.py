@@ -42,7 +42,7 @@ def _tree(root) -> set[str]:
 @pytest.fixture
 def local_ray():
     """A local Ray of 2 CPUs for the test, shut down after it."""
-    pytest.importorskip("ray.tune")
+    pytest.importorskip("ray.tune", reason='needs the ray extra: pip install -e ".[ray]"')
     from agents.rayutil import init_ray
 
     ray = init_ray(None, num_cpus=2)

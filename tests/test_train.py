@@ -27,6 +27,7 @@ REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PY = sys.executable
 
 
+@pytest.mark.slow
 def test_train_py_end_to_end_leaves_a_loadable_model(tmp_path):
     out = tmp_path / "run"
     cmd = [PY, "train.py", "--timesteps", "2048", "--out", str(out), "--n-envs", "2", "--eval-freq", "1024"]

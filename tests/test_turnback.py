@@ -57,6 +57,7 @@ def test_the_rule_ends_reposition_when_the_time_left_is_short():
         TurnBackPolicy(env, 0.0, -1.0)
 
 
+@pytest.mark.slow
 def test_the_search_finds_a_rule_no_worse_than_the_law_on_its_episodes(tmp_path):
     kw = {"time_limit_s": 60.0}
     opts = SearchOptions(env_id=ENV_ID, out=str(tmp_path / "r.json"), episodes=4, population=3, elites=1,

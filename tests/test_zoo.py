@@ -14,6 +14,7 @@ from agents.loading import UntrustedFileError, load_agent
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
+@pytest.mark.slow
 def test_rl_zoo3_train_command_runs_and_its_agent_loads(tmp_path):
     cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "UAVTrack-v0"]
     cmd += ["--gym-packages", "uavtrack_env", "--conf-file", "agents/hyperparams/ppo.yml", "-n", "2048"]
@@ -84,6 +85,7 @@ def test_the_committed_zoo_folders_are_exports_of_the_pretrained_agents(tmp_path
         assert config["env_wrapper"] == ["agents.wrappers.UnitActionWrapper"] and config["normalize"]
 
 
+@pytest.mark.slow
 def test_rl_zoo_enjoy_runs_the_committed_agent(tmp_path):
     cmd = [sys.executable, "-m", "rl_zoo3.enjoy", "--algo", "ppo", "--env", "UAVTrack-v0"]
     cmd += ["--gym-packages", "uavtrack_env", "-f", ZOO_DIR, "--no-render", "-n", "500"]
@@ -93,6 +95,7 @@ def test_rl_zoo_enjoy_runs_the_committed_agent(tmp_path):
     assert "Loading running average" in res.stdout and "UAVTrack-v0_1/UAVTrack-v0.zip" in res.stdout
 
 
+@pytest.mark.slow
 def test_record_video_through_agents_zoo(tmp_path):
     pytest.importorskip("moviepy")
     cmd = [sys.executable, "-m", "agents.zoo", "record_video", "--algo", "ppo", "--env", "UAVTrack-Maneuver-v0"]
