@@ -19,8 +19,8 @@ def _example(name):
 
 
 def test_record_episode_writes_the_video_a_gif_and_a_still(tmp_path):
-    pytest.importorskip("moviepy")
-    pytest.importorskip("imageio")
+    pytest.importorskip("moviepy", reason='needs the video extra: pip install -e ".[video]"')
+    pytest.importorskip("imageio", reason='needs the video extra: pip install -e ".[video]"')
     still = tmp_path / "still.png"
     out = _example("record_episode").main(
         ["--out", str(tmp_path / "v"), "--gif", "--still", str(still), "--max-steps", "12"]

@@ -12,10 +12,12 @@ import pytest
 from agents.loading import UntrustedFileError, load_agent
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+NEEDS_ZOO = 'needs the zoo extra: pip install -e ".[zoo]"'
 
 
 @pytest.mark.slow
 def test_rl_zoo3_train_command_runs_and_its_agent_loads(tmp_path):
+    pytest.importorskip("rl_zoo3", reason=NEEDS_ZOO)
     cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "UAVTrack-v0"]
     cmd += ["--gym-packages", "uavtrack_env", "--conf-file", "agents/hyperparams/ppo.yml", "-n", "2048"]
     cmd += [
@@ -87,6 +89,8 @@ def test_the_committed_zoo_folders_are_exports_of_the_pretrained_agents(tmp_path
 
 @pytest.mark.slow
 def test_rl_zoo_enjoy_runs_the_committed_agent(tmp_path):
+    pytest.importorskip("rl_zoo3", reason=NEEDS_ZOO)
+    pytest.importorskip("requests", reason=NEEDS_ZOO)  # rl_zoo3.enjoy imports it, rl_zoo3 does not require it
     cmd = [sys.executable, "-m", "rl_zoo3.enjoy", "--algo", "ppo", "--env", "UAVTrack-v0"]
     cmd += ["--gym-packages", "uavtrack_env", "-f", ZOO_DIR, "--no-render", "-n", "500"]
     env = {**os.environ, "PYTHONPATH": REPO}
@@ -97,7 +101,8 @@ def test_rl_zoo_enjoy_runs_the_committed_agent(tmp_path):
 
 @pytest.mark.slow
 def test_record_video_through_agents_zoo(tmp_path):
-    pytest.importorskip("moviepy")
+    pytest.importorskip("rl_zoo3", reason=NEEDS_ZOO)
+    pytest.importorskip("moviepy", reason=NEEDS_ZOO)
     cmd = [sys.executable, "-m", "agents.zoo", "record_video", "--algo", "ppo", "--env", "UAVTrack-Maneuver-v0"]
     cmd += ["-f", ZOO_DIR, "-n", "20", "-o", str(tmp_path / "videos")]
     env = {**os.environ, "PYTHONPATH": REPO}
