@@ -8,7 +8,8 @@ From the command line (the repository root is the working directory, so ``exampl
 
     python evaluate.py --policies gl_range gl_sliding mine=examples.custom_policy:ProportionalPolicy \\
         --env-ids UAVTrack-v0 --episodes 20 --out out/mine
-    uavtrack-evaluate ...                       # the same, from an installed wheel
+    uavtrack-evaluate --policies gl_range mine=uavtrack_examples.custom_policy:ProportionalPolicy ...
+                                                # from an installed wheel (it ships examples/ as uavtrack_examples)
 
 or from Python: ``python examples/custom_policy.py`` (below). The table gets a ``mine`` row
 with 95 % confidence intervals, and paired differences ``mine - gl_range`` and
