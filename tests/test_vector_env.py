@@ -21,6 +21,8 @@ from uavtrack_env.presets import preset_config
 from uavtrack_env.state import REWARD_TERMS
 from uavtrack_env.vector_env import UAVTrackVectorEnv
 
+NEEDS_FAST = 'the numba back end needs the fast extra: pip install -e ".[fast]"'
+
 IDS = list(uavtrack_env.ENV_IDS)
 SHORT = {"time_limit_s": 4.0}  # 80 frames: time limits and autoresets come quickly
 
@@ -186,6 +188,7 @@ def test_bad_actions_raise_and_change_nothing():
 
 @pytest.mark.parametrize("preset", ["paper", "random", "maneuver"])
 def test_numba_and_numpy_back_ends_agree(preset, monkeypatch):
+    pytest.importorskip("numba", reason=NEEDS_FAST)
     monkeypatch.delenv("UAVTRACK_NO_NUMBA", raising=False)  # this test wants both back ends
     n, cfg = 6, preset_config(preset).replace(task=preset_config(preset).task.replace(time_limit_s=5.0))
     a, b = BatchCore(cfg, n, "numba"), BatchCore(cfg, n, "numpy")
@@ -224,6 +227,7 @@ def test_no_numba_env_var_forces_numpy():
 
 def test_compiled_seed_hash_equals_numpy_seedsequence(monkeypatch):
     """The episode streams: numpy's own SeedSequence(seed).spawn(3) is the truth."""
+    pytest.importorskip("numba", reason=NEEDS_FAST)
     monkeypatch.delenv("UAVTRACK_NO_NUMBA", raising=False)
     from uavtrack_env import _numba
 
@@ -241,6 +245,7 @@ def test_compiled_seed_hash_equals_numpy_seedsequence(monkeypatch):
 
 def test_huge_angles_step_the_same_on_both_back_ends(monkeypatch):
     """Courses and headings of 6e11 rad (many turns on the clock): numba equals numpy."""
+    pytest.importorskip("numba", reason=NEEDS_FAST)
     monkeypatch.delenv("UAVTRACK_NO_NUMBA", raising=False)
     cfg = preset_config("maneuver")
     a, b = BatchCore(cfg, 4, "numba"), BatchCore(cfg, 4, "numpy")
