@@ -594,6 +594,7 @@ def test_sigint_saves_an_interrupted_checkpoint_that_resumes(tmp_path, tiny_hp):
     assert [s["status"] for s in rec["segments"]] == ["interrupted", "finished"]
 
 
+@pytest.mark.slow
 def test_subproc_vec_env_trains(tmp_path, tiny_hp):
     venv = make_train_vec_env("UAVTrack-v0", 2, 0, "subproc", {"time_limit_s": 5.0})
     try:
