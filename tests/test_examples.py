@@ -19,8 +19,8 @@ def _example(name):
 
 
 def test_record_episode_writes_the_video_a_gif_and_a_still(tmp_path):
-    pytest.importorskip("moviepy")
-    pytest.importorskip("imageio")
+    pytest.importorskip("moviepy", reason='needs the video extra: pip install -e ".[video]"')
+    pytest.importorskip("imageio", reason='needs the video extra: pip install -e ".[video]"')
     still = tmp_path / "still.png"
     out = _example("record_episode").main(
         ["--out", str(tmp_path / "v"), "--gif", "--still", str(still), "--max-steps", "12"]
@@ -48,6 +48,7 @@ def test_trailing_gap_counts_the_frames_out_of_view_at_the_end():
     assert gap.tolist() == [0.75, 0.0, 1.0]
 
 
+@pytest.mark.slow
 def test_persistent_headroom_measures_against_the_harness(tmp_path):
     """Short episodes: the base row is the harness's supervised law, the oracle bounds every variant."""
     import numpy as np
