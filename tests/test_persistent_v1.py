@@ -10,6 +10,7 @@ import pytest
 
 import uavtrack_env
 from uavtrack_env.presets import DETECTION_RANGE, crash_penalty_bound, persistent_v1_config
+from uavtrack_env.state import F
 
 V1_IDS = ("UAVTrack-Persistent-v1", "UAVTrack-Persistent-Maneuver-v1")
 
@@ -235,3 +236,20 @@ def test_the_policy_search_refuses_seeds_outside_train(tmp_path):
         with pytest.raises(ValueError, match="train seeds"):
             SearchOptions(env_id=V1_IDS[0], out=str(tmp_path / "out.json"), seed_base=base).validate()
     SearchOptions(env_id=V1_IDS[0], out=str(tmp_path / "out.json"), seed_base=1000).validate()
+
+
+def test_speed_bins_measure_the_targets_own_speed():
+    """The constant-velocity target's episode-mean speed is its drawn speed (the state's v), and bins are
+    closed below, the last one closed above too."""
+    from agents.speedbins import SPEED_BINS, bin_of, episode_geometry
+
+    kw = {"time_limit_s": 5.0}
+    geo = episode_geometry(V1_IDS[0], [3, 4, 5], kw)
+    for seed in (3, 4, 5):
+        env = gym.make(V1_IDS[0], **kw)
+        env.reset(seed=seed)
+        v = env.unwrapped.core.sT[11, 0]  # the target speed row of the joint state (dynamics' order)
+        assert geo[seed][0] == pytest.approx(v, rel=1e-9, abs=1e-9)
+        assert geo[seed][1] == pytest.approx(env.unwrapped.core.fsT[F.RANGE, 0])
+    assert bin_of(0.0) == 0 and bin_of(2.999) == 0 and bin_of(3.0) == 1 and bin_of(12.0) == len(SPEED_BINS) - 1
+    assert bin_of(12.5) is None
