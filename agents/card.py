@@ -4,7 +4,7 @@
 
 copies ``model.zip``, ``vecnormalize.json``, ``agent.json`` and the run record
 (``run.json``) of the chosen agent of a run folder, benchmarks it against both
-baselines on the held-out episodes and writes ``README.md`` (the model card: config,
+baselines on validation episodes and writes ``README.md`` (the model card: config,
 timesteps, seed, training wall time and fps, the benchmark table). As a command it runs
 torch on ``$UAVTRACK_TORCH_THREADS`` threads (default 1; :func:`agents.cli.set_torch_threads`).
 """
@@ -58,6 +58,7 @@ def publish(run_dir: str, which: str = "best", episodes: int = 100, dest_root: s
         policies=[f"ppo_pretrained={dest}", *available_baselines()],
         env_ids=[env_id],
         episodes=episodes,
+        split="validation",  # the card's quick table: validation seeds (the published table is the test split's)
         out=os.path.join(run_dir, f"card_benchmark_{which}"),
         overwrite=True,  # the card's own benchmark, rewritten with the card
         progress_bar=True,
@@ -99,7 +100,7 @@ def publish(run_dir: str, which: str = "best", episodes: int = 100, dest_root: s
         "",
         SAFETY_NOTE,
         "",
-        f"## Benchmark: {episodes} held-out episodes (seeds 1,000,000 + i), `python evaluate.py`",
+        f"## Benchmark: {episodes} validation episodes (seeds 500,000 + i), `python evaluate.py`",
         "",
         result["table"],
     ]
