@@ -171,6 +171,7 @@ INFO_SHAPES = {
     "xi": (),
     "pixel_true": (2,),
     "visible": (),
+    "detectable": (),
 }
 
 
