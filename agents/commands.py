@@ -40,9 +40,16 @@ def train_main(argv: Sequence[str] | None = None, prog: str = "uavtrack-train") 
 
     opts = parse_options(TrainOptions, TRAIN_DOC, argv, prog)
 
+    def line(out: dict) -> None:  # one line per periodic evaluation (the progress bar is off through a pipe)
+        if out.get("done") or "timesteps" not in out:
+            return
+        keys = ("frac_horizon_detectable", "time_in_view_s", "left_band", "return")
+        vals = ", ".join(f"{k} {out[k]:.3f}" for k in keys if isinstance(out.get(k), float))
+        print(f"evaluation at {out['timesteps']:,} timesteps (validation episodes): {vals}", flush=True)
+
     def run() -> int:
         set_torch_threads()
-        summary = train(opts)
+        summary = train(opts, report=None if sys.stdout.isatty() else line)
         if summary.get("interrupted"):
             print(f"training interrupted at {summary['timesteps']} timesteps; saved {summary['checkpoint']}")
             print(f"resume with: {summary['resume_command']}", flush=True)
@@ -86,6 +93,18 @@ def check_inputs(opts) -> None:
             elif is_rllib_target(target):
                 load_rllib_policy(target)  # an RLlib run: its safe export (needs Ray), naming the path
             else:
+                if not os.path.exists(target) and not os.path.exists(target + ".zip") and os.sep not in target:
+                    import difflib
+
+                    from baselines import POLICIES
+
+                    names = list(POLICIES)
+                    near = difflib.get_close_matches(target, names, n=1)
+                    hint = f"did you mean {near[0]!r}? " if near else ""
+                    raise FileNotFoundError(
+                        f"--policies {spec}: {target!r} is neither a registered policy nor an agent folder; {hint}"
+                        f"registered: {', '.join(names)} (or an agent folder path, or package.module:factory)"
+                    )
                 resolve_agent_files(target)  # FileNotFoundError / ValueError naming the path; pickles are refused
                 load_agent(target)  # a corrupt model or statistics file, or spaces that do not fit
             loaded.add(target)

@@ -387,6 +387,7 @@ def _train_locked(
         record["run_started"] = previous.get("run_started", previous["started"])
     _write_json(os.path.join(run_dir, "run.json"), record)
 
+    print(f"run folder: {run_dir}", flush=True)  # first, so that a redirected run says where it writes
     stop = StopRequest()
     callback = None
     t0 = time.perf_counter()
