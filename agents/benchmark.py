@@ -114,10 +114,13 @@ class BenchmarkOptions:
         default_factory=list,
         metadata={
             "help": "registered names (gl_range, gl_sliding, privileged_racetrack ...), agent folders and "
-            "package.module:factory (your own policy: factory(env) -> policy), each optionally label=..."
+            "package.module:factory (your own policy: factory(env) -> policy), each optionally label=...; none: "
+            "every default policy of each id (its pretrained agent, turnback, the baselines, the ceiling rows)"
         },
     )
-    env_ids: list[str] = field(default_factory=list, metadata={"help": "env ids to run on"})
+    env_ids: list[str] = field(
+        default_factory=list, metadata={"help": "env ids to run on; none: the ids with a pretrained agent"}
+    )
     episodes: int = field(
         default=100, metadata={"help": "episodes per (policy, env id); episode i uses seed seed_base + i"}
     )

@@ -70,6 +70,8 @@ def build_parser(cls: type, description: str, prog: str | None = None) -> argpar
         if tp is bool:
             p.add_argument(flag, action=argparse.BooleanOptionalAction, default=default, help=text)
         elif typing.get_origin(tp) is list:
+            if not default:  # "(default: [])" reads as a value; say none, the field's help says what none means
+                text += " (default: none)%(default).0s"
             p.add_argument(flag, nargs="*", default=default, type=typing.get_args(tp)[0], help=text)
         elif typing.get_origin(tp) is dict or tp is dict:
             p.add_argument(flag, type=json_object, default=default, help=text + " (a JSON object)")

@@ -26,3 +26,11 @@ def test_train_prints_its_run_folder_first_and_a_line_per_evaluation(capsys, tmp
     assert lines[0] == f"run folder: {out}"
     evals = [line for line in lines if line.startswith("evaluation at ")]
     assert len(evals) == 1 and "time_in_view_s" in evals[0]  # one rollout (2 envs x n_steps 1024) ends at 2,048
+
+
+def test_help_says_none_for_empty_list_defaults():
+    from agents.benchmark import BenchmarkOptions
+    from agents.cli import build_parser
+
+    text = build_parser(BenchmarkOptions, "x").format_help()
+    assert "(default: [])" not in text and "(default: none)" in text
