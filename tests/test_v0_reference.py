@@ -21,7 +21,11 @@ REFERENCE = np.load(ref.PATH)
 
 @pytest.mark.parametrize("backend", ["numpy", "numba"])
 @pytest.mark.parametrize("short", [False, True], ids=["full", "short"])
-@pytest.mark.parametrize("env_id", list(uavtrack_env.ENV_IDS))
+V0_IDS = [e for e in uavtrack_env.ENV_IDS if e.endswith("-v0")]
+"""The ids the reference was written for (main 314fb09); later versions have their own tests."""
+
+
+@pytest.mark.parametrize("env_id", V0_IDS)
 def test_v0_rollouts_are_bitwise_the_reference(env_id, short, backend):
     if backend == "numba":
         pytest.importorskip("numba", reason="the numba back end needs the fast extra (numba)")
@@ -34,5 +38,5 @@ def test_v0_rollouts_are_bitwise_the_reference(env_id, short, backend):
 
 
 def test_the_reference_covers_terminations_and_truncations():
-    assert sum(REFERENCE[f"{e}/terminated"].sum() for e in uavtrack_env.ENV_IDS) > 0
-    assert all(REFERENCE[f"{e}@short/truncated"].sum() > 0 for e in uavtrack_env.ENV_IDS)
+    assert sum(REFERENCE[f"{e}/terminated"].sum() for e in V0_IDS) > 0
+    assert all(REFERENCE[f"{e}@short/truncated"].sum() > 0 for e in V0_IDS)
