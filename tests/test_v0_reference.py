@@ -19,12 +19,12 @@ _spec.loader.exec_module(ref)
 REFERENCE = np.load(ref.PATH)
 
 
-@pytest.mark.parametrize("backend", ["numpy", "numba"])
-@pytest.mark.parametrize("short", [False, True], ids=["full", "short"])
 V0_IDS = [e for e in uavtrack_env.ENV_IDS if e.endswith("-v0")]
 """The ids the reference was written for (main 314fb09); later versions have their own tests."""
 
 
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+@pytest.mark.parametrize("short", [False, True], ids=["full", "short"])
 @pytest.mark.parametrize("env_id", V0_IDS)
 def test_v0_rollouts_are_bitwise_the_reference(env_id, short, backend):
     if backend == "numba":
