@@ -30,7 +30,8 @@ def read_curve(run: str, metric: str = SCORE["persistent"]) -> dict:
 
     ``steps`` are the learner's timesteps (decisions); ``frames`` = steps x the run's decision interval
     (``decision.frames`` of its hyper-parameters in ``run.json``, 1 without one); ``minutes`` since the
-    first logged event. ValueError naming the run when it has no such scalar."""
+    run started (``run.json``'s ``started``; else since the first logged point). ValueError naming the
+    run when it has no such scalar."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     tag = f"task/{metric}"
@@ -43,11 +44,16 @@ def read_curve(run: str, metric: str = SCORE["persistent"]) -> dict:
     if not pts:
         raise ValueError(f"{run}: no {tag} in its TensorBoard logs ({os.path.join(run, 'tb')})")
     pts.sort(key=lambda p: p[1])
-    k = 1
+    k, t0 = 1, None
     meta = os.path.join(run, "run.json")
     if os.path.isfile(meta):
         with open(meta) as f:
-            hp = (json.load(f).get("hyperparams") or {}) if meta else {}
+            record = json.load(f)
+        hp = record.get("hyperparams") or {}
+        if isinstance(record.get("started"), str):  # the run's start: minutes count from it
+            from datetime import datetime
+
+            t0 = datetime.strptime(record["started"], "%Y-%m-%dT%H:%M:%S%z").timestamp()
         dec = hp.get("decision")
         if isinstance(dec, str):
             from .hparams import parse_literal
@@ -60,7 +66,7 @@ def read_curve(run: str, metric: str = SCORE["persistent"]) -> dict:
         "run": run,
         "steps": steps,
         "frames": steps * k,
-        "minutes": (wall - wall[0]) / 60.0,
+        "minutes": (wall - (wall[0] if t0 is None else t0)) / 60.0,
         "values": vals,
     }
 
