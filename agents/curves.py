@@ -81,7 +81,8 @@ def plot_curves(curves: list[dict], out: str, metric: str, lines: dict[str, floa
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
     for ax, x in zip(axes, ("frames", "minutes"), strict=True):
         for c in curves:
-            ax.plot(c[x] / (1e6 if x == "frames" else 1), c["values"], lw=0.8, alpha=0.6)
+            name = os.path.basename(c["run"].rstrip("/"))
+            ax.plot(c[x] / (1e6 if x == "frames" else 1), c["values"], lw=0.8, alpha=0.6, label=name)
         n = min(len(c["values"]) for c in curves)
         if len(curves) > 1 and n > 1:
             xs = np.mean([c[x][:n] for c in curves], axis=0) / (1e6 if x == "frames" else 1)
