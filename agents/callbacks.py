@@ -24,6 +24,7 @@ from .metrics import METRIC_TABLE
 from .residual import find_spec
 from .saving import save_agent
 from .vecenvs import make_train_vec_env, resolve_vec_env_kind
+from .wrappers import find_wrapper
 
 EVAL_SEED_BASE = 500_000
 """First seed of the periodic-evaluation episodes (disjoint from training and held-out seeds)."""
@@ -33,11 +34,7 @@ def _training_vec_normalize(venv):
     """The VecNormalize in an SB3 wrapper stack (or None)."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    while venv is not None:
-        if isinstance(venv, VecNormalize):
-            return venv
-        venv = getattr(venv, "venv", None)
-    return None
+    return find_wrapper(venv, VecNormalize)
 
 
 class TaskMetricsCallback(BaseCallback):

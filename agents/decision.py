@@ -29,6 +29,8 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
+from .wrappers import find_wrapper
+
 MAX_FRAMES = 100
 """Largest decision interval (5 s at 20 Hz)."""
 MAX_STACK = 32
@@ -65,11 +67,8 @@ def stacked_space(box: spaces.Box, stack: int) -> spaces.Box:
 
 def find_decision(venv) -> dict | None:
     """The decision spec of the first :class:`DecisionVecWrapper` in an SB3 wrapper stack (None: none)."""
-    while venv is not None:
-        if isinstance(venv, DecisionVecWrapper):
-            return dict(venv.spec)
-        venv = getattr(venv, "venv", None)
-    return None
+    found = find_wrapper(venv, DecisionVecWrapper)
+    return None if found is None else dict(found.spec)
 
 
 class DecisionVecWrapper(VecEnvWrapper):

@@ -169,6 +169,15 @@ def apply_overrides(hp: dict[str, Any], overrides: dict[str, Any], algo: str, so
     return merged
 
 
+def _checked_literal(value, check, where: str):
+    """``check(value)``, a string read first as a Python literal (rl-zoo's convention); ValueError naming ``where``."""
+    value = parse_literal(value, where) if isinstance(value, str) else value
+    try:
+        return check(value)
+    except ValueError as e:
+        raise ValueError(f"{where.rsplit(': ', 1)[0]}: {e}") from None
+
+
 def split_hyperparams(hp: dict[str, Any], source: str = "hyper-parameters") -> tuple[dict[str, Any], dict[str, Any]]:
     """Split a zoo entry into (algorithm kwargs, setup) the way rl-zoo3 does.
 
@@ -188,21 +197,11 @@ def split_hyperparams(hp: dict[str, Any], source: str = "hyper-parameters") -> t
     if "residual" in setup:  # a residual agent on a baseline (agents.residual): uavtrack's key, not rl-zoo's
         from .residual import check_spec
 
-        res = setup["residual"]
-        res = parse_literal(res, f"{source}: residual") if isinstance(res, str) else res
-        try:
-            setup["residual"] = check_spec(res)
-        except ValueError as e:
-            raise ValueError(f"{source}: {e}") from None
+        setup["residual"] = _checked_literal(setup["residual"], check_spec, f"{source}: residual")
     if "decision" in setup:  # the decision interval and observation stack (agents.decision): uavtrack's key
         from .decision import check_decision
 
-        dec = setup["decision"]
-        dec = parse_literal(dec, f"{source}: decision") if isinstance(dec, str) else dec
-        try:
-            setup["decision"] = check_decision(dec)
-        except ValueError as e:
-            raise ValueError(f"{source}: {e}") from None
+        setup["decision"] = _checked_literal(setup["decision"], check_decision, f"{source}: decision")
     if isinstance(hp.get("policy_kwargs"), str):
         hp["policy_kwargs"] = parse_literal(hp["policy_kwargs"], f"{source}: policy_kwargs")
     for key in ("learning_rate", "clip_range"):

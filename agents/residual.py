@@ -27,6 +27,8 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 
 from baselines.policy import episode_starts
 
+from .wrappers import find_wrapper
+
 N_MODES = 5
 """One-hot width of the baseline's mode (:mod:`baselines.supervised`: track, break-off,
 reposition, reacquire, search)."""
@@ -165,8 +167,5 @@ class ResidualVecWrapper(VecEnvWrapper):
 
 def find_spec(venv) -> dict | None:
     """The residual spec of an SB3 wrapper stack (None if it has no :class:`ResidualVecWrapper`)."""
-    while venv is not None:
-        if isinstance(venv, ResidualVecWrapper):
-            return dict(venv.spec)
-        venv = getattr(venv, "venv", None)
-    return None
+    found = find_wrapper(venv, ResidualVecWrapper)
+    return None if found is None else dict(found.spec)

@@ -88,3 +88,12 @@ class UnitActionVecWrapper(VecEnvWrapper):
 
     def reset(self):
         return self.venv.reset()
+
+
+def find_wrapper(venv, cls):
+    """The first wrapper of class ``cls`` in an SB3 VecEnv wrapper stack, outermost first (None: none)."""
+    while venv is not None:
+        if isinstance(venv, cls):
+            return venv
+        venv = getattr(venv, "venv", None)
+    return None
