@@ -73,15 +73,35 @@ def test_export_writes_rl_zoos_layout_and_keeps_the_actions(tmp_path):
     assert np.array_equal(zoo.predict(obs)[0], ours.predict(obs)[0])
 
 
+def _zip_contents(path: str) -> dict:
+    """An SB3 zip's entries, its ``data`` JSON with each serialised object replaced by the readable fields SB3
+    writes beside it (a space pickled by another gymnasium release has other bytes, the same meaning)."""
+    import json
+    import zipfile
+
+    with zipfile.ZipFile(path) as z:
+        out = {n: z.read(n) for n in z.namelist() if n != "data"}
+        data = json.loads(z.read("data"))
+    readable = (":type:", "_shape", "dtype", "low", "high")  # gymnasium's caches (low_repr ...) vary by release
+    out["data"] = {
+        k: {f: d.get(f) for f in readable} if isinstance(d, dict) and ":serialized:" in d else d
+        for k, d in data.items()
+    }
+    return out
+
+
 def test_the_committed_zoo_folders_are_exports_of_the_pretrained_agents(tmp_path):
     import yaml
 
     for env_id in ZOO_IDS:
         fresh = export(os.path.join(PRETRAINED_DIR, env_id), str(tmp_path))
         committed = os.path.join(ZOO_DIR, "ppo", f"{env_id}_1")
-        for rel in (f"{env_id}.zip", f"{env_id}/config.yml"):
-            with open(os.path.join(fresh, rel), "rb") as a, open(os.path.join(committed, rel), "rb") as b:
-                assert a.read() == b.read(), rel
+        with open(os.path.join(fresh, env_id, "config.yml"), "rb") as a:
+            with open(os.path.join(committed, env_id, "config.yml"), "rb") as b:
+                assert a.read() == b.read()
+        assert _zip_contents(os.path.join(fresh, f"{env_id}.zip")) == _zip_contents(
+            os.path.join(committed, f"{env_id}.zip")
+        ), f"{env_id}.zip"
         with open(os.path.join(committed, env_id, "config.yml")) as f:
             config = yaml.load(f, Loader=yaml.UnsafeLoader)  # our own committed file, as rl-zoo reads it
         assert config["env_wrapper"] == ["agents.wrappers.UnitActionWrapper"] and config["normalize"]
