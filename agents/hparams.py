@@ -169,13 +169,14 @@ def apply_overrides(hp: dict[str, Any], overrides: dict[str, Any], algo: str, so
     return merged
 
 
-def _checked_literal(value, check, where: str):
-    """``check(value)``, a string read first as a Python literal (rl-zoo's convention); ValueError naming ``where``."""
-    value = parse_literal(value, where) if isinstance(value, str) else value
+def _checked_literal(value, check, source: str, key: str):
+    """``check(value)``, a string read first as a Python literal (rl-zoo's convention); ValueError naming
+    ``source`` (and ``key`` when the literal does not parse)."""
+    value = parse_literal(value, f"{source}: {key}") if isinstance(value, str) else value
     try:
         return check(value)
     except ValueError as e:
-        raise ValueError(f"{where.rsplit(': ', 1)[0]}: {e}") from None
+        raise ValueError(f"{source}: {e}") from None
 
 
 def split_hyperparams(hp: dict[str, Any], source: str = "hyper-parameters") -> tuple[dict[str, Any], dict[str, Any]]:
@@ -197,11 +198,11 @@ def split_hyperparams(hp: dict[str, Any], source: str = "hyper-parameters") -> t
     if "residual" in setup:  # a residual agent on a baseline (agents.residual): uavtrack's key, not rl-zoo's
         from .residual import check_spec
 
-        setup["residual"] = _checked_literal(setup["residual"], check_spec, f"{source}: residual")
+        setup["residual"] = _checked_literal(setup["residual"], check_spec, source, "residual")
     if "decision" in setup:  # the decision interval and observation stack (agents.decision): uavtrack's key
         from .decision import check_decision
 
-        setup["decision"] = _checked_literal(setup["decision"], check_decision, f"{source}: decision")
+        setup["decision"] = _checked_literal(setup["decision"], check_decision, source, "decision")
     if isinstance(hp.get("policy_kwargs"), str):
         hp["policy_kwargs"] = parse_literal(hp["policy_kwargs"], f"{source}: policy_kwargs")
     for key in ("learning_rate", "clip_range"):

@@ -146,9 +146,9 @@ class LoadedAgent:
         x = self.normalize(x)
         if self.recurrent:  # row by row too (batch-independent), each row with its own LSTM state
             n = len(x)
-            if lstm is None:
-                u, lstm = self.model.predict(x[:1], None, starts[:1], deterministic)
-                lstm = tuple(np.repeat(np.zeros_like(h), n, axis=1) for h in lstm)
+            if lstm is None:  # every row starts from the zero state (SB3's, of the policy's LSTM shape)
+                layers, _, hidden = self.model.policy.lstm_hidden_state_shape
+                lstm = (np.zeros((layers, n, hidden), np.float32), np.zeros((layers, n, hidden), np.float32))
             us, hs, cs = [], [], []
             for i in range(n):
                 ui, (hi, ci) = self.model.predict(

@@ -21,11 +21,10 @@ from collections import defaultdict
 
 import numpy as np
 
+from baselines.ceiling_bound import SPEED_BINS  # the bins of the bound and of its tables, written once
+
 from .metrics import SCORE
 from .stats import bootstrap_ci
-
-SPEED_BINS = ((0.0, 3.0), (3.0, 6.0), (6.0, 9.0), (9.0, 12.0))
-"""Episode-mean target speed bins [m/s] (the last one closed above)."""
 
 
 def episode_geometry(env_id: str, seeds: list[int], env_kwargs: dict | None = None) -> dict[int, tuple[float, float]]:

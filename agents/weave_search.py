@@ -7,8 +7,8 @@
 The score is issue 19's v1 metric, the fraction of the horizon with the target DETECTABLE: in the
 image (``info["visible"]``) and within the detection range (``info["range"] <=
 config.sensor.detection_range``); frames after an early end (leaving the altitude band) count as
-not detectable. :func:`detectable_episodes` computes it from the truth of the v0 ids, whose
-episodes the v1 ids repeat (same seeds, same episodes).
+not detectable. :func:`detectable_episodes` takes it from the harness (``frac_horizon_detectable``), on the v0 ids,
+whose episodes the v1 ids repeat (same seeds, same episodes).
 
 Seeds (:mod:`agents.splits`): ``train`` for the search, ``validation`` for the choice among the search's
 best candidates; test seeds are refused (:func:`check_seeds`).
@@ -35,8 +35,6 @@ from .splits import SELECTABLE, check_selection, split_seeds
 
 IDS = ("UAVTrack-Persistent-v0", "UAVTrack-Persistent-Maneuver-v0")
 """The persistent ids (their v1 versions repeat the episodes and score the detectable fraction)."""
-SPEED_BINS = ((0.0, 3.0), (3.0, 6.0), (6.0, 9.0), (9.0, 12.0))
-"""Episode-mean target speed bins [m/s] of issue 19's table (the last one closed above)."""
 
 
 @dataclass(frozen=True)
@@ -78,59 +76,30 @@ def seed_range(name: str, n: int) -> list[int]:
     return split_seeds(name, n)
 
 
-def detectable_episodes(factory, env_id: str, seeds, batch: int = 100) -> dict[str, np.ndarray]:
-    """Fly ``factory(env)`` (a privileged policy: it gets the truth before every predict) on ``seeds``.
+def detectable_episodes(factory, env_id: str, seeds, batch: int = 100, geometry: bool = False) -> dict[str, np.ndarray]:
+    """Fly ``factory(env)`` (a privileged policy: the harness gives it the truth before every predict) on
+    ``seeds`` through the harness's episode loop (:func:`agents.episodes.run_episodes`).
 
-    Returns per-episode arrays: ``detectable`` (the fraction of the horizon detectable), ``in_view``
-    (in the image at any range), ``left_band`` (bool), ``speed`` (episode-mean target speed [m/s]),
-    ``range0`` (initial 3-D range [m]).
+    Returns per-episode arrays: ``detectable`` (the score, ``frac_horizon_detectable``), ``in_view`` (in
+    the image at any range), ``left_band`` (bool) and, with ``geometry``, ``speed`` (episode-mean target
+    speed [m/s]) and ``range0`` (initial 3-D range [m]) from :func:`agents.speedbins.episode_geometry`.
     """
-    from .episodes import make_batch
+    from .episodes import run_episodes
 
     seeds = check_seeds(seeds)
-    out = {k: [] for k in ("detectable", "in_view", "left_band", "speed", "range0")}
-    for start in range(0, len(seeds), batch):
-        chunk = seeds[start : start + batch]
-        n = len(chunk)
-        envs = make_batch(env_id, n, {}, "vector")
-        try:
-            cfg = envs.unwrapped.config
-            dt = 1.0 / cfg.camera.frame_rate
-            horizon = int(round(cfg.task.time_limit_s * cfg.camera.frame_rate))
-            r_det = cfg.sensor.detection_range
-            policy = factory(envs.unwrapped)
-            high = np.array([cfg.aircraft.phi_max, cfg.aircraft.gamma_dot_max])
-            obs, truth = envs.reset(chunk)
-            seen = {k: np.array(v, copy=True) for k, v in truth.items()}
-            range0 = np.array(truth["range"], float)
-            active, start_mask = np.ones(n, bool), np.ones(n, bool)
-            det, vis_n, steps = np.zeros(n), np.zeros(n), np.zeros(n)
-            path, left = np.zeros(n), np.zeros(n, bool)
-            while active.any():
-                policy.observe_truth({k: v.copy() for k, v in seen.items()})
-                action, _ = policy.predict(obs, episode_start=start_mask)
-                start_mask = np.zeros(n, bool)
-                a = np.clip(np.asarray(action, float).reshape(n, 2), -high, high)
-                prev_tgt = seen["target_ned"][:, :2].copy()
-                obs, _, term, trunc, truth, why = envs.step(np.where(active[:, None], a, 0.0), active)
-                vis = truth["visible"].astype(bool)
-                det += active & vis & (truth["range"] <= r_det)
-                vis_n += active & vis
-                steps += active
-                path += np.where(active, np.hypot(*(truth["target_ned"][:, :2] - prev_tgt).T), 0.0)
-                for k, v in truth.items():
-                    seen[k][active] = v[active]
-                done = active & (np.asarray(term) | np.asarray(trunc))
-                left |= done & np.asarray(term)
-                active &= ~done
-        finally:
-            envs.close()
-        out["detectable"] += list(det / horizon)
-        out["in_view"] += list(vis_n / horizon)
-        out["left_band"] += list(left)
-        out["speed"] += list(path / np.maximum(steps * dt, dt))
-        out["range0"] += list(range0)
-    return {k: np.array(v) for k, v in out.items()}
+    rows, _ = run_episodes(factory, env_id, seeds, batch=batch)
+    out = {
+        "detectable": np.array([r["frac_horizon_detectable"] for r in rows]),
+        "in_view": np.array([r["frac_horizon_in_view"] for r in rows]),
+        "left_band": np.array([r["left_band"] > 0.5 for r in rows]),
+    }
+    if geometry:
+        from .speedbins import episode_geometry
+
+        geo = episode_geometry(env_id, seeds)
+        out["speed"] = np.array([geo[s][0] for s in seeds])
+        out["range0"] = np.array([geo[s][1] for s in seeds])
+    return out
 
 
 def weave(**params):
@@ -160,11 +129,13 @@ def paired(a: np.ndarray, b: np.ndarray) -> dict:
 
 
 def speed_bins(speed, values) -> list[dict]:
-    """Per :data:`SPEED_BINS`: count, mean of ``values``."""
+    """Per speed bin (:func:`agents.speedbins.bin_of`): count, mean of ``values``."""
+    from .speedbins import SPEED_BINS, bin_of
+
+    bins = np.array([bin_of(float(v)) for v in speed], dtype=object)
     rows = []
     for i, (lo, hi) in enumerate(SPEED_BINS):
-        top = speed <= hi if i == len(SPEED_BINS) - 1 else speed < hi
-        m = (speed >= lo) & top
+        m = bins == i
         rows.append({"bin": [lo, hi], "n": int(m.sum()), "mean": float(values[m].mean()) if m.any() else float("nan")})
     return rows
 
@@ -236,7 +207,7 @@ def evaluate(params: dict, split: str = "validation", episodes: int = 100) -> di
     seeds = seed_range(split, episodes)
     out = {"split": split, "seeds": [seeds[0], seeds[-1]], "params": params}
     for env_id in IDS:
-        w = detectable_episodes(weave(**params), env_id, seeds)
+        w = detectable_episodes(weave(**params), env_id, seeds, geometry=True)
         key = (env_id, seeds[0], len(seeds))
         if key not in _RACETRACK:  # the reference is flown once per episode set
             _RACETRACK[key] = detectable_episodes(racetrack, env_id, seeds)

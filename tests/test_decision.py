@@ -111,8 +111,9 @@ def _train(tmp_path, algo, decision, steps=512):
 
 @pytest.mark.parametrize("algo", ["ppo", "ppo_lstm"])
 def test_a_saved_agent_flies_as_it_trained_and_reloads_bitwise(tmp_path, algo):
-    """train.py end to end (a few hundred decisions), then: the loaded agent's actions equal the live
-    model's on the training wrapper's own decisions, bitwise, held for k frames, and a second load acts the same."""
+    """train.py end to end (a few hundred decisions), then: a second load acts bitwise the same; the loaded
+    agent's actions are SB3's own predictions on the training wrapper's stacked observations (to float32
+    rounding), held for k frames."""
     pytest.importorskip("sb3_contrib") if algo == "ppo_lstm" else None
     from agents.loading import load_agent
 
@@ -134,6 +135,21 @@ def test_a_saved_agent_flies_as_it_trained_and_reloads_bitwise(tmp_path, algo):
             obs, *_ = env.step(act[0])
         actions[name] = np.array(acts)
     assert np.array_equal(actions["a"], actions["b"])
+    # the training side, built independently of DecisionMemory: the training wrapper's stacked observations,
+    # the saved statistics and SB3's own predict, on the SB3 adapter's episode of the same seed
+    from agents.wrappers import UnitActionVecWrapper, unit_to_physical
+    from uavtrack_env.sb3 import make_sb3_vec_env
+
+    venv = DecisionVecWrapper(
+        UnitActionVecWrapper(make_sb3_vec_env(ENV, 1, 9, monitor=False, time_limit_s=20.0)), frames=5, stack=2
+    )
+    o, lstm, start = venv.reset(), None, np.array([True])
+    for d in range(12):
+        u, lstm = a.model.predict(a.vec_normalize.normalize_obs(o.astype(np.float32)), lstm, start, deterministic=True)
+        start = np.array([False])
+        # float32 actions in the harness, float64 in the wrapper: the same decisions to rounding
+        np.testing.assert_allclose(unit_to_physical(u, a.action_low, a.action_high)[0], actions["a"][5 * d], atol=1e-5)
+        o, *_ = venv.step(u)
     held = actions["a"].reshape(12, 5, 2)
     assert (held == held[:, :1]).all()  # one decision per 5 frames
     assert not (held[1:, 0] == held[:-1, 0]).all()  # and the decisions differ

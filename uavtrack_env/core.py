@@ -201,8 +201,10 @@ class BatchCore:
         in the same compiled call on the numba back end.
         """
         need = self._kern.step_all(actions, *self._argt)
-        if need == step.BAD_ACTION:
-            raise ValueError(f"action must be finite, got {np.asarray(actions).tolist()}")
+        if need == step.BAD_ACTION:  # the step found the NaN/inf; name the first rows only (4,096 envs: 49 kB)
+            bad = np.flatnonzero(~np.isfinite(actions).all(axis=1))
+            rows = ", ".join(f"env {i}: {actions[i].tolist()}" for i in bad[:3]) + (", ..." if bad.size > 3 else "")
+            raise ValueError(f"action must be finite: {bad.size} of {len(actions)} envs got NaN/inf ({rows})")
         if need == step.NOT_FINITE:
             self._non_finite()
         if need:

@@ -29,16 +29,6 @@ def build_config(preset: str | None, config: EnvConfig | None, overrides: dict) 
     return make_config(base, **overrides)
 
 
-def finite_actions(actions: np.ndarray) -> np.ndarray:
-    """``actions`` (n, 2) float64 unchanged, or a ValueError of one short line naming the first rows
-    with a NaN/inf entry (never the whole array: a vector env of 4,096 envs would print 49 kB)."""
-    bad = np.flatnonzero(~np.isfinite(actions).all(axis=1))
-    if bad.size:
-        rows = ", ".join(f"env {i}: {actions[i].tolist()}" for i in bad[:3]) + (", ..." if bad.size > 3 else "")
-        raise ValueError(f"action must be finite: {bad.size} of {len(actions)} envs got NaN/inf ({rows})")
-    return actions
-
-
 def observation_space(config: EnvConfig) -> spaces.Box:
     """The observation Box (index table in :class:`~uavtrack_env.env.UAVTrackEnv`)."""
     ac, b, tk, sc = config.aircraft, task.OBS_PIXEL_BOUND, config.task, config.scenario

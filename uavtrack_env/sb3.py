@@ -38,7 +38,6 @@ from .frontend import (
     action_space,
     build_config,
     episode_seeds,
-    finite_actions,
     observation_space,
 )
 from .state import F, I
@@ -97,7 +96,7 @@ class UAVTrackSB3VecEnv(CameraConstants, VecEnv):
         if not self._started:
             raise RuntimeError("call reset() before step()")
         c = self.core
-        c.advance(finite_actions(as_actions(self._actions, self.num_envs)))
+        c.advance(as_actions(self._actions, self.num_envs))
         code = c.intsT[I.CODE].copy()
         rewards = c.fsT[F.REWARD].astype(np.float32)
         dones = code > 0

@@ -26,7 +26,6 @@ from .frontend import (
     action_space,
     build_config,
     episode_seeds,
-    finite_actions,
     observation_space,
 )
 from .state import REWARD_TERMS, F, I
@@ -172,7 +171,7 @@ class UAVTrackVectorEnv(CameraConstants, VectorEnv):
         if not self._started:
             raise RuntimeError("call reset() before step()")
         c = self.core
-        c.advance(finite_actions(as_actions(actions, self.num_envs)))
+        c.advance(as_actions(actions, self.num_envs))
         code = c.intsT[I.CODE].copy()
         done = code > 0
         rewards = c.fsT[F.REWARD].copy()
