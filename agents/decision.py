@@ -10,7 +10,11 @@ An agent with ``decision = {"frames": k, "stack": m}`` (agent.json; the yaml key
   o_{t-(m-1)k})`` flattened to ``m * obs_dim`` entries; at an episode's first decision the stack is that
   first observation repeated (no zeros: every entry is an observation the env could give).
 
-``k = m = 1`` is the plain agent (no wrapper, bitwise). Training: :class:`DecisionVecWrapper` on the
+With ``"tracker": True`` each observation first gets the onboard tracker's entries appended
+(:mod:`agents.onboard`: the predicted target from the camera's fixes, updated every frame, also while
+an action is held), and the stack holds those longer observations.
+
+``k = m = 1`` without the tracker is the plain agent (no wrapper, bitwise). Training: :class:`DecisionVecWrapper` on the
 unit-action VecEnv (below ``VecNormalize``, which then normalises the stacked observation entrywise).
 Evaluation: :class:`DecisionMemory`, carried by :meth:`agents.loading.LoadedAgent.predict` as its
 ``state`` (SB3's predict protocol), so that every front end (the harness, rl-zoo's ``enjoy``, a user's
@@ -36,18 +40,21 @@ MAX_FRAMES = 100
 MAX_STACK = 32
 """Largest observation stack."""
 DEFAULT = {"frames": 1, "stack": 1}
+"""The plain agent's spec; ``"tracker": True`` is the optional third key (recorded only when on)."""
+KEYS = (*DEFAULT, "tracker")
 
 
 def check_decision(spec, where: str = "decision") -> dict:
-    """``spec`` (a dict with ``frames`` and/or ``stack``, or None) as a validated ``{"frames", "stack"}``;
-    ValueError naming ``where``, the field and its range."""
+    """``spec`` (a dict with ``frames``, ``stack`` and/or ``tracker``, or None) as a validated
+    ``{"frames", "stack"}`` (plus ``"tracker": True`` when on); ValueError naming ``where``, the field and
+    its range."""
     if spec is None:
         return dict(DEFAULT)
     if not isinstance(spec, dict):
-        raise ValueError(f"{where} must be a dict {{'frames': k, 'stack': m}}, got {spec!r}")
-    unknown = sorted(set(map(str, spec)) - set(DEFAULT))
+        raise ValueError(f"{where} must be a dict {{'frames': k, 'stack': m, 'tracker': bool}}, got {spec!r}")
+    unknown = sorted(set(map(str, spec)) - set(KEYS))
     if unknown:
-        raise ValueError(f"{where}: unknown key(s) {unknown} (allowed: {sorted(DEFAULT)})")
+        raise ValueError(f"{where}: unknown key(s) {unknown} (allowed: {list(KEYS)})")
     out = dict(DEFAULT)
     for key, hi in (("frames", MAX_FRAMES), ("stack", MAX_STACK)):
         if key in spec:
@@ -55,7 +62,33 @@ def check_decision(spec, where: str = "decision") -> dict:
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 1 <= int(v) <= hi:
                 raise ValueError(f"{where}.{key} = {v!r} must be an integer in [1, {hi}]")
             out[key] = int(v)
+    if "tracker" in spec:
+        if not isinstance(spec["tracker"], (bool, np.bool_)):
+            raise ValueError(f"{where}.tracker = {spec['tracker']!r} must be true or false")
+        if spec["tracker"]:
+            out["tracker"] = True
     return out
+
+
+def agent_space(box: spaces.Box, spec: dict) -> spaces.Box:
+    """The network's observation space for the raw observation ``box`` under the decision ``spec``: the
+    tracker's entries appended (if on), then stacked."""
+    if spec.get("tracker"):
+        from .onboard import tracker_space
+
+        box = tracker_space(box)
+    return stacked_space(box, spec["stack"])
+
+
+def raw_dim(spec: dict, network_dim: int, where: str) -> int:
+    """The raw observation's length behind a network input of ``network_dim`` entries (ValueError naming
+    ``where`` if the stack and the tracker cannot make it)."""
+    from .onboard import N_TRACKER
+
+    m, extra = spec["stack"], N_TRACKER if spec.get("tracker") else 0
+    if network_dim % m or network_dim // m <= extra:
+        raise ValueError(f"{where}: a stack of {m} observations cannot make the model's {network_dim} entries")
+    return network_dim // m - extra
 
 
 def stacked_space(box: spaces.Box, stack: int) -> spaces.Box:
@@ -79,11 +112,18 @@ class DecisionVecWrapper(VecEnvWrapper):
     the frame its episode ended on (with ``terminal_observation`` stacked like the observations).
     """
 
-    def __init__(self, venv, frames: int = 1, stack: int = 1):
-        self.spec = check_decision({"frames": frames, "stack": stack})
+    def __init__(self, venv, frames: int = 1, stack: int = 1, tracker: bool = False):
+        self.spec = check_decision({"frames": frames, "stack": stack, "tracker": tracker})
         self.k, self.m = self.spec["frames"], self.spec["stack"]
-        super().__init__(venv, observation_space=stacked_space(venv.observation_space, self.m))
-        self._dim = int(venv.observation_space.shape[0])
+        super().__init__(venv, observation_space=agent_space(venv.observation_space, self.spec))
+        self._dim = int(self.observation_space.shape[0]) // self.m
+        self.tracker = None
+        if tracker:
+            from baselines.policy import resolve_config
+
+            from .onboard import OnboardTracker
+
+            self.tracker = OnboardTracker(resolve_config(venv))
         self._stack = None
         self._actions = None
 
@@ -91,8 +131,14 @@ class DecisionVecWrapper(VecEnvWrapper):
         """Stacks of one observation repeated: ``(n, m * dim)``."""
         return np.tile(obs, (1, self.m))
 
+    def _observe(self, obs, starts):
+        """The frame's raw ``obs`` with the tracker's entries (if on; ``starts`` the rows it restarts)."""
+        if self.tracker is None:
+            return obs
+        return np.concatenate([obs, self.tracker.features(obs, starts).astype(obs.dtype)], axis=1)
+
     def reset(self):
-        obs = self.venv.reset()
+        obs = self._observe(self.venv.reset(), np.ones(self.num_envs, bool))
         self._stack = self._fresh(obs)
         return self._stack.copy()
 
@@ -107,13 +153,18 @@ class DecisionVecWrapper(VecEnvWrapper):
         terminal = {}
         for j in range(self.k):
             self.venv.step_async(self._actions)
+            last = None if self.tracker is None else self.tracker.last
             obs, rew, dones, infos = self.venv.step_wait()
             live = ~ended
             total += np.where(live, rew, 0.0)
             for i in np.flatnonzero(dones & live):
                 out_infos[i] = infos[i]
                 if "terminal_observation" in infos[i]:
-                    terminal[i] = infos[i]["terminal_observation"]
+                    t = infos[i]["terminal_observation"]
+                    if last is not None:  # the episode's last frame with the tracker's entries one frame old
+                        t = np.concatenate([t, last[i].astype(t.dtype)])
+                    terminal[i] = t
+            obs = self._observe(obs, dones)
             ended |= dones
             if j == self.k - 1:
                 for i in np.flatnonzero(~ended):
@@ -137,11 +188,19 @@ class DecisionMemory:
     """The evaluation side of the rule: per row, the held action, the frames since the last decision and
     the observation stack. A :class:`~agents.loading.LoadedAgent` returns it as its predict ``state``."""
 
-    def __init__(self, spec: dict, n: int, dim: int):
+    def __init__(self, spec: dict, n: int, dim: int, config=None):
         self.k, self.m = spec["frames"], spec["stack"]
         self.n, self.dim = n, dim
         self.count = np.zeros(n, np.int64)
-        self.stack = np.zeros((n, self.m * dim), np.float64)
+        self.tracker = None
+        width = dim
+        if spec.get("tracker"):
+            from .onboard import N_TRACKER, OnboardTracker
+
+            if config is None:
+                raise ValueError("decision.tracker: the memory needs the env's config")
+            self.tracker, width = OnboardTracker(config), dim + N_TRACKER
+        self.stack = np.zeros((n, self.m * width), np.float64)
         self.held = None  # the actions being held (LoadedAgent's)
         self.started = False
         self.recurrent = None  # a recurrent network's hidden state, per row (LoadedAgent's)
@@ -155,8 +214,10 @@ class DecisionMemory:
             start, self.started = np.ones(self.n, bool), True
         decide = start | (self.count % self.k == 0)
         push = decide & ~start
+        if self.tracker is not None:  # every frame, also on held ones
+            obs = np.concatenate([obs, self.tracker.features(obs, start)], axis=1)
         if push.any():
-            d = self.dim
+            d = obs.shape[1]
             self.stack[push] = np.concatenate([obs[push], self.stack[push, : (self.m - 1) * d]], axis=1)
         if start.any():
             self.stack[start] = np.tile(obs[start], (1, self.m))

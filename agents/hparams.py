@@ -207,9 +207,40 @@ def split_hyperparams(hp: dict[str, Any], source: str = "hyper-parameters") -> t
         hp["policy_kwargs"] = parse_literal(hp["policy_kwargs"], f"{source}: policy_kwargs")
     for key in ("learning_rate", "clip_range"):
         if isinstance(hp.get(key), str):
-            raise ValueError(f"{key} = {hp[key]!r}: schedules are not supported by train.py, give a number")
+            hp[key] = LinearSchedule.parse(hp[key], f"{source}: {key}")
     check_values(hp, setup, source)
     return hp, setup
+
+
+class LinearSchedule:
+    """rl-zoo3's ``lin_<x>``: a value that falls linearly from ``x`` at the start of training to 0 at the
+    end (SB3 calls it with the remaining progress, 1 -> 0). A class, not a lambda: its ``repr`` is the
+    yaml's string, so run records stay readable."""
+
+    def __init__(self, initial: float):
+        self.initial = float(initial)
+
+    @classmethod
+    def parse(cls, text: str, where: str) -> LinearSchedule:
+        """``"lin_3e-4"`` -> ``LinearSchedule(3e-4)``; ValueError naming ``where`` for anything else."""
+        import math
+
+        try:
+            value = float(text[4:]) if text.startswith("lin_") else math.nan
+        except ValueError:
+            value = math.nan
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f"{where} = {text!r} must be a number or 'lin_<x>' with x > 0 (a linear decay to 0)")
+        return cls(value)
+
+    def __call__(self, progress_remaining: float) -> float:
+        return progress_remaining * self.initial
+
+    def __repr__(self) -> str:
+        return f"lin_{self.initial:g}"
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, LinearSchedule) and other.initial == self.initial
 
 
 def _is_num(v) -> bool:
@@ -290,7 +321,7 @@ def check_values(algo_kwargs: dict, setup: dict, source: str, algo: str | None =
             elif isinstance(d, int):
                 ok = ok or isinstance(v, int) and not isinstance(v, bool)
             elif isinstance(d, float) or d is None:
-                ok = ok or _is_num(v) or (d is None and v is None)
+                ok = ok or _is_num(v) or (d is None and v is None) or isinstance(v, LinearSchedule)
             elif isinstance(d, str):  # SAC's "auto" settings
                 ok = ok or isinstance(v, str) or _is_num(v)
             elif isinstance(d, tuple):

@@ -46,7 +46,7 @@ from .agentfiles import (  # noqa: F401  (re-exported: the loading API)
     check_observation,
     resolve_agent_files,
 )
-from .decision import DecisionMemory, check_decision, stacked_space
+from .decision import DecisionMemory, agent_space, check_decision, raw_dim
 from .normstats import convert_stats, load_vec_normalize, read_vec_normalize, save_vec_normalize  # noqa: F401
 from .weights import _zip_data, load_model_weights_only, load_weights, policy_kwargs_to_json  # noqa: F401
 from .wrappers import unit_to_physical
@@ -74,14 +74,22 @@ class LoadedAgent:
         self.decision = check_decision(meta.get("decision"), f"{path}: decision")
         self.recurrent = self.algo == "ppo_lstm" or hasattr(getattr(model, "policy", None), "lstm_actor")
         self.stateful = self.recurrent or self.decision != check_decision(None)
-        if self.decision["stack"] > 1:  # the agent takes the raw observation; it stacks it itself
-            m, box = self.decision["stack"], model.observation_space
-            dim = box.shape[0] // m
-            if dim * m != box.shape[0]:
-                raise ValueError(f"{path}: a stack of {m} observations cannot make the model's {box.shape[0]} entries")
+        self.config = None  # the env's config, for an agent whose memory runs the onboard tracker
+        if self.decision["stack"] > 1 or self.decision.get("tracker"):
+            # the agent takes the raw observation; it appends the tracker's entries and stacks them itself
+            box = model.observation_space
+            dim = raw_dim(self.decision, box.shape[0], path)
             from gymnasium import spaces
 
             self.observation_space = spaces.Box(box.low[:dim], box.high[:dim], dtype=box.dtype)
+        if self.decision.get("tracker"):
+            from uavtrack_env import ENV_IDS
+            from uavtrack_env.frontend import build_config
+
+            from .safeio import check_env_id
+
+            check_env_id(meta.get("env_id"), f"agent {path}")
+            self.config = build_config(ENV_IDS[meta["env_id"]], None, dict(meta.get("env_kwargs") or {}))
         self.residual = None
         if meta.get("residual") is not None and self.stateful:
             raise ValueError(f"{path}: a residual agent with a decision interval, stack or memory is not supported")
@@ -172,7 +180,7 @@ class LoadedAgent:
         n = len(batch)
         mem = state if isinstance(state, DecisionMemory) and state.n == n and state.dim == dim else None
         if mem is None:
-            mem, episode_start = DecisionMemory(self.decision, n, dim), None
+            mem, episode_start = DecisionMemory(self.decision, n, dim, self.config), None
         decide, start = mem.begin(batch, episode_start)
         if mem.held is None:
             mem.held = np.zeros((n, 2))
@@ -292,7 +300,7 @@ def load_agent(path: str, env_id: str | None = None, trust: bool = False) -> Loa
             from .residual import residual_space
 
             obs_space = residual_space(obs_space, meta["residual"])
-        obs_space = stacked_space(obs_space, check_decision(meta.get("decision"))["stack"])
+        obs_space = agent_space(obs_space, check_decision(meta.get("decision")))
         if tuple(model.observation_space.shape) != tuple(obs_space.shape):
             raise ValueError(
                 f"agent {model_zip} observes shape {tuple(model.observation_space.shape)} but {meta['env_id']} "
