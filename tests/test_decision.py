@@ -109,18 +109,27 @@ def _train(tmp_path, algo, decision, steps=512):
     return train(opts)
 
 
-@pytest.mark.parametrize("algo", ["ppo", "ppo_lstm"])
-def test_a_saved_agent_flies_as_it_trained_and_reloads_bitwise(tmp_path, algo):
+@pytest.mark.parametrize(
+    "algo, spec",
+    [
+        ("ppo", {"frames": 5, "stack": 2}),
+        ("ppo_lstm", {"frames": 5, "stack": 2}),
+        ("ppo", {"frames": 5, "stack": 2, "tracker": True}),
+    ],
+)
+def test_a_saved_agent_flies_as_it_trained_and_reloads_bitwise(tmp_path, algo, spec):
     """train.py end to end (a few hundred decisions), then: a second load acts bitwise the same; the loaded
     agent's actions are SB3's own predictions on the training wrapper's stacked observations (to float32
-    rounding), held for k frames."""
+    rounding), held for k frames. With the onboard tracker, the training wrapper's tracker (fed every
+    frame) and the loaded agent's (in its memory) must agree for the actions to."""
     pytest.importorskip("sb3_contrib") if algo == "ppo_lstm" else None
     from agents.loading import load_agent
 
-    summary = _train(tmp_path, algo, {"frames": 5, "stack": 2})
+    summary = _train(tmp_path, algo, spec)
     final = summary["final"]
     a, b = load_agent(final), load_agent(final)
-    assert a.decision == {"frames": 5, "stack": 2} and a.recurrent == (algo == "ppo_lstm")
+    assert a.decision == spec and a.recurrent == (algo == "ppo_lstm")
+    assert a.observation_space.shape == (11,)  # it takes the raw observation
     import gymnasium as gym
 
     env = gym.make(ENV, time_limit_s=20.0)
@@ -141,7 +150,7 @@ def test_a_saved_agent_flies_as_it_trained_and_reloads_bitwise(tmp_path, algo):
     from uavtrack_env.sb3 import make_sb3_vec_env
 
     venv = DecisionVecWrapper(
-        UnitActionVecWrapper(make_sb3_vec_env(ENV, 1, 9, monitor=False, time_limit_s=20.0)), frames=5, stack=2
+        UnitActionVecWrapper(make_sb3_vec_env(ENV, 1, 9, monitor=False, time_limit_s=20.0)), **spec
     )
     o, lstm, start = venv.reset(), None, np.array([True])
     for d in range(12):
