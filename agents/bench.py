@@ -12,6 +12,8 @@ comparable across runs):
 * PPO (default hyper-parameters, n_envs = 64, one torch thread: :func:`main` sets it) training
   fps on :class:`~uavtrack_env.sb3.UAVTrackSB3VecEnv` vs on SB3's ``DummyVecEnv`` of
   single envs; also the rollout (collection) fps alone;
+* the PPO recipe of the v1 persistent ids (their yaml entry: decision interval, stack, tracker) training
+  fps vs the same recipe on a do-nothing VecEnv with the same spaces (:func:`recipe_fps`);
 * the baselines' ``predict`` cost per env-step, single (one observation) and batched
   (64 observations per call).
 
@@ -33,6 +35,8 @@ import time
 import numpy as np
 
 ENV_ID = "UAVTrack-v0"
+RECIPE_IDS = ("UAVTrack-Persistent-v1",)
+"""The ids whose yaml recipe :func:`recipe_fps` times against the do-nothing VecEnv (Maneuver-v1 shares it)."""
 
 
 def _machine():
@@ -148,6 +152,91 @@ def ppo_fps(vectorized, n_envs, total_timesteps, ppo_kwargs, seed=0):
     total = time.perf_counter() - t0
     venv.close()
     return model.num_timesteps / total, clock.steps / clock.collect
+
+
+class ZeroVecEnv:
+    """The do-nothing reference of :func:`recipe_fps`: an SB3 ``VecEnv`` with given spaces that returns zero
+    observations and rewards and never ends an episode, so that training on it times the learner and the
+    policy's inference alone. Built lazily as a subclass of SB3's ``VecEnv`` (:func:`zero_vec_env`)."""
+
+
+def zero_vec_env(n_envs, observation_space, action_space):
+    """A :class:`ZeroVecEnv` of ``n_envs`` envs with these spaces."""
+    from stable_baselines3.common.vec_env import VecEnv
+
+    class _Zero(ZeroVecEnv, VecEnv):
+        def __init__(self):
+            VecEnv.__init__(self, n_envs, observation_space, action_space)
+            self._obs = np.zeros((n_envs, *observation_space.shape), observation_space.dtype)
+            self._rew, self._done = np.zeros(n_envs, np.float32), np.zeros(n_envs, bool)
+
+        def reset(self):
+            return self._obs.copy()
+
+        def step_async(self, actions):
+            pass
+
+        def step_wait(self):
+            return self._obs.copy(), self._rew.copy(), self._done.copy(), [{} for _ in range(self.num_envs)]
+
+        def close(self):
+            pass
+
+        def get_attr(self, attr_name, indices=None):
+            return [None] * self.num_envs
+
+        def set_attr(self, attr_name, value, indices=None):
+            pass
+
+        def env_method(self, method_name, *args, indices=None, **kwargs):
+            return [None] * self.num_envs
+
+        def env_is_wrapped(self, wrapper_class, indices=None):
+            return [False] * self.num_envs
+
+    return _Zero()
+
+
+def recipe_fps(env_id, rollouts, overrides=None, seed=0, repeats=2):
+    """Training fps of ``env_id``'s PPO recipe (its yaml entry, ``overrides`` on top: decision interval,
+    stack, tracker, normalisation, network) on the training env stack of ``train.py`` against the same
+    recipe on a :func:`zero_vec_env` with the same spaces and number of envs, interleaved ``repeats``
+    times (best of each), ``rollouts`` rollouts each after one warm-up rollout. fps counts the learner's
+    timesteps (decisions, when the recipe holds actions for k frames). The ratio says whether the env and
+    its adapter limit training (1: the learner is the limit)."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from .hparams import apply_overrides, load_hyperparams, split_hyperparams
+    from .vecenvs import make_train_vec_env
+
+    hp = load_hyperparams(env_id)
+    if overrides:
+        hp = apply_overrides(hp, overrides, "ppo", f"recipe overrides of {env_id}")
+    algo_kwargs, setup = split_hyperparams(hp, env_id)
+    n_envs = int(setup["n_envs"])
+
+    def one(null):
+        venv = make_train_vec_env(env_id, n_envs, seed, "fast", setup["env_kwargs"], None, setup.get("decision"))
+        if null:
+            spaces = venv.observation_space, venv.action_space
+            venv.close()
+            venv = zero_vec_env(n_envs, *spaces)
+        norm = setup.get("normalize")
+        if norm:
+            venv = VecNormalize(venv, gamma=algo_kwargs.get("gamma", 0.99), **(norm if isinstance(norm, dict) else {}))
+        model = PPO(setup.get("policy", "MlpPolicy"), venv, seed=seed, device="cpu", verbose=0, **algo_kwargs)
+        per = n_envs * model.n_steps
+        model.learn(per)  # warm-up: compile, first allocations
+        t0 = time.perf_counter()
+        model.learn(per * rollouts, reset_num_timesteps=False)
+        fps = per * rollouts / (time.perf_counter() - t0)
+        venv.close()
+        return fps
+
+    ours, ref = _best([lambda: one(False), lambda: one(True)], repeats)
+    return {"env_id": env_id, "overrides": overrides or {}, "n_envs": n_envs, "decision": setup.get("decision"),
+            "fps": ours, "do_nothing_fps": ref, "ratio": ours / ref}  # fmt: skip
 
 
 def ppo_yaml_fps(env_id, rollouts, seed=0):
@@ -290,6 +379,17 @@ def run(quick=False, repeats=None, ppo=True, sizes=(1, 16, 256, 4096)):
                 f"{r['n_epochs']:2d} epochs: {r['fps']:9,.0f} fps"
             )
         print(f"  ratio persistent / pursuit: {persistent['fps'] / pursuit['fps']:.1f}x")
+
+    if ppo:
+        res["ppo_recipe"] = []
+        print("\nPPO recipes of the v1 persistent ids against a do-nothing VecEnv (same spaces, envs, learner)")
+        for env_id in RECIPE_IDS:
+            r = recipe_fps(env_id, 1 if quick else 4, repeats=repeats)
+            res["ppo_recipe"].append(r)
+            print(
+                f"  {env_id:>32s} {r['n_envs']:4d} envs, decision {r['decision']}: {r['fps']:9,.0f} fps, "
+                f"do-nothing {r['do_nothing_fps']:9,.0f} fps, ratio {r['ratio']:5.2f}"
+            )
 
     b = baseline_predict_cost(500 if quick else 3000)
     res["baselines"] = b
