@@ -226,6 +226,7 @@ def recipe_fps(env_id, rollouts, overrides=None, seed=0, repeats=2):
         if norm:
             venv = VecNormalize(venv, gamma=algo_kwargs.get("gamma", 0.99), **(norm if isinstance(norm, dict) else {}))
         model = PPO(setup.get("policy", "MlpPolicy"), venv, seed=seed, device="cpu", verbose=0, **algo_kwargs)
+        shapes[null] = (model.observation_space.shape, model.action_space.shape)
         per = n_envs * model.n_steps
         model.learn(per)  # warm-up: compile, first allocations
         t0 = time.perf_counter()
@@ -234,9 +235,11 @@ def recipe_fps(env_id, rollouts, overrides=None, seed=0, repeats=2):
         venv.close()
         return fps
 
+    shapes = {}
     ours, ref = _best([lambda: one(False), lambda: one(True)], repeats)
     return {"env_id": env_id, "overrides": overrides or {}, "n_envs": n_envs, "decision": setup.get("decision"),
-            "fps": ours, "do_nothing_fps": ref, "ratio": ours / ref}  # fmt: skip
+            "fps": ours, "do_nothing_fps": ref, "ratio": ours / ref,
+            "spaces": shapes[False], "do_nothing_spaces": shapes[True]}  # fmt: skip
 
 
 def ppo_yaml_fps(env_id, rollouts, seed=0):
