@@ -37,7 +37,7 @@ def algo_class(name: str):
     return {"ppo": PPO, "sac": SAC}[name]
 
 
-_NN_NAMES = frozenset({"ReLU", "Tanh", "ELU", "GELU", "LeakyReLU", "SiLU", "Sigmoid"})
+NN_NAMES = frozenset({"ReLU", "Tanh", "ELU", "GELU", "LeakyReLU", "SiLU", "Sigmoid"})
 """``"nn.<name>"`` values ``policy_kwargs`` in agent.json may hold (torch activation classes)."""
 
 
@@ -45,7 +45,7 @@ class UntrustedFileError(ValueError):
     """An agent file that could run code when loaded (a pickle), refused without ``trust=True``."""
 
 
-def _pickle_refusal(path: str) -> UntrustedFileError:
+def pickle_refusal(path: str) -> UntrustedFileError:
     return UntrustedFileError(
         f"{path} is a pickle, which can run arbitrary code when loaded; refused. If you made it or trust "
         f"its origin, convert it once with `python -m agents.loading convert {os.path.dirname(path) or '.'}` "
@@ -75,7 +75,7 @@ def _check_meta(meta, meta_path: str) -> dict:
     if "action_low" in meta:
         lo, hi = meta["action_low"], meta["action_high"]
         for name, v in (("action_low", lo), ("action_high", hi)):
-            if not isinstance(v, list) or not all(_is_number(x) and math.isfinite(x) for x in v):
+            if not isinstance(v, list) or not all(is_number(x) and math.isfinite(x) for x in v):
                 raise bad(f"{name} = {v!r} is not a list of finite numbers")
         if len(lo) != len(hi) or len(lo) != 2:
             raise bad(f"action_low/action_high have lengths {len(lo)}/{len(hi)}; the action has 2 entries")
@@ -93,7 +93,7 @@ def _check_meta(meta, meta_path: str) -> dict:
     return meta
 
 
-def _is_number(x) -> bool:
+def is_number(x) -> bool:
     return isinstance(x, int | float) and not isinstance(x, bool)
 
 
@@ -151,7 +151,7 @@ def resolve_agent_files(path: str, trust: bool = False) -> tuple[str, str | None
         )
         if pickled is not None:
             if not trust:
-                raise _pickle_refusal(pickled)
+                raise pickle_refusal(pickled)
             stats = pickled
     if stats is not None:
         check_regular(stats, folder, "normalisation statistics")
@@ -178,7 +178,7 @@ def check_observation(observation, dim: int) -> np.ndarray:
     return obs
 
 
-def _box_json(box) -> dict:
+def box_json(box) -> dict:
     return {
         "shape": [int(n) for n in box.shape],
         "dtype": str(box.dtype),
@@ -187,7 +187,7 @@ def _box_json(box) -> dict:
     }
 
 
-def _box_from_json(d, where: str):
+def box_from_json(d, where: str):
     from gymnasium import spaces
 
     try:

@@ -109,7 +109,7 @@ class TaskMetricsCallback(BaseCallback):
         return out
 
 
-def _callbacks(
+def make_callbacks(
     opts,
     run_dir: str,
     env_id: str,

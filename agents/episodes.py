@@ -55,7 +55,7 @@ PRETRAINED_DIR = os.path.join(os.path.dirname(__file__), "pretrained")
 
 
 # --------------------------------------------------------------------------- policies
-def _registry() -> dict:
+def policy_registry() -> dict:
     from baselines import POLICIES
 
     return POLICIES
@@ -67,14 +67,14 @@ HELDOUT_SEED_BASE = 1_000_000
 
 def is_registered(name) -> bool:
     """Whether ``name`` is a key of :data:`baselines.POLICIES` (read now, so registrations count)."""
-    return isinstance(name, str) and name in _registry()
+    return isinstance(name, str) and name in policy_registry()
 
 
 def is_privileged(target) -> bool:
     """Whether ``target`` (a registered name, a ``module:factory``, a policy class or object) reads the
     ground truth (``privileged = True``; see the module docstring)."""
     if is_registered(target):
-        target = _registry()[target]
+        target = policy_registry()[target]
     elif is_import_spec(target):
         target = resolve_import_spec(target)
     return bool(getattr(target, "privileged", False)) if not isinstance(target, str) else False
@@ -92,12 +92,12 @@ def policy_role(target) -> str:
 
 def available_baselines() -> list[str]:
     """The baseline names, in :data:`baselines.POLICIES` order (privileged references left out)."""
-    return [name for name in _registry() if is_baseline(name)]
+    return [name for name in policy_registry() if is_baseline(name)]
 
 
 def privileged_references() -> list[str]:
     """The privileged reference names in :data:`baselines.POLICIES` (upper references, not baselines)."""
-    return [name for name in _registry() if is_privileged(name)]
+    return [name for name in policy_registry() if is_privileged(name)]
 
 
 def pretrained_agents(root: str = PRETRAINED_DIR) -> dict[str, str]:
@@ -220,7 +220,7 @@ def make_policy(target: str | Policy | Callable[[Any], Policy], env, cache: dict
     if callable(target):
         return target(env)
     if is_registered(target):
-        return _registry()[target](env)
+        return policy_registry()[target](env)
     from .loading import load_agent
     from .rllib_policy import is_rllib_target, load_rllib_policy
 

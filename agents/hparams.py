@@ -14,6 +14,8 @@ from typing import Any
 
 import yaml
 
+from .agentfiles import NN_NAMES  # the nn.<name> values a yaml string may name, as agent.json may
+
 HYPERPARAMS_DIR = os.path.join(os.path.dirname(__file__), "hyperparams")
 ALGOS = ("ppo", "ppo_lstm")
 """The algorithms ``train.py --algo`` trains: those with a tuned yaml shipped in ``agents/hyperparams``
@@ -74,10 +76,6 @@ def hyperparams_path(algo: str = "ppo", path: str | None = None) -> str:
     return path or os.path.join(HYPERPARAMS_DIR, f"{algo}.yml")
 
 
-_NN_NAMES = frozenset({"ReLU", "Tanh", "ELU", "GELU", "LeakyReLU", "SiLU", "Sigmoid"})
-"""``nn.<name>`` values a yaml string may name (the torch activation classes rl-zoo's yamls use)."""
-
-
 def parse_literal(text: str, where: str = "hyper-parameter"):
     """The value of an rl-zoo style Python-literal string, without evaluating any code.
 
@@ -94,7 +92,7 @@ def parse_literal(text: str, where: str = "hyper-parameter"):
     def bad(what: str):
         return ValueError(
             f"{where} = {text!r}: {what} is not allowed (only literals, lists/tuples/dicts of them, "
-            f"dict(key=value, ...) and nn.<activation> with activation in {sorted(_NN_NAMES)})"
+            f"dict(key=value, ...) and nn.<activation> with activation in {sorted(NN_NAMES)})"
         )
 
     def walk(n):
@@ -122,12 +120,7 @@ def parse_literal(text: str, where: str = "hyper-parameter"):
             if n.args or any(k.arg is None for k in n.keywords):
                 raise bad("dict() with positional or ** arguments")
             return {k.arg: walk(k.value) for k in n.keywords}
-        if (
-            isinstance(n, ast.Attribute)
-            and isinstance(n.value, ast.Name)
-            and n.value.id == "nn"
-            and n.attr in _NN_NAMES
-        ):
+        if isinstance(n, ast.Attribute) and isinstance(n.value, ast.Name) and n.value.id == "nn" and n.attr in NN_NAMES:
             from torch import nn
 
             return getattr(nn, n.attr)

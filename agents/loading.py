@@ -48,7 +48,7 @@ from .agentfiles import (  # noqa: F401  (re-exported: the loading API)
 )
 from .decision import DecisionMemory, agent_space, check_decision, raw_dim
 from .normstats import convert_stats, load_vec_normalize, read_vec_normalize, save_vec_normalize  # noqa: F401
-from .weights import _zip_data, load_model_weights_only, load_weights, policy_kwargs_to_json  # noqa: F401
+from .weights import load_model_weights_only, load_weights, policy_kwargs_to_json, zip_data  # noqa: F401
 from .wrappers import unit_to_physical
 
 

@@ -14,7 +14,7 @@ import warnings
 
 import numpy as np
 
-from .agentfiles import STATS_FORMAT, _box_from_json, _box_json, _is_number, _pickle_refusal
+from .agentfiles import STATS_FORMAT, box_from_json, box_json, is_number, pickle_refusal
 from .runfolder import read_json
 from .wrappers import VECNORMALIZE_FILE, VECNORMALIZE_PICKLE
 
@@ -47,7 +47,7 @@ def save_vec_normalize(vec_normalize, path: str) -> str:
             "count": float(obs_rms.count),
         },
         "ret_rms": {"mean": float(ret_rms.mean), "var": float(ret_rms.var), "count": float(ret_rms.count)},
-        "observation_space": _box_json(vec_normalize.observation_space),
+        "observation_space": box_json(vec_normalize.observation_space),
     }
     with open(path, "w") as f:
         json.dump(data, f, indent=1)
@@ -67,24 +67,24 @@ def read_vec_normalize(path: str) -> dict:
         if not isinstance(d.get(k), bool):
             raise bad(f"{k} must be true/false")
     for k, lo in (("clip_obs", 0.0), ("clip_reward", 0.0), ("epsilon", 0.0)):
-        if not _is_number(d.get(k)) or not d[k] > lo:
+        if not is_number(d.get(k)) or not d[k] > lo:
             raise bad(f"{k} = {d.get(k)!r} must be a number > {lo}")
-    if not _is_number(d.get("gamma")) or not 0.0 <= d["gamma"] <= 1.0:
+    if not is_number(d.get("gamma")) or not 0.0 <= d["gamma"] <= 1.0:
         raise bad(f"gamma = {d.get('gamma')!r} must be in [0, 1]")
-    space = _box_from_json(d.get("observation_space") or {}, f"corrupt normalisation statistics {path}")
+    space = box_from_json(d.get("observation_space") or {}, f"corrupt normalisation statistics {path}")
     n = int(np.prod(space.shape))
     o, r = d.get("obs_rms"), d.get("ret_rms")
     if not isinstance(o, dict) or not isinstance(r, dict):
         raise bad("obs_rms and ret_rms must be JSON objects")
     for name, v in (("obs_rms.mean", o.get("mean")), ("obs_rms.var", o.get("var"))):
-        if not isinstance(v, list) or len(v) != n or not all(_is_number(x) and math.isfinite(x) for x in v):
+        if not isinstance(v, list) or len(v) != n or not all(is_number(x) and math.isfinite(x) for x in v):
             raise bad(f"{name} must be a list of {n} finite numbers")
-    if any(x < 0 for x in o["var"]) or not _is_number(r.get("var")) or r["var"] < 0:
+    if any(x < 0 for x in o["var"]) or not is_number(r.get("var")) or r["var"] < 0:
         raise bad("variances must be >= 0")
     for name, v in (("obs_rms.count", o.get("count")), ("ret_rms.count", r.get("count"))):
-        if not _is_number(v) or not v > 0:
+        if not is_number(v) or not v > 0:
             raise bad(f"{name} = {v!r} must be a number > 0")
-    if not _is_number(r.get("mean")) or not all(math.isfinite(x) for x in (r["mean"], r["var"])):
+    if not is_number(r.get("mean")) or not all(math.isfinite(x) for x in (r["mean"], r["var"])):
         raise bad("ret_rms.mean and ret_rms.var must be finite numbers")
     # sane magnitudes (finite is not enough: 1e300 overflows float32 in the network's input)
     for name, v, lo, hi in (
@@ -117,7 +117,7 @@ def load_vec_normalize(path: str, venv=None, trust: bool = False):
 
     if path.endswith(".pkl") or not path.endswith(".json"):
         if not trust:
-            raise _pickle_refusal(path)
+            raise pickle_refusal(path)
         warnings.warn(f"unpickling {path} (trust=True): it can run code", stacklevel=2)
         try:
             with open(path, "rb") as f:

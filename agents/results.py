@@ -67,13 +67,13 @@ def _agent_origin(target: str) -> dict[str, Any]:
 
 def policy_origin(target) -> dict[str, Any]:
     """Where a policy came from (see the module docstring), as JSON data."""
-    from .episodes import _registry, is_import_spec, is_registered, resolve_import_spec
+    from .episodes import is_import_spec, is_registered, policy_registry, resolve_import_spec
 
     def qualname(obj) -> str:
         return f"{getattr(obj, '__module__', '?')}.{getattr(obj, '__qualname__', type(obj).__qualname__)}"
 
     if is_registered(target):
-        return {"kind": "registered", "name": target, "class": qualname(_registry()[target])}
+        return {"kind": "registered", "name": target, "class": qualname(policy_registry()[target])}
     if is_import_spec(target):
         return {"kind": "factory", "spec": target, "factory": qualname(resolve_import_spec(target))}
     if isinstance(target, str):
@@ -87,7 +87,7 @@ def env_origin(env_id: str, env_kwargs: dict) -> dict[str, Any]:
     """An env id's registered spec (entry point, max_episode_steps, kwargs), the overrides and the full config."""
     import gymnasium as gym
 
-    from .saving import _jsonable
+    from .saving import jsonable
 
     spec = gym.spec(env_id)
     env = gym.make(env_id, **env_kwargs)
@@ -98,11 +98,11 @@ def env_origin(env_id: str, env_kwargs: dict) -> dict[str, Any]:
             "entry_point": str(spec.entry_point),
             "vector_entry_point": str(spec.vector_entry_point),
             "max_episode_steps": spec.max_episode_steps,
-            "kwargs": _jsonable(spec.kwargs),
+            "kwargs": jsonable(spec.kwargs),
         },
-        "env_kwargs": _jsonable(dict(env_kwargs)),
+        "env_kwargs": jsonable(dict(env_kwargs)),
         "frame_steps": cfg.frame_steps,
-        "config": _jsonable(cfg),
+        "config": jsonable(cfg),
     }
 
 

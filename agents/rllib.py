@@ -367,7 +367,7 @@ def train_rllib(opts: RLlibTrainOptions) -> dict[str, Any]:
     """
     from .rayutil import init_ray
     from .runfolder import replace_dir
-    from .saving import _write_json, git_commit, package_versions
+    from .saving import git_commit, package_versions, write_record
 
     require_module("ray.rllib", WHAT)
     opts.validate()
@@ -444,7 +444,7 @@ def train_rllib(opts: RLlibTrainOptions) -> dict[str, Any]:
         "checkpoint": CHECKPOINT_DIR,
         "policy": POLICY_DIR,
     }
-    _write_json(os.path.join(out, RUN_FILE), record)
+    write_record(os.path.join(out, RUN_FILE), record)
     return {**record, "run_dir": out}
 
 

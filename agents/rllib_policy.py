@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from .agentfiles import UntrustedFileError, _box_json, check_observation
+from .agentfiles import UntrustedFileError, box_json, check_observation
 from .rayutil import require_module
 from .runfolder import read_json
 
@@ -110,7 +110,7 @@ def export_policy(
     import torch
 
     from .runfolder import write_folder
-    from .saving import _jsonable
+    from .saving import jsonable
 
     cls = f"{type(module).__module__}.{type(module).__qualname__}"
     if cls not in MODULE_CLASSES:
@@ -121,18 +121,18 @@ def export_policy(
     meta = {
         "format": POLICY_FORMAT,
         "env_id": env_id,
-        "env_kwargs": _jsonable(dict(env_kwargs or {})),
+        "env_kwargs": jsonable(dict(env_kwargs or {})),
         "algo": "PPO",
         "framework": "torch",
         "module_class": cls,
         "inference_only": bool(module.inference_only),
-        "model_config": _jsonable(dict(model_config or {})),
-        "observation_space": _box_json(module.observation_space),
-        "action_space": _box_json(module.action_space),
+        "model_config": jsonable(dict(model_config or {})),
+        "observation_space": box_json(module.observation_space),
+        "action_space": box_json(module.action_space),
         "normalize_actions": bool(normalize_actions),
         "clip_actions": bool(clip_actions),
         "ray_version": require_module("ray", WHAT).__version__,
-        **_jsonable(dict(extra or {})),
+        **jsonable(dict(extra or {})),
     }
     state = {k: v.detach().cpu().clone() for k, v in module.state_dict().items()}
 

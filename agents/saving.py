@@ -39,7 +39,7 @@ def agent_metadata(model, env_id: str, algo: str, vec_normalize, env_kwargs: dic
         "action_low": [float(v) for v in box.low],
         "action_high": [float(v) for v in box.high],
         "vecnormalize": vec_normalize is not None,
-        "env_kwargs": _jsonable(dict(env_kwargs or {})),
+        "env_kwargs": jsonable(dict(env_kwargs or {})),
     }
     from .decision import find_decision
     from .residual import find_spec
@@ -138,13 +138,13 @@ def package_versions() -> dict[str, str]:
     return out
 
 
-def _jsonable(x):
+def jsonable(x):
     if dataclasses.is_dataclass(x) and not isinstance(x, type):
-        return {f.name: _jsonable(getattr(x, f.name)) for f in dataclasses.fields(x)}
+        return {f.name: jsonable(getattr(x, f.name)) for f in dataclasses.fields(x)}
     if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
+        return {str(k): jsonable(v) for k, v in x.items()}
     if isinstance(x, list | tuple):
-        return [_jsonable(v) for v in x]
+        return [jsonable(v) for v in x]
     if isinstance(x, np.generic):
         return x.item()
     if isinstance(x, float | int | str | bool) or x is None:
@@ -155,5 +155,5 @@ def _jsonable(x):
 # --------------------------------------------------------------------------- callbacks
 
 
-def _write_json(path: str, obj):
-    write_json(path, _jsonable(obj))  # atomic: a temporary file beside it, then os.replace
+def write_record(path: str, obj):
+    write_json(path, jsonable(obj))  # atomic: a temporary file beside it, then os.replace

@@ -390,7 +390,7 @@ def run_sweep(opts: SweepOptions, spec: SweepSpec) -> dict[str, Any]:
     """
     from .rayutil import init_ray, require_module
     from .runfolder import RunLock
-    from .saving import _write_json
+    from .saving import write_record
 
     ray = require_module("ray", "uavtrack-sweep")
     require_module("ray.tune", "uavtrack-sweep")
@@ -406,7 +406,7 @@ def run_sweep(opts: SweepOptions, spec: SweepSpec) -> dict[str, Any]:
         started = not ray.is_initialized()
         init_ray(opts.address, opts.num_cpus, what="uavtrack-sweep")
         if not opts.resume:
-            _write_json(os.path.join(out, "spec.json"), spec.as_dict())
+            write_record(os.path.join(out, "spec.json"), spec.as_dict())
         grid = _tuner(opts, spec, out).fit()
         rows = _trial_records(grid, spec, out)
         best = best_trials(rows, spec)
@@ -431,7 +431,7 @@ def run_sweep(opts: SweepOptions, spec: SweepSpec) -> dict[str, Any]:
             "seed_spread": spread,
             "benchmark_summary": {e: res["summary"] for e, res in bench.items()},
         }
-        _write_json(os.path.join(out, "sweep.json"), record)
+        write_record(os.path.join(out, "sweep.json"), record)
         with open(os.path.join(out, "summary.md.tmp"), "w") as f:
             f.write(_summary_md(spec, rows, spread, best, bench, wall))
         os.replace(os.path.join(out, "summary.md.tmp"), os.path.join(out, "summary.md"))

@@ -50,9 +50,9 @@ class SweepSpec:
 
     def as_dict(self) -> dict[str, Any]:
         """The spec's keys as plain JSON values (what ``spec.json`` holds)."""
-        from .saving import _jsonable
+        from .saving import jsonable
 
-        return _jsonable({k: getattr(self, k) for k in KEYS})
+        return jsonable({k: getattr(self, k) for k in KEYS})
 
     @property
     def task_episodes(self) -> int:
@@ -134,7 +134,7 @@ def check_spec(raw: dict, path: str = "<spec>") -> SweepSpec:
     from .episodes import env_config
     from .hparams import apply_overrides, hyperparams_path, load_hyperparams
     from .metrics import BY_NAME, METRICS, env_kind
-    from .training import TrainOptions, _check_env_id
+    from .training import TrainOptions, check_train_env_id
 
     unknown = sorted(set(map(str, raw)) - set(KEYS))
     if unknown:
@@ -145,7 +145,7 @@ def check_spec(raw: dict, path: str = "<spec>") -> SweepSpec:
     env_ids = _nonempty_list(path, "env_ids", raw["env_ids"])
     for e in env_ids:
         try:
-            _check_env_id(str(e))
+            check_train_env_id(str(e))
         except ValueError as err:
             raise _err(path, "env_ids", str(err)) from None
     seeds = _nonempty_list(path, "seeds", raw["seeds"])

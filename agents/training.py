@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 
 from .benchmark import HELDOUT_SEED_BASE, env_config
-from .callbacks import EVAL_SEED_BASE, TaskMetricsCallback, _callbacks  # noqa: F401  (EVAL_SEED_BASE re-exported)
+from .callbacks import EVAL_SEED_BASE, TaskMetricsCallback, make_callbacks  # noqa: F401  (EVAL_SEED_BASE re-exported)
 from .hparams import (  # noqa: F401  (re-exported: the training API)
     ALGOS,
     HYPERPARAMS_DIR,
@@ -81,7 +81,7 @@ from .runfolder import (
     write_eval_history,
 )
 from .runfolder import clear as clear_run_dir
-from .saving import _jsonable, _write_json, agent_metadata, git_commit, package_versions, save_agent  # noqa: F401
+from .saving import agent_metadata, git_commit, jsonable, package_versions, save_agent, write_record  # noqa: F401
 from .vecenvs import make_train_vec_env, resolve_vec_env_kind  # noqa: F401
 from .wrappers import VECNORMALIZE_FILE
 
@@ -167,10 +167,10 @@ class TrainOptions:
             raise ValueError(f"env_kwargs = {self.env_kwargs!r} must be a dict (a JSON object)")
         if not isinstance(self.hp, dict):
             raise ValueError(f"hp = {self.hp!r} must be a dict (a JSON object) of hyper-parameters")
-        _check_env_id(self.env_id)
+        check_train_env_id(self.env_id)
 
 
-def _check_env_id(env_id: str) -> None:
+def check_train_env_id(env_id: str) -> None:
     """ValueError unless ``env_id`` is a registered uavtrack env."""
     import gymnasium as gym
 
@@ -201,9 +201,9 @@ def _resume_point(opts: TrainOptions, total: int) -> dict:
         raise ValueError(f"resume: {opts.resume} was trained with {meta['algo']}, not --algo {opts.algo}")
     start = meta.get("num_timesteps")
     if start is None:
-        from .loading import _zip_data
+        from .weights import zip_data
 
-        start = _zip_data(model_zip).get("num_timesteps", 0)
+        start = zip_data(model_zip).get("num_timesteps", 0)
     start = int(start) if isinstance(start, int) else 0
     if start >= total:
         raise ValueError(
@@ -246,7 +246,7 @@ def train(opts: TrainOptions, report: Callable[[dict[str, Any]], None] | None = 
     hp_source = f"{hyperparams_path(opts.algo, opts.hyperparams)}: {opts.env_id}"
     hp = load_hyperparams(opts.env_id, opts.algo, opts.hyperparams)
     if opts.hp:
-        hp_source += f" with --hp {json.dumps(_jsonable(opts.hp))}"
+        hp_source += f" with --hp {json.dumps(jsonable(opts.hp))}"
         hp = apply_overrides(hp, opts.hp, opts.algo, hp_source)
     algo_kwargs, setup = split_hyperparams(hp, hp_source)
     try:
@@ -367,9 +367,9 @@ def _train_locked(
     }
     segments.append(segment)
     record = {
-        "options": _jsonable(opts),
-        "hyperparams": _jsonable(hp),
-        "hp_overrides": _jsonable(opts.hp),
+        "options": jsonable(opts),
+        "hyperparams": jsonable(hp),
+        "hp_overrides": jsonable(opts.hp),
         "n_envs": n_envs,
         "total_timesteps": total,
         "seed": opts.seed,
@@ -378,14 +378,14 @@ def _train_locked(
         "git_commit": segment["git_commit"],
         "packages": package_versions(),
         "train_env_kwargs": train_kwargs,
-        "env_config": _jsonable(env_config(opts.env_id, train_kwargs)),
+        "env_config": jsonable(env_config(opts.env_id, train_kwargs)),
         "vec_env": resolve_vec_env_kind(opts.vec_env),
         "started": segment["started"],
         "segments": segments,
     }
     if previous.get("started"):
         record["run_started"] = previous.get("run_started", previous["started"])
-    _write_json(os.path.join(run_dir, "run.json"), record)
+    write_record(os.path.join(run_dir, "run.json"), record)
 
     print(f"run folder: {run_dir}", flush=True)  # first, so that a redirected run says where it writes
     stop = StopRequest()
@@ -394,7 +394,7 @@ def _train_locked(
     remaining = total - start_steps
     status = "finished"
     try:
-        callback = _callbacks(
+        callback = make_callbacks(
             opts, run_dir, opts.env_id, n_envs, norm_kwargs or {}, venv, train_kwargs, history, stop, report
         )
         with stop:
@@ -412,7 +412,7 @@ def _train_locked(
     except BaseException as e:
         segment.update(status="failed", error=f"{type(e).__name__}: {e}", end_timesteps=int(model.num_timesteps))
         segment["finished"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
-        _write_json(os.path.join(run_dir, "run.json"), record)
+        write_record(os.path.join(run_dir, "run.json"), record)
         raise
     finally:
         for cb in callback.callbacks if callback is not None else []:
@@ -433,10 +433,10 @@ def _train_locked(
     if status == "interrupted":
         summary.update(interrupted=True, checkpoint=saved, resume_command=resume_command(opts, saved, run_dir))
         record["resume_command"] = summary["resume_command"]
-        _write_json(os.path.join(run_dir, "run.json"), record)
+        write_record(os.path.join(run_dir, "run.json"), record)
         return summary
     record.pop("resume_command", None)
-    _write_json(os.path.join(run_dir, "run.json"), record)
+    write_record(os.path.join(run_dir, "run.json"), record)
     summary["final"] = saved
     final_metrics = {}
     if report is not None and task_cb is not None:  # the final agent's task metrics on the evaluation episodes

@@ -9,7 +9,7 @@ import zipfile
 
 import numpy as np
 
-from .agentfiles import _NN_NAMES, AGENT_FILE, ALGOS, POLICIES_OF, _box_from_json, algo_class
+from .agentfiles import AGENT_FILE, ALGOS, NN_NAMES, POLICIES_OF, algo_class, box_from_json
 from .safeio import MAX_JSON_DEPTH, MAX_SPACE_SIZE, MAX_ZIP_ENTRY_BYTES, check_shape, json_depth
 
 
@@ -31,7 +31,7 @@ def check_zip(model_zip: str) -> None:
             )
 
 
-def _zip_data(model_zip: str) -> dict:
+def zip_data(model_zip: str) -> dict:
     """The plain-JSON entries of an SB3 zip's ``data`` (cloudpickled entries are dropped, never decoded)."""
     check_zip(model_zip)
     try:
@@ -61,7 +61,7 @@ def policy_kwargs_to_json(kwargs: dict | None) -> dict:
     out = {}
     for k, v in (kwargs or {}).items():
         if isinstance(v, type):
-            if v.__module__.startswith("torch.nn") and v.__name__ in _NN_NAMES:
+            if v.__module__.startswith("torch.nn") and v.__name__ in NN_NAMES:
                 out[k] = f"nn.{v.__name__}"
                 continue
             raise ValueError(f"policy_kwargs[{k!r}] = {v!r}: only torch activations can be recorded in {AGENT_FILE}")
@@ -81,8 +81,8 @@ def _policy_kwargs_from_json(kwargs, where: str) -> dict:
     out = {}
     for k, v in kwargs.items():
         if isinstance(v, str) and v.startswith("nn."):
-            if v[3:] not in _NN_NAMES:
-                raise ValueError(f"{where}: policy_kwargs[{k!r}] = {v!r} is not one of nn.{sorted(_NN_NAMES)}")
+            if v[3:] not in NN_NAMES:
+                raise ValueError(f"{where}: policy_kwargs[{k!r}] = {v!r} is not one of nn.{sorted(NN_NAMES)}")
             from torch import nn
 
             v = getattr(nn, v[3:])
@@ -121,7 +121,7 @@ def load_model_weights_only(model_zip: str, meta: dict, observation_space=None):
     entries; ``observation_space`` (the env's) is used when neither records one. Only
     ``MlpPolicy`` networks are supported. Raises ValueError naming the file.
     """
-    data = _zip_data(model_zip)
+    data = zip_data(model_zip)
     algo = meta.get("algo") or ("sac" if "buffer_size" in data else "ppo" if "n_epochs" in data else None)
     if algo not in ALGOS:
         raise ValueError(f"corrupt model file {model_zip}: cannot tell its algorithm (give {AGENT_FILE} an algo)")
@@ -143,7 +143,7 @@ def load_model_weights_only(model_zip: str, meta: dict, observation_space=None):
         pk = _policy_kwargs_from_json(pk, model_zip)
     pk = {k: v for k, v in pk.items() if k != "device"}
     if "observation_space" in meta:
-        obs_space = _box_from_json(meta["observation_space"], f"{AGENT_FILE} observation_space")
+        obs_space = box_from_json(meta["observation_space"], f"{AGENT_FILE} observation_space")
     elif observation_space is not None:
         obs_space = observation_space
         entry = data.get("observation_space")

@@ -93,7 +93,8 @@ def zoo_config(hp: dict, meta: dict, where: str) -> dict:
     """
     from torch import nn
 
-    from .hparams import _NN_NAMES, hyperparam_names, split_hyperparams
+    from .agentfiles import NN_NAMES
+    from .hparams import hyperparam_names, split_hyperparams
 
     hp = {k: v for k, v in hp.items() if k != "_source"}
     algo = meta.get("algo") or "ppo"
@@ -136,7 +137,7 @@ def zoo_config(hp: dict, meta: dict, where: str) -> dict:
             for name, x in v.items():
                 if not (isinstance(name, str) and name.isidentifier()):
                     raise ValueError(f"{where}: policy_kwargs key {str(name)[:50]!r} is not a name")
-                if isinstance(x, type) and issubclass(x, nn.Module) and x.__name__ in _NN_NAMES:
+                if isinstance(x, type) and issubclass(x, nn.Module) and x.__name__ in NN_NAMES:
                     parts.append(f"{name}=nn.{x.__name__}")
                 elif _literal(x) and not isinstance(x, dict):
                     parts.append(f"{name}={list(x) if isinstance(x, tuple) else x!r}")
