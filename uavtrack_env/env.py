@@ -130,13 +130,17 @@ class UAVTrackEnv(CameraConstants, gym.Env):
     The same keys at every step, reset included (replay buffers such as Tianshou's need that):
     ``uav_ned`` (3,), ``uav_attitude`` (phi, gamma, chi), ``target_ned`` (3,) (float64 arrays),
     ``range``, ``rho``, ``eta``, ``xi``, ``time`` [s] (``np.float64``), ``pixel_true``
-    (eps_x, eps_y) [px] (float64 array), ``visible``, ``detected`` (``np.bool_``),
+    (eps_x, eps_y) [px] (float64 array), ``visible``, ``detectable`` (in the image and within
+    ``detection_range``: the persistent score), ``detected`` (``np.bool_``),
     ``reward_terms`` (a dict of ``np.float64``; zeros at reset) and ``end_reason`` (``""``
     while the episode runs, at reset too).
 
     ## Version History
 
     * v0: initial version.
+    * v1 (``UAVTrack-Persistent-v1``, ``UAVTrack-Persistent-Maneuver-v1``): the reward is the
+      score, +1 per detectable frame (``track_detectable``; ``w_center_frac`` 0, ``w_band`` 0,
+      ``w_effort`` 0.005, ``penalty_crash`` 100), ``docs/persistent_v1.md``.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
