@@ -117,6 +117,7 @@ class DecisionVecWrapper(VecEnvWrapper):
         self.k, self.m = self.spec["frames"], self.spec["stack"]
         super().__init__(venv, observation_space=agent_space(venv.observation_space, self.spec))
         self._dim = int(self.observation_space.shape[0]) // self.m
+        self.sparse_infos = True  # False: every frame's infos built (the reference the fast path is tested against)
         self.tracker = None
         if tracker:
             from baselines.policy import resolve_config
@@ -151,24 +152,32 @@ class DecisionVecWrapper(VecEnvWrapper):
         ended = np.zeros(n, bool)
         out_infos: list = [None] * n
         terminal = {}
-        for j in range(self.k):
-            self.venv.step_async(self._actions)
-            last = None if self.tracker is None else self.tracker.last
-            obs, rew, dones, infos = self.venv.step_wait()
-            live = ~ended
-            total += np.where(live, rew, 0.0)
-            for i in np.flatnonzero(dones & live):
-                out_infos[i] = infos[i]
-                if "terminal_observation" in infos[i]:
-                    t = infos[i]["terminal_observation"]
-                    if last is not None:  # the episode's last frame with the tracker's entries one frame old
-                        t = np.concatenate([t, last[i].astype(t.dtype)])
-                    terminal[i] = t
-            obs = self._observe(obs, dones)
-            ended |= dones
-            if j == self.k - 1:
-                for i in np.flatnonzero(~ended):
+        base = self.venv.unwrapped  # the batched adapter can skip the infos of frames nobody reads
+        sparse = self.sparse_infos and getattr(base, "info_rows", None) == "all"
+        try:
+            for j in range(self.k):
+                if sparse:  # before the last frame only the ended rows' infos are read
+                    base.info_rows = "ended" if j < self.k - 1 else "all"
+                self.venv.step_async(self._actions)
+                last = None if self.tracker is None else self.tracker.last
+                obs, rew, dones, infos = self.venv.step_wait()
+                live = ~ended
+                total += np.where(live, rew, 0.0)
+                for i in np.flatnonzero(dones & live):
                     out_infos[i] = infos[i]
+                    if "terminal_observation" in infos[i]:
+                        t = infos[i]["terminal_observation"]
+                        if last is not None:  # the episode's last frame with the tracker's entries one frame old
+                            t = np.concatenate([t, last[i].astype(t.dtype)])
+                        terminal[i] = t
+                obs = self._observe(obs, dones)
+                ended |= dones
+                if j == self.k - 1:
+                    for i in np.flatnonzero(~ended):
+                        out_infos[i] = infos[i]
+        finally:
+            if sparse:  # SB3's protocol again for anyone else stepping the adapter
+                base.info_rows = "all"
         stack = self._stack
         if self.m > 1:
             stack = np.concatenate([obs, stack[:, : (self.m - 1) * d]], axis=1)  # newest first

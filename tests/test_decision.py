@@ -188,3 +188,45 @@ def test_a_recurrent_agent_resets_its_memory_at_episode_start(tmp_path):
     assert np.array_equal(first, again)
     carried, _ = run(state, False)  # the memory carried over: other actions
     assert not np.array_equal(first, carried)
+
+
+def _same_infos(a, b):
+    assert a.keys() == b.keys()
+    for key in a.keys() - {"t"}:  # VecMonitor's episode["t"] is wall time
+        va, vb = a[key], b[key]
+        if isinstance(va, dict):
+            _same_infos(va, vb)
+        else:
+            assert np.array_equal(np.asarray(va), np.asarray(vb)), key
+
+
+@pytest.mark.parametrize("tracker", [False, True])
+def test_skipping_unread_infos_changes_nothing(tracker):
+    """The fast path (the adapter builds only the ended rows' infos before a decision's last frame) gives
+    the transitions of the reference (every frame's infos built), bitwise, over band exits and resets."""
+    from agents.wrappers import UnitActionVecWrapper
+    from uavtrack_env.sb3 import make_sb3_vec_env
+
+    def make(sparse):
+        venv = make_sb3_vec_env(ENV, 6, 11, monitor=True, time_limit_s=6.0)
+        w = DecisionVecWrapper(UnitActionVecWrapper(venv), frames=7, stack=3, tracker=tracker)
+        w.sparse_infos = sparse
+        return w
+
+    fast, ref = make(True), make(False)
+    assert np.array_equal(fast.reset(), ref.reset())
+    rng = np.random.default_rng(2)
+    ends = 0
+    for _ in range(60):
+        act = rng.uniform(-1, 1, (6, 2)).astype(np.float32)
+        act[:, 1] = -1.0  # dive: band exits inside held actions
+        fast.step_async(act)
+        ref.step_async(act)
+        of, rf, df, inf_f = fast.step_wait()
+        orf, rr, dr, inf_r = ref.step_wait()
+        assert np.array_equal(of, orf) and np.array_equal(rf, rr) and np.array_equal(df, dr)
+        for a, b in zip(inf_f, inf_r, strict=True):
+            _same_infos(a, b)
+        ends += int(df.sum())
+        assert fast.venv.unwrapped.info_rows == "all"  # the protocol restored after each decision
+    assert ends >= 6  # episodes did end inside held actions

@@ -71,6 +71,10 @@ class UAVTrackSB3VecEnv(CameraConstants, VecEnv):
         self.render_mode = None
         super().__init__(self.core.n, observation_space(self.config), action_space(self.config))
         self.env_rngs: list[np.random.Generator | None] = [None] * self.num_envs
+        self.info_rows = "all"
+        """``"all"``: every env's info at every step (SB3's protocol); ``"ended"``: only the envs whose
+        episode ended this step get theirs (the others ``{}``), for a wrapper that reads no other row's
+        info on that step (``agents.decision`` holding an action over frames): it skips building them."""
         self._actions = None
         self._started = False
 
@@ -100,8 +104,18 @@ class UAVTrackSB3VecEnv(CameraConstants, VecEnv):
         code = c.intsT[I.CODE].copy()
         rewards = c.fsT[F.REWARD].astype(np.float32)
         dones = code > 0
-        infos = self._info_list(stepped=True, reasons=END_REASON_ARRAY[code].tolist(), truncated=code == TIME_LIMIT)
         ended = np.flatnonzero(dones)
+        if self.info_rows == "all":
+            infos = self._info_list(stepped=True, reasons=END_REASON_ARRAY[code].tolist(), truncated=code == TIME_LIMIT)
+        else:  # "ended": only the rows whose episode ended carry their info this step
+            infos = [{} for _ in range(self.num_envs)]
+            if len(ended):
+                code_e = code[ended]
+                part = self._info_list(
+                    stepped=True, rows=ended, reasons=END_REASON_ARRAY[code_e].tolist(), truncated=code_e == TIME_LIMIT
+                )
+                for j, i in enumerate(ended):
+                    infos[i] = part[j]
         if len(ended):
             terminal = c.obs[ended].copy()
             for j, i in enumerate(ended):
