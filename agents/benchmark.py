@@ -115,7 +115,8 @@ class BenchmarkOptions:
         metadata={
             "help": "registered names (gl_range, gl_sliding, privileged_racetrack ...), agent folders and "
             "package.module:factory (your own policy: factory(env) -> policy), each optionally label=...; none: "
-            "every default policy of each id (its pretrained agent, turnback, the baselines, the ceiling rows)"
+            "every default policy of each id (its pretrained agent, the tuned supervised law, the baselines, "
+            "the ceiling rows)"
         },
     )
     env_ids: list[str] = field(

@@ -113,16 +113,24 @@ def pretrained_agents(root: str = PRETRAINED_DIR) -> dict[str, str]:
     return out
 
 
+TUNED_LAW = "supervised_gl_sliding_tuned"
+"""The label of the tuned supervised law (:mod:`agents.tuned_law`), flown by :data:`TUNED_LAW_FACTORY`."""
+TUNED_LAW_FACTORY = "agents.tuned_law:pretrained"
+RENAMED = {"turnback": TUNED_LAW, "agents.turnback:pretrained": TUNED_LAW_FACTORY}
+"""Old policy labels and factory specs -> today's (``--policies`` and results files written before the
+rename still name them); :func:`parse_spec` accepts them with a note."""
+
+
 def default_policies(env_id: str, env_kwargs: dict | None = None) -> list[str]:
-    """The committed agent of ``env_id`` (labelled ``ppo_pretrained``), if any, the learned turn-back
-    rule of ``env_id`` (``turnback``, :mod:`agents.turnback`), if any, every baseline and, on the
+    """The committed agent of ``env_id`` (labelled ``ppo_pretrained``), if any, the tuned supervised law
+    of ``env_id`` (:data:`TUNED_LAW`, :mod:`agents.tuned_law`), if any, every baseline and, on the
     persistent ids (:func:`agents.metrics.is_persistent`), the privileged references."""
-    from .turnback import pretrained_env_ids
+    from .tuned_law import pretrained_env_ids
 
     agents = pretrained_agents()
     specs = [f"ppo_pretrained={agents[env_id]}"] if env_id in agents else []
     if env_id in pretrained_env_ids():
-        specs.append("turnback=agents.turnback:pretrained")
+        specs.append(f"{TUNED_LAW}={TUNED_LAW_FACTORY}")
     refs = privileged_references() if is_persistent(env_config(env_id, env_kwargs or {})) else []
     return specs + available_baselines() + refs
 
@@ -154,6 +162,8 @@ def resolve_import_spec(spec: str) -> Callable[[Any], Policy]:
     """
     import importlib
 
+    spec = _renamed(spec)  # an old factory name (RENAMED) still resolves
+
     module_name, _, attr = spec.partition(":")
     cwd = os.getcwd()
     if cwd not in sys.path and "" not in sys.path:
@@ -171,14 +181,29 @@ def resolve_import_spec(spec: str) -> Callable[[Any], Policy]:
     return obj
 
 
+def _renamed(name: str) -> str:
+    """``name``, or today's name for an old one (:data:`RENAMED`, with a FutureWarning saying so)."""
+    if name not in RENAMED:
+        return name
+    import warnings
+
+    warnings.warn(f"policy {name!r} is now called {RENAMED[name]!r} (the old name still works)", FutureWarning, 3)
+    return RENAMED[name]
+
+
 def parse_spec(spec: str) -> tuple[str, str]:
     """``"gl_range"`` -> (gl_range, gl_range); ``"label=target"`` -> (label, target); ``"path"`` -> (stem, path);
-    ``"package.module:factory"`` -> (factory, package.module:factory)."""
+    ``"package.module:factory"`` -> (factory, package.module:factory); :data:`TUNED_LAW` -> (it, its factory).
+    Old names (:data:`RENAMED`) are read as today's, with a FutureWarning."""
     if "=" in spec:
         label, target = spec.split("=", 1)
         if not label.strip() or not target.strip():
             raise ValueError(f"policy {spec!r}: label=target needs a label and a target (e.g. mine=runs/<run>/best)")
-        return label, target
+        return label, _renamed(target)
+    if RENAMED.get(spec) == TUNED_LAW:  # the old bare label
+        spec = _renamed(spec)
+    if spec == TUNED_LAW:
+        return TUNED_LAW, TUNED_LAW_FACTORY
     if is_registered(spec):
         return spec, spec
     if is_import_spec(spec):

@@ -1,8 +1,8 @@
-"""Policy search for the supervised law's parameters (:mod:`agents.turnback`): the cross-entropy method.
+"""Policy search for the supervised law's parameters (:mod:`agents.tuned_law`): the cross-entropy method.
 
     python -m agents.policysearch --env-id UAVTrack-Persistent-Maneuver-v0 --out search-maneuver.json
 
-``theta`` is a vector of named parameters of :class:`~baselines.turnback.TurnBackPolicy`
+``theta`` is a vector of named parameters of :class:`~baselines.supervised_clock.SupervisedGLSlidingClock`
 (:data:`SPACE`: the turn-back rule's ``a``, ``b``, the deviated pursuit's ``eta_ref_deg``,
 ``xi_ref_deg``, and supervisor parameters; ``--params`` picks which, the rest keep their defaults).
 The cross-entropy method (CEM; Rubinstein 1999, for control e.g. Szita & Lorincz 2006) keeps a
@@ -13,8 +13,8 @@ benchmark's own episode loop, and refits the Gaussian to the ``elites`` best by 
 of the horizon in view. The search's own randomness is seeded (``seed``), and
 the episodes are the harness's identical seeded episodes, so a run is reproducible. The result
 (the best candidate ever flown, so its training score is optimistic; the history) is written to
-``--out`` (refused if it exists) in the format of ``agents/pretrained/turnback.json``
-(:func:`record`): ``agents.turnback.load_theta(env_id, <file>)`` reads it.
+``--out`` (refused if it exists) in the format of ``agents/pretrained/tuned_law.json``
+(:func:`record`): ``agents.tuned_law.load_theta(env_id, <file>)`` reads it.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ import numpy as np
 from .episodes import env_config, run_episodes
 from .metrics import SCORE, is_persistent
 from .splits import SPLITS, split_of
-from .turnback import SPACE, TurnBackPolicy, policy_kwargs
+from .tuned_law import SPACE, SupervisedGLSlidingClock, policy_kwargs
 
 
 @dataclass
@@ -99,11 +99,11 @@ def _refuse_existing(out: str) -> None:
 
 
 def evaluate_theta(env_id: str, seeds: list[int], theta: dict, env_kwargs: dict | None = None) -> np.ndarray:
-    """The score (fraction of the horizon detectable) of each episode ``seeds`` under :class:`TurnBackPolicy`
+    """The score (fraction of the horizon detectable) of each episode ``seeds`` under :class:`SupervisedGLSlidingClock`
     with ``theta`` (names of :data:`SPACE`; ``{"a": -inf}``: the plain ``supervised_gl_sliding``)."""
     kw = policy_kwargs(theta)
     rows, _ = run_episodes(
-        lambda env: TurnBackPolicy(env, **kw), env_id, seeds, batch=len(seeds), env_kwargs=env_kwargs or {}
+        lambda env: SupervisedGLSlidingClock(env, **kw), env_id, seeds, batch=len(seeds), env_kwargs=env_kwargs or {}
     )
     return np.array([r[SCORE["persistent"]] for r in rows])
 
@@ -150,9 +150,9 @@ def search(opts: SearchOptions, env_kwargs: dict | None = None) -> dict:
 
 
 def record(result: dict, argv: list[str]) -> dict:
-    """``{env_id: entry}``, the format of ``agents/pretrained/turnback.json``: ``result`` without its env id and
+    """``{env_id: entry}``, the format of ``agents/pretrained/tuned_law.json``: ``result`` without its env id and
     options, plus ``command`` (how it was made) and ``search`` (the options but the id and the file), so
-    ``agents.turnback.load_theta(env_id, <file>)`` reads a search's own output."""
+    ``agents.tuned_law.load_theta(env_id, <file>)`` reads a search's own output."""
     entry = {k: v for k, v in result.items() if k not in ("env_id", "options")}
     entry["command"] = "python -m agents.policysearch " + shlex.join(argv)
     entry["search"] = {k: v for k, v in result["options"].items() if k not in ("env_id", "out")}

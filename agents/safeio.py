@@ -24,7 +24,7 @@ import stat
 
 MAX_JSON_BYTES = 16 * 2**20
 """Largest JSON file the loaders read (agent.json, vecnormalize.json, run.json, policy exports,
-turnback.json: the largest the project writes is ~100 kB)."""
+tuned_law.json: the largest the project writes is ~100 kB)."""
 MAX_JSON_DEPTH = 64
 """Deepest nesting of arrays/objects accepted in such a file (the project's own files nest < 10 deep)."""
 MAX_ZIP_ENTRY_BYTES = 64 * 2**20

@@ -19,8 +19,8 @@ from .privileged import RacetrackPlanner
 from .privileged_weave import WeavePlanner
 from .sliding_mode import SlidingModePolicy, sliding_mode_command
 from .supervised import SupervisedGLRange, SupervisedGLSliding
+from .supervised_clock import SupervisedGLSlidingClock, preset
 from .target_ekf import TargetEKF
-from .turnback import SupervisedGLSlidingClock, SupervisedGLSlidingDeviated, TurnBackPolicy
 
 POLICIES = {
     "gl_range": BacksteppingPolicy,
@@ -28,8 +28,8 @@ POLICIES = {
     "gl_excite": ExcitationPolicy,
     "supervised_gl_sliding": SupervisedGLSliding,
     "supervised_gl_range": SupervisedGLRange,
-    "supervised_gl_sliding_clock": SupervisedGLSlidingClock,  # + an onboard clock, the hand-set turn-back rule
-    "supervised_gl_sliding_deviated": SupervisedGLSlidingDeviated,  # + a hand-set deviated pursuit in TRACK
+    "supervised_gl_sliding_clock": preset("supervised_gl_sliding_clock"),  # + an onboard clock, the hand-set turn-back
+    "supervised_gl_sliding_deviated": preset("supervised_gl_sliding_deviated"),  # + a hand-set deviated pursuit
     "privileged_racetrack": RacetrackPlanner,  # PRIVILEGED (reads the truth): a ceiling, never a baseline
     "privileged_weave": WeavePlanner,  # PRIVILEGED: the racetrack weaving behind the target, the v1 ceiling row
 }
@@ -48,9 +48,7 @@ __all__ = [
     "SupervisedGLRange",
     "SupervisedGLSliding",
     "SupervisedGLSlidingClock",
-    "SupervisedGLSlidingDeviated",
     "TargetEKF",
-    "TurnBackPolicy",
     "WeavePlanner",
     "backstepping_command",
     "sliding_mode_command",

@@ -67,7 +67,7 @@ class SupervisorParams:
     field of view; SEARCH's cone test too), ``waypoint_radius`` [m], ``guard_rate``
     (fraction of gamma_dot_max the guard's pull-out plans with; the rest is the guard's
     feedback authority), ``guard_gain`` [1/s].
-    The horizon rule (off unless ``clock``; :mod:`baselines.turnback`): with an onboard clock
+    The horizon rule (off unless ``clock``; :mod:`baselines.supervised_clock`): with an onboard clock
     (frames since the episode start), REPOSITION also ends once the time left is about one
     approach long, ``T - t < turn_back_a + turn_back_b * r_hat / V_g`` (``turn_back_a`` [s],
     ``r_hat`` the track's slant range at the previous frame, ``T`` the episode's time limit).

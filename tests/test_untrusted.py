@@ -492,9 +492,9 @@ def test_loader_matrix_command_lines(tmp_path, payload_module, kind, capsys, mon
     assert not (tmp_path / MARKER).exists()
 
 
-def test_loader_matrix_turnback_records_and_rllib_exports(tmp_path, payload_module):
+def test_loader_matrix_tuned_law_records_and_rllib_exports(tmp_path, payload_module):
     from agents.rllib_policy import read_policy_json
-    from agents.turnback import load_theta
+    from agents.tuned_law import load_theta
 
     for crafted in ("deep", "device"):
         path = tmp_path / f"{crafted}.json"

@@ -1,5 +1,5 @@
-"""The learned supervised law (agents/turnback.py), its policy search (agents/policysearch.py), and the
-hand-set baselines it is measured against (baselines/turnback.py)."""
+"""The tuned supervised law (agents/tuned_law.py, once ``turnback``), its policy search (agents/policysearch.py),
+and the hand-set baselines it is measured against (baselines/supervised_clock.py)."""
 
 from __future__ import annotations
 
@@ -11,8 +11,9 @@ import pytest
 
 from agents.episodes import run_episodes
 from agents.policysearch import SearchOptions, evaluate_theta, search
-from agents.turnback import PRETRAINED, SPACE, TurnBackPolicy, load_theta, policy_kwargs
+from agents.tuned_law import PRETRAINED, SPACE, load_theta, policy_kwargs
 from baselines.supervised import SupervisedGLSliding
+from baselines.supervised_clock import SupervisedGLSlidingClock
 from baselines.supervisor import REACQUIRE, REPOSITION, TRACK
 from uavtrack_env.vector_env import UAVTrackVectorEnv
 
@@ -31,7 +32,7 @@ def _fly(policy, env, frames):
 
 def test_never_turning_back_is_the_supervised_law_bitwise():
     env = UAVTrackVectorEnv(3, preset="persistent")
-    a = _fly(TurnBackPolicy(env, -math.inf, 0.0), env, 400)
+    a = _fly(SupervisedGLSlidingClock(env, -math.inf, 0.0), env, 400)
     b = _fly(SupervisedGLSliding(env), env, 400)
     np.testing.assert_array_equal(a, b)
 
@@ -39,7 +40,7 @@ def test_never_turning_back_is_the_supervised_law_bitwise():
 def test_the_rule_ends_reposition_when_the_time_left_is_short():
     """a larger than the whole horizon: every REPOSITION frame turns back at once; the clock restarts."""
     env = UAVTrackVectorEnv(4, preset="persistent")
-    pol = TurnBackPolicy(env, 1e6, 0.0)
+    pol = SupervisedGLSlidingClock(env, 1e6, 0.0)
     obs, _ = env.reset(seed=3)
     modes = []
     for t in range(2400):
@@ -54,7 +55,7 @@ def test_the_rule_ends_reposition_when_the_time_left_is_short():
     pol.predict(obs, episode_start=np.array([True, False, False, False]))
     assert pol.t.tolist() == [1, 2401, 2401, 2401]
     with pytest.raises(ValueError, match="turn-back rule"):
-        TurnBackPolicy(env, 0.0, -1.0)
+        SupervisedGLSlidingClock(env, 0.0, -1.0)
 
 
 @pytest.mark.slow
@@ -96,10 +97,10 @@ def test_a_search_record_is_what_load_theta_reads(tmp_path):
     rec = load_theta(ENV_ID, str(path))
     assert rec["theta"] == result["theta"] and rec["search"] == {"episodes": 4}
     assert rec["command"] == f"python -m agents.policysearch --env-id {ENV_ID} --out f.json"
-    pol = TurnBackPolicy(UAVTrackVectorEnv(1, preset="persistent"), **policy_kwargs(rec["theta"]))
+    pol = SupervisedGLSlidingClock(UAVTrackVectorEnv(1, preset="persistent"), **policy_kwargs(rec["theta"]))
     assert pol.a == 3.0 and pol.law.eta_ref == pytest.approx(math.radians(15.0))
     with pytest.raises(ValueError, match="must be finite"):
-        TurnBackPolicy(UAVTrackVectorEnv(1, preset="persistent"), math.inf, 1.0)  # +inf is not "never"
+        SupervisedGLSlidingClock(UAVTrackVectorEnv(1, preset="persistent"), math.inf, 1.0)  # +inf is not "never"
 
 
 def test_the_search_cli_refuses_bad_input_in_one_line(tmp_path, capsys):
@@ -120,13 +121,13 @@ def test_the_search_cli_refuses_bad_input_in_one_line(tmp_path, capsys):
 def test_theta_maps_onto_the_policy_and_its_supervisor():
     kw = policy_kwargs({"eta_ref_deg": 20.0, "standoff": 500.0, "b": 1.5})
     assert kw == {"eta_ref": math.radians(20.0), "standoff": 500.0, "a": 0.0, "b": 1.5}
-    pol = TurnBackPolicy(UAVTrackVectorEnv(1, preset="persistent"), **kw)
+    pol = SupervisedGLSlidingClock(UAVTrackVectorEnv(1, preset="persistent"), **kw)
     assert pol.params.standoff == 500.0 and pol.params.clock and pol.params.turn_back_b == 1.5
     assert pol.law.eta_ref == math.radians(20.0) and pol.law.xi_ref == 0.0
     with pytest.raises(ValueError, match="unknown parameters"):
         policy_kwargs({"stand_off": 1.0})
     with pytest.raises(ValueError, match="come from a and b"):
-        TurnBackPolicy(UAVTrackVectorEnv(1, preset="persistent"), 0.0, 1.0, clock=False)
+        SupervisedGLSlidingClock(UAVTrackVectorEnv(1, preset="persistent"), 0.0, 1.0, clock=False)
 
 
 def test_the_deviated_baseline_holds_the_target_off_the_course_in_track():
@@ -155,15 +156,24 @@ def test_the_pretrained_rules_load_and_run_in_the_harness():
     rec = load_theta(ENV_ID)
     assert set(rec["theta"]) <= set(SPACE) and rec["train_frac"] > rec["start_train_frac"] > rec["baseline_train_frac"]
     seeds = [1_000_000, 1_000_001]
-    rows, _ = run_episodes("agents.turnback:pretrained", ENV_ID, seeds, env_kwargs={"time_limit_s": 30.0})
+    rows, _ = run_episodes("agents.tuned_law:pretrained", ENV_ID, seeds, env_kwargs={"time_limit_s": 30.0})
     assert len(rows) == 2
     with pytest.raises(ValueError, match="no turn-back rule for UAVTrack-v0"):
         load_theta("UAVTrack-v0")
-    from agents.episodes import default_policies, policy_role
+    from agents.episodes import TUNED_LAW, default_policies, parse_spec, policy_role
 
-    assert "turnback=agents.turnback:pretrained" in default_policies(ENV_ID)  # python evaluate.py's rows
-    assert not any(p.startswith("turnback=") for p in default_policies("UAVTrack-v0"))
-    assert policy_role("agents.turnback:pretrained") == "agent"  # paired against the baselines
+    assert f"{TUNED_LAW}=agents.tuned_law:pretrained" in default_policies(ENV_ID)  # python evaluate.py's rows
+    assert not any(p.startswith(f"{TUNED_LAW}=") for p in default_policies("UAVTrack-v0"))
+    assert policy_role("agents.tuned_law:pretrained") == "agent"  # paired against the baselines
+    assert parse_spec(TUNED_LAW) == (TUNED_LAW, "agents.tuned_law:pretrained")
+    # the old names (results files and commands written before the rename) still work, with a note
+    with pytest.warns(FutureWarning, match="now called 'supervised_gl_sliding_tuned'"):
+        assert parse_spec("turnback") == (TUNED_LAW, "agents.tuned_law:pretrained")
+    with pytest.warns(FutureWarning, match="now called 'agents.tuned_law:pretrained'"):
+        assert parse_spec("turnback=agents.turnback:pretrained") == ("turnback", "agents.tuned_law:pretrained")
+    with pytest.warns(FutureWarning):
+        old, _ = run_episodes("agents.turnback:pretrained", ENV_ID, seeds, env_kwargs={"time_limit_s": 30.0})
+    assert old == rows
     from agents.episodes import is_baseline
     from baselines import POLICIES
 
@@ -175,7 +185,7 @@ def test_the_pretrained_rules_load_and_run_in_the_harness():
 
 def test_a_new_batch_size_restarts_the_clock_and_the_rule():
     """The rule lives in the supervisor's step: a policy reused on a batch of another size restarts cleanly."""
-    pol = TurnBackPolicy(UAVTrackVectorEnv(1, preset="persistent"), 1e6, 0.0)
+    pol = SupervisedGLSlidingClock(UAVTrackVectorEnv(1, preset="persistent"), 1e6, 0.0)
     for n in (3, 2):
         env = UAVTrackVectorEnv(n, preset="persistent")
         a = _fly(pol, env, 50)

@@ -3,7 +3,7 @@
 ``supervised_gl_sliding`` (:mod:`baselines.supervised`) flies a racetrack with no notion of the
 episode's horizon: on the persistent ids 1.1 % (Persistent-v0) to 2.4 % (Maneuver) of the 300 s
 are still out of view when the episode ends, the last repositioning leg flown for nothing
-(``examples/persistent_headroom.py``). :class:`TurnBackPolicy` switches on the supervisor's horizon
+(``examples/persistent_headroom.py``). :class:`SupervisedGLSlidingClock` switches on the supervisor's horizon
 rule (:class:`~baselines.supervisor.SupervisorParams` ``clock``): an onboard clock (frames since the
 episode start, reset by SB3's ``episode_start``: onboard information, not ground truth) and one
 rule: REPOSITION ends (turn back toward the predicted target, REACQUIRE) as soon as
@@ -20,12 +20,12 @@ pursuit in TRACK, :func:`~baselines.sliding_mode.sliding_mode_command`, ``docs/e
 "Beyond the paper") and any other supervisor parameter (``standoff=...``): the space
 ``agents.policysearch`` searches.
 
-:class:`SupervisedGLSlidingClock` (``supervised_gl_sliding_clock`` in :data:`baselines.POLICIES`) is
-the rule set by hand, ``a = 0, b = 1``: the fair classical baseline for a policy with a clock.
-:class:`SupervisedGLSlidingDeviated` (``supervised_gl_sliding_deviated``) adds a hand-set deviated
-pursuit, ``eta_ref`` = the privileged planner's ``offset_deg`` (20 deg): the fair classical baseline
-for a policy that may hold the target off the image centre. ``agents.turnback`` holds the values
-learned by policy search.
+One class, named presets (:data:`PRESETS`): ``supervised_gl_sliding_clock`` (in
+:data:`baselines.POLICIES`) is the rule set by hand, ``a = 0, b = 1``: the fair classical baseline for a
+policy with a clock. ``supervised_gl_sliding_deviated`` adds a hand-set deviated pursuit, ``eta_ref`` =
+the privileged planner's ``offset_deg`` (20 deg): the fair classical baseline for a policy that may hold
+the target off the image centre. ``supervised_gl_sliding_tuned`` (:mod:`agents.tuned_law`) is the same
+class with all its parameters learned by policy search (it was called ``turnback``).
 """
 
 from __future__ import annotations
@@ -39,19 +39,25 @@ from .privileged import RacetrackParams
 from .supervised import SupervisedGLSliding
 from .supervisor import SupervisorParams
 
+HAND_A, HAND_B = 0.0, 1.0
+"""The hand-set turn-back rule: turn back when the time left is one approach at ``V_g`` (``a = 0``, ``b = 1``)."""
+DEVIATED_ETA_REF_DEG = RacetrackParams().offset_deg
+"""[deg] The hand-set deviated pursuit's azimuth setpoint: the privileged planner's ``offset_deg``."""
 
-class TurnBackPolicy(SupervisedGLSliding):
-    """``supervised_gl_sliding`` with the clock's turn-back rule (module docstring): the supervisor's
+
+class SupervisedGLSlidingClock(SupervisedGLSliding):
+    """``supervised_gl_sliding`` with the onboard clock's turn-back rule (module docstring): the supervisor's
     horizon rule (:class:`~baselines.supervisor.SupervisorParams` ``clock``, ``turn_back_a``, ``turn_back_b``).
+    The defaults are the hand-set baseline ``supervised_gl_sliding_clock``; :data:`PRESETS` names the others.
 
     Parameters
     ----------
     env : gymnasium Env, VectorEnv or EnvConfig
         Where the constants come from (a persistent id).
     a : float
-        [s] the rule's constant (``-inf``: never; the plain supervised law).
+        [s] the rule's constant (``-inf``: never; the plain supervised law). Default 0.
     b : float
-        The rule's weight on the approach time ``r_hat / V_g`` (>= 0).
+        The rule's weight on the approach time ``r_hat / V_g`` (>= 0). Default 1.
     eta_ref, xi_ref : float
         [rad] GL_sliding's setpoints in TRACK (default 0: the paper's law; :class:`SlidingModePolicy`).
     **supervisor
@@ -59,12 +65,14 @@ class TurnBackPolicy(SupervisedGLSliding):
         ``standoff=650.0``; ``clock``, ``turn_back_a`` and ``turn_back_b`` come from ``a`` and ``b``.
     """
 
-    def __init__(self, env, a: float, b: float, eta_ref: float = 0.0, xi_ref: float = 0.0, **supervisor):
+    def __init__(
+        self, env, a: float = HAND_A, b: float = HAND_B, eta_ref: float = 0.0, xi_ref: float = 0.0, **supervisor
+    ):
         if not (math.isfinite(a) or a == -math.inf) or not (math.isfinite(b) and b >= 0):
             raise ValueError(f"turn-back rule: a = {a!r} must be finite (or -inf: never), b = {b!r} finite and >= 0")
         clash = {"clock", "turn_back_a", "turn_back_b"} & set(supervisor)
         if clash:
-            raise ValueError(f"TurnBackPolicy: {sorted(clash)} come from a and b, not from keyword arguments")
+            raise ValueError(f"SupervisedGLSlidingClock: {sorted(clash)} come from a and b, not from keyword arguments")
         self.a, self.b = float(a), float(b)
         on = math.isfinite(self.a)
         params = replace(
@@ -78,20 +86,22 @@ class TurnBackPolicy(SupervisedGLSliding):
         return self.supervisor.frames
 
 
-class SupervisedGLSlidingClock(TurnBackPolicy):
-    """``supervised_gl_sliding`` with the clock and the hand-set turn-back rule ``a = 0, b = 1``
-    ("turn back when the time left is one approach at ``V_g``"); GL_sliding's azimuth setpoint
-    ``ETA_REF_DEG`` (0 here: the paper's law)."""
-
-    A, B = 0.0, 1.0
-    ETA_REF_DEG = 0.0
-
-    def __init__(self, env):
-        super().__init__(env, self.A, self.B, eta_ref=math.radians(self.ETA_REF_DEG))
+PRESETS = {
+    "supervised_gl_sliding_clock": {},
+    "supervised_gl_sliding_deviated": {"eta_ref": math.radians(DEVIATED_ETA_REF_DEG)},
+}
+"""The hand-set baselines of :class:`SupervisedGLSlidingClock`, by registered name: its defaults (the rule
+``a = 0, b = 1``), and the same with GL_sliding as a deviated pursuit in TRACK, the target held the
+privileged planner's ``offset_deg`` (20 deg) right of the course."""
 
 
-class SupervisedGLSlidingDeviated(SupervisedGLSlidingClock):
-    """``supervised_gl_sliding_clock`` with GL_sliding as a deviated pursuit in TRACK: the target held
-    ``ETA_REF_DEG`` right of the course (the privileged planner's ``offset_deg``), hand-set."""
+def preset(name: str):
+    """The factory ``env -> SupervisedGLSlidingClock(env, **PRESETS[name])`` (``baselines.POLICIES``' entry)."""
+    kwargs = PRESETS[name]
 
-    ETA_REF_DEG = RacetrackParams().offset_deg
+    def build(env) -> SupervisedGLSlidingClock:
+        return SupervisedGLSlidingClock(env, **kwargs)
+
+    build.__name__ = build.__qualname__ = name
+    build.__doc__ = f"{name}: :class:`SupervisedGLSlidingClock` with {kwargs or 'its defaults'}."
+    return build
