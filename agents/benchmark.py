@@ -50,7 +50,7 @@ from .episodes import (
     vector_backend_available,
 )
 from .metrics import METRIC_TABLE, METRICS, SCORE, env_kind, is_persistent, paired_metrics, table_metrics
-from .report import LABELS, PAIRED_METRICS, TABLE_METRICS, format_table, make_plots, write_results
+from .report import LABELS, PAIRED_METRICS, TABLE_FORMATS, TABLE_METRICS, format_table, make_plots, write_results
 from .results import append_results, provenance
 from .splits import SPLITS, check_selection, split_of, split_seeds
 from .stats import bootstrap_ci, paired, reward_alignment, sign_flip_pvalue, summarize
@@ -63,6 +63,7 @@ __all__ = [
     "METRIC_TABLE",
     "PAIRED_METRICS",
     "PRETRAINED_DIR",
+    "TABLE_FORMATS",
     "TABLE_METRICS",
     "BenchmarkOptions",
     "available_baselines",
@@ -148,7 +149,21 @@ class BenchmarkOptions:
         default=False, metadata={"help": "write into a non-empty --out (otherwise refused: results are never lost)"}
     )
     plots: bool = field(default=True, metadata={"help": "write box plots, pixel error over time and trajectories"})
-    progress_bar: bool = field(default=True, metadata={"help": "show a progress bar"})
+    progress_bar: bool = field(
+        default=True,
+        metadata={
+            "help": "show the progress: a bar on a terminal, otherwise (a pipe, a log) one line per finished job"
+        },
+    )
+    format: str = field(
+        default=TABLE_FORMATS[0],
+        metadata={
+            "help": "the printed tables: compact (plain text within 120 columns, short titles explained below them, "
+            "mean ±half the 95 %% CI), markdown (table.md: both CI ends and the IQM) or csv (one row per policy "
+            "and metric); table.md is always written in markdown",
+            "choices": TABLE_FORMATS,
+        },
+    )
     backend: str = field(default="auto", metadata={"help": "auto | vector | single"})
     n_boot: int = field(default=10_000, metadata={"help": "bootstrap resamples for the 95 %% confidence intervals"})
     n_perm: int = field(default=10_000, metadata={"help": "sign flips for the paired tests"})
@@ -195,6 +210,8 @@ class BenchmarkOptions:
             raise ValueError(f"batch = {self.batch} must be >= 1")
         if self.n_boot < 2 or self.n_perm < 1:  # checked before any episode runs (the statistics come last)
             raise ValueError(f"n_boot = {self.n_boot} must be >= 2 and n_perm = {self.n_perm} >= 1")
+        if self.format not in TABLE_FORMATS:
+            raise ValueError(f"format = {self.format!r} must be one of {TABLE_FORMATS}")
         if self.backend not in ("auto", "vector", "single"):
             raise ValueError(f"backend = {self.backend!r} must be one of auto, vector, single")
         if self.workers < 1:
@@ -247,12 +264,17 @@ def _jobs(opts: BenchmarkOptions, env_ids: list[str]) -> list[tuple[str, str, st
 
 
 def _run_jobs(jobs, seeds: list[int], opts: BenchmarkOptions) -> dict[tuple[str, str], tuple[list[dict], dict]]:
-    """``{(env_id, label): run_episodes(...)}``, in ``opts.workers`` processes if more than one."""
+    """``{(env_id, label): run_episodes(...)}``, in ``opts.workers`` processes if more than one.
+
+    Progress (``opts.progress_bar``, :class:`agents.progress.BenchmarkProgress`): on a terminal a bar
+    whose ETA weighs each job by its expected frames; through a pipe one line per finished job."""
     progress = None
     if opts.progress_bar:
-        from tqdm.auto import tqdm
+        from .progress import BenchmarkProgress
 
-        progress = tqdm(total=len(jobs) * opts.episodes, desc="episodes", unit="ep")
+        limits = {e: env_config(e, opts.env_kwargs).frame_steps for e in dict.fromkeys(e for e, _, _ in jobs)}
+        progress = BenchmarkProgress([(e, lab) for e, lab, _ in jobs], len(seeds), limits)
+    index = {(e, lab): i for i, (e, lab, _) in enumerate(jobs)}
     kw = dict(batch=opts.batch, env_kwargs=opts.env_kwargs, backend=opts.backend, traj_episodes=(opts.traj_episode,))
     results = {}
     try:
@@ -268,15 +290,21 @@ def _run_jobs(jobs, seeds: list[int], opts: BenchmarkOptions) -> dict[tuple[str,
             with ProcessPoolExecutor(opts.workers, mp_context=mp.get_context("spawn")) as pool:
                 futs = {pool.submit(run_episodes, t, e, seeds, **kw): (e, lab) for e, lab, t in jobs}
                 for fut in as_completed(futs):
-                    results[futs[fut]] = fut.result()
+                    key = futs[fut]
+                    results[key] = fut.result()
                     if progress is not None:
-                        progress.update(opts.episodes)
+                        progress.advance(index[key], results[key][1]["frames"], len(seeds))
+                        progress.finish(index[key])
         else:
             cache = {}
-            for env_id, label, target in jobs:
+            for i, (env_id, label, target) in enumerate(jobs):
+                step = None
                 if progress is not None:
-                    progress.set_postfix_str(f"{env_id} {label}")
-                results[(env_id, label)] = run_episodes(target, env_id, seeds, cache=cache, progress=progress, **kw)
+                    progress.start(i)
+                    step = lambda frames, episodes, i=i: progress.advance(i, frames, episodes)  # noqa: E731
+                results[(env_id, label)] = run_episodes(target, env_id, seeds, cache=cache, progress=step, **kw)
+                if progress is not None:
+                    progress.finish(i)
     finally:
         if progress is not None:
             progress.close()
@@ -306,7 +334,8 @@ def run_benchmark(opts: BenchmarkOptions) -> dict[str, Any]:
     """Run the benchmark; write CSV/JSON/table/plots into ``opts.out``; return results.
 
     Returns ``{"episodes": {env_id: {policy: [metrics]}}, "summary": ..., "paired": ...,
-    "table": str, "out": folder, "plots": [paths], "series": {env_id: {policy: series}},
+    "table": str (markdown, table.md's), "text": str (the tables in ``opts.format``, what the commands
+    print), "out": folder, "plots": [paths], "series": {env_id: {policy: series}},
     "wall_time_s": float, "provenance": {...}, "results_files": [paths]}``; the files are
     documented in ``docs/results_schema.md``.
     """
@@ -340,13 +369,16 @@ def run_benchmark(opts: BenchmarkOptions) -> dict[str, Any]:
 
     summary = {e: {p: summarize(eps, opts.n_boot) for p, eps in per.items()} for e, per in episodes.items()}
     paired_results = paired_comparisons(episodes, opts.n_boot, opts.n_perm, kinds, roles)
-    table = format_table(summary, paired_results, kinds, roles)
     alignment = {e: reward_alignment(per, SCORE[kinds[e]]) for e, per in episodes.items()}
-    table += "\n\n" + "\n".join(
-        f"Reward alignment on {e}: Spearman(return, {SCORE[kinds[e]]}) = "
-        f"{a_['spearman']:+.3f} over {a_['n']} (policy, episode) rows"
+    notes = "\n\n" + "\n".join(
+        f"Reward alignment on {e}: Spearman(return, {SCORE[kinds[e]]}) = {a_['spearman']:+.3f} "
+        f"({a_['n']} policy-episodes)"
         for e, a_ in alignment.items()
     )
+    table = format_table(summary, paired_results, kinds, roles) + notes
+    text = table if opts.format == "markdown" else format_table(summary, paired_results, kinds, roles, opts.format)
+    if opts.format == "compact":
+        text += notes
     prov = provenance(jobs, env_ids, opts.env_kwargs)
     run_info = {
         "options": {f.name: getattr(opts, f.name) for f in fields(opts)},
@@ -373,6 +405,7 @@ def run_benchmark(opts: BenchmarkOptions) -> dict[str, Any]:
         "summary": summary,
         "paired": paired_results,
         "table": table,
+        "text": text,
         "out": out,
         "plots": plots,
         "series": series,

@@ -49,7 +49,8 @@ def build_parser(cls: type, description: str, prog: str | None = None) -> argpar
     """One ``--flag`` per field of dataclass ``cls`` (``env_id`` -> ``--env-id``).
 
     The help text of a flag is its field's ``metadata["help"]``
-    (``field(default=..., metadata={"help": "..."})``; argparse %-formats it, so ``%%`` for ``%``).
+    (``field(default=..., metadata={"help": "..."})``; argparse %-formats it, so ``%%`` for ``%``);
+    ``metadata["choices"]``, if given, the values a scalar flag accepts.
 
     Raises
     ------
@@ -75,8 +76,8 @@ def build_parser(cls: type, description: str, prog: str | None = None) -> argpar
             p.add_argument(flag, nargs="*", default=default, type=typing.get_args(tp)[0], help=text)
         elif typing.get_origin(tp) is dict or tp is dict:
             p.add_argument(flag, type=json_object, default=default, help=text + " (a JSON object)")
-        else:
-            p.add_argument(flag, type=tp, default=default, help=text)
+        else:  # metadata "choices": the accepted values (argparse lists them in the help and the error)
+            p.add_argument(flag, type=tp, default=default, help=text, choices=f.metadata.get("choices"))
     return p
 
 

@@ -153,7 +153,7 @@ def evaluate_main(argv: Sequence[str] | None = None, prog: str = "uavtrack-evalu
         except BaseException:
             _remove_new_empty_dirs(before, watched)
             raise
-        print(result["table"])
+        print(result["text"])
         print(f"results in {result['out']} ({result['wall_time_s']:.1f} s)")
         for path in result.get("results_files", []):
             print(f"appended to {path}")

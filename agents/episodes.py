@@ -264,6 +264,8 @@ def _vector_truth(info) -> dict[str, np.ndarray]:
 class _SingleBatch:
     """B single envs stepped in a loop (the fallback backend)."""
 
+    steps_every_row = False  # only the running episodes' envs are stepped
+
     def __init__(self, env_id: str, n: int, env_kwargs: dict):
         import gymnasium as gym
 
@@ -299,6 +301,8 @@ class _SingleBatch:
 
 class _VectorBatch:
     """The batched vector env (``uavtrack_env.vector_env.UAVTrackVectorEnv``)."""
+
+    steps_every_row = True  # finished rows are stepped too (autoreset), until the batch's last episode ends
 
     def __init__(self, env_id: str, n: int, env_kwargs: dict):
         import gymnasium as gym
@@ -375,7 +379,8 @@ def run_episodes(
     factory ``env -> policy`` (see :func:`make_policy`; a factory or name builds a fresh policy per
     batch, from a gymnasium env of ``env_id`` with ``env_kwargs``, closed once the policy is built).
     ``backend``: ``auto``, ``vector`` or ``single`` (:func:`make_batch`); ``cache``: loaded
-    agents by path, shared between calls; ``progress``: a tqdm bar, advanced per finished episode;
+    agents by path, shared between calls; ``progress``: called ``progress(frames, episodes)`` after every
+    step with the frames the batch stepped and the episodes that ended (:mod:`agents.progress`);
     ``first``: the episode index of ``seeds[0]`` (a slice of a longer run: its rows' ``episode``
     and the keys of ``traj`` count from there, ``traj_episodes`` are indices of the whole run).
 
@@ -391,16 +396,17 @@ def run_episodes(
     env_kwargs = dict(env_kwargs or {})
     seeds = [int(s) for s in seeds]
     traj_episodes = set(traj_episodes)
-    metrics, pixel_err, trajs = [], [], {}
+    metrics, pixel_err, trajs, frames = [], [], {}, 0
     for start in range(0, len(seeds), batch):
         chunk = seeds[start : start + batch]
-        m, px, tr = _run_chunk(
+        m, px, tr, fr = _run_chunk(
             target, env_id, chunk, first + start, env_kwargs, backend, traj_episodes, cache, progress
         )
         metrics += m
         pixel_err += px
         trajs.update(tr)
-    return metrics, {"pixel_err": pixel_err, "traj": trajs}
+        frames += fr
+    return metrics, {"pixel_err": pixel_err, "traj": trajs, "frames": frames}
 
 
 def _build_policy(target, env_id: str, env_kwargs: dict, cache: dict | None):
@@ -440,6 +446,7 @@ def _run_chunk(target, env_id, seeds, first, env_kwargs, backend, traj_episodes,
         tw = np.array([i for i in range(n) if first + i in traj_episodes], dtype=np.int64)
         px_hist, uav_hist, tgt_hist = [], [truth["uav_ned"][tw]], [truth["target_ned"][tw]]
         reasons = [""] * n
+        frames = 0  # rows stepped (agents.progress)
         while active.any():
             if privileged:
                 policy.observe_truth({k: v.copy() for k, v in seen_truth.items()})
@@ -468,8 +475,10 @@ def _run_chunk(target, env_id, seeds, first, env_kwargs, backend, traj_episodes,
             done = active & (np.asarray(term) | np.asarray(trunc))
             for i in np.flatnonzero(done):
                 reasons[i] = why[i] or ("time_limit" if trunc[i] else "terminated")
-            if progress is not None and done.any():
-                progress.update(int(done.sum()))
+            stepped = n if envs.steps_every_row else int(active.sum())
+            frames += stepped
+            if progress is not None:
+                progress(stepped, int(done.sum()))
             active &= ~done
         steps = tally.steps
         px = np.array(px_hist)  # (frames, n)
@@ -479,6 +488,6 @@ def _run_chunk(target, env_id, seeds, first, env_kwargs, backend, traj_episodes,
             first + int(i): {"uav": uav[: steps[i] + 1, j].copy(), "target": tgt[: steps[i] + 1, j].copy()}
             for j, i in enumerate(tw)
         }
-        return tally.rows(first, seeds, cfg, reasons), px_series, trajs
+        return tally.rows(first, seeds, cfg, reasons), px_series, trajs, frames
     finally:
         envs.close()

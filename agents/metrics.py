@@ -1,9 +1,9 @@
 """The per-episode metrics of the benchmark, declared once in :data:`METRIC_TABLE`.
 
 Every metric is one :class:`Metric` row: its name (a key of each per-episode dict and a
-CSV column), its table label and digits, whether it is a per-episode value summarised as a
-mean with a bootstrap CI (``"mean"``) or a 0/1 event counted over the episodes
-(``"count"``), and the kinds of env id (:data:`ENV_KINDS`) whose tables show it and whose
+CSV column), its table label, the compact table's short title, its digits, whether it is a
+per-episode value summarised as a mean with a bootstrap CI (``"mean"``) or a 0/1 event counted
+over the episodes (``"count"``), and the kinds of env id (:data:`ENV_KINDS`) whose tables show it and whose
 paired comparisons test it. :data:`METRICS`, the table columns and the paired metrics of
 :mod:`agents.report` all derive from this table: a new metric is one row here and its value
 in :meth:`Tally.rows`.
@@ -63,6 +63,7 @@ class Metric:
 
     name: str
     label: str
+    short: str  # the compact table's column title (its legend gives the label)
     digits: int = 1
     kind: str = "mean"
     tables: tuple[str, ...] = ()
@@ -74,23 +75,53 @@ BOTH = ENV_KINDS
 PURSUIT, PERSISTENT = ("pursuit",), ("persistent",)
 
 METRIC_TABLE = (
-    Metric("time_in_view_s", "time in view [s]", 1, "mean", PURSUIT, PURSUIT, "in-view frames x dt"),
-    Metric("frac_in_view", "frac. in view", 3, "mean", PURSUIT, (), "in-view frames / the episode's frames"),
-    Metric("frac_horizon_detectable", "frac. detectable", 3, "mean", PERSISTENT, PERSISTENT, "detectable / T"),
-    Metric("frac_horizon_in_view", "frac. in view (any range)", 3, "mean", PERSISTENT, (), "in view / T"),
-    Metric("reacquisitions", "reacq.", 1, "mean", PERSISTENT, PERSISTENT, "regained detectability after a loss"),
-    Metric("gap_median_s", "median gap [s]", 1, "mean", PERSISTENT, (), "median not-detectable gap"),
-    Metric("gap_max_s", "longest gap [s]", 1, "mean", PERSISTENT, PERSISTENT, "longest not-detectable gap"),
-    Metric("rms_px", "RMS px err (in view)", 1, "mean", BOTH, BOTH, "RMS true pixel distance from the centre"),
-    Metric("return", "return", 1, "mean", BOTH, BOTH, "sum of rewards"),
-    Metric("effort", "effort", 3, "mean", BOTH, PURSUIT, "mean ((phi_c/phi_max)^2 + (gamma_dot/gamma_dot_max)^2)/2"),
-    Metric("range_err_final", "range err (final)", 3, "mean", PURSUIT, (), "|range_hat - range| / range, last frame"),
-    Metric("range_err_rms", "range err (RMS)", 3, "mean", PURSUIT, (), "RMS of it over frames with an estimate"),
-    Metric("length_s", "length [s]", 1, "mean", (), (), "episode length"),
-    Metric("final_range", "final range [m]", 1, "mean", (), (), "3-D range at the last frame"),
-    Metric("reached_target", "reached target", 0, "count", PURSUIT, (), "overflight or a crash near the target"),
-    Metric("crash_away", "crash away", 0, "count", PURSUIT, (), "left the band, not near the target"),
-    Metric("left_band", "crashes", 0, "count", PERSISTENT, (), "ended crashed or ceiling"),
+    Metric("time_in_view_s", "time in view [s]", "in view [s]", 1, "mean", PURSUIT, PURSUIT, "in-view frames x dt"),
+    Metric(
+        "frac_in_view", "frac. in view", "frac view", 3, "mean", PURSUIT, (), "in-view frames / the episode's frames"
+    ),
+    Metric(
+        "frac_horizon_detectable", "frac. detectable", "detect", 3, "mean", PERSISTENT, PERSISTENT, "detectable / T"
+    ),
+    Metric("frac_horizon_in_view", "frac. in view (any range)", "view any", 3, "mean", PERSISTENT, (), "in view / T"),
+    Metric(
+        "reacquisitions", "reacq.", "reacq", 1, "mean", PERSISTENT, PERSISTENT, "regained detectability after a loss"
+    ),
+    Metric("gap_median_s", "median gap [s]", "gap med", 1, "mean", PERSISTENT, (), "median not-detectable gap"),
+    Metric("gap_max_s", "longest gap [s]", "gap max", 1, "mean", PERSISTENT, PERSISTENT, "longest not-detectable gap"),
+    Metric(
+        "rms_px", "RMS px err (in view)", "px rms", 1, "mean", BOTH, BOTH, "RMS true pixel distance from the centre"
+    ),
+    Metric("return", "return", "return", 1, "mean", BOTH, BOTH, "sum of rewards"),
+    Metric(
+        "effort",
+        "effort",
+        "effort",
+        3,
+        "mean",
+        BOTH,
+        PURSUIT,
+        "mean ((phi_c/phi_max)^2 + (gamma_dot/gamma_dot_max)^2)/2",
+    ),
+    Metric(
+        "range_err_final",
+        "range err (final)",
+        "rerr fin",
+        3,
+        "mean",
+        PURSUIT,
+        (),
+        "|range_hat - range| / range, last frame",
+    ),
+    Metric(
+        "range_err_rms", "range err (RMS)", "rerr rms", 3, "mean", PURSUIT, (), "RMS of it over frames with an estimate"
+    ),
+    Metric("length_s", "length [s]", "length", 1, "mean", (), (), "episode length"),
+    Metric("final_range", "final range [m]", "fin range", 1, "mean", (), (), "3-D range at the last frame"),
+    Metric(
+        "reached_target", "reached target", "reached", 0, "count", PURSUIT, (), "overflight or a crash near the target"
+    ),
+    Metric("crash_away", "crash away", "crash away", 0, "count", PURSUIT, (), "left the band, not near the target"),
+    Metric("left_band", "crashes", "crashes", 0, "count", PERSISTENT, (), "ended crashed or ceiling"),
 )
 """The metrics, in table and CSV order."""
 METRICS = tuple(m.name for m in METRIC_TABLE)

@@ -53,34 +53,39 @@ def run_jobs_on_ray(jobs, seeds: list[int], opts, progress=None) -> dict[tuple[s
         The episodes' seeds (episode ``i`` has ``seeds[i]``).
     opts : BenchmarkOptions
         ``ray_address``, ``ray_cpus``, ``batch``, ``env_kwargs``, ``backend``, ``traj_episode``.
-    progress : tqdm or None
-        Advanced by a chunk's episodes when it returns.
+    progress : agents.progress.BenchmarkProgress or None
+        Advanced by a chunk's frames and episodes when it returns; a job finishes with its last chunk.
     """
     ray = init_ray(opts.ray_address, opts.ray_cpus, what="--ray-address")
     task = ray.remote(num_cpus=1)(_chunk_task)
     traj = (opts.traj_episode,)
-    pending, parts = {}, {}
-    for env_id, label, target in jobs:
+    pending, parts, left = {}, {}, {}
+    for i, (env_id, label, target) in enumerate(jobs):
         target = _absolute(target)
         for start in range(0, len(seeds), opts.batch):
             chunk = seeds[start : start + opts.batch]
             ref = task.remote(target, env_id, chunk, start, opts.batch, opts.env_kwargs, opts.backend, traj)
-            pending[ref] = (env_id, label, start, len(chunk))
+            pending[ref] = (i, env_id, label, start, len(chunk))
+            left[i] = left.get(i, 0) + 1
     refs = list(pending)
     while refs:
         done, refs = ray.wait(refs, num_returns=1)
         for ref in done:
-            env_id, label, start, n = pending[ref]
-            parts.setdefault((env_id, label), {})[start] = ray.get(ref)  # a failed task raises here, with its error
+            i, env_id, label, start, n = pending[ref]
+            part = parts.setdefault((env_id, label), {})[start] = ray.get(ref)  # a failed task raises here
+            left[i] -= 1
             if progress is not None:
-                progress.update(n)
+                progress.advance(i, part[1]["frames"], n)
+                if not left[i]:
+                    progress.finish(i)
     results = {}
     for key, by_start in parts.items():
-        metrics, pixel_err, trajs = [], [], {}
+        metrics, pixel_err, trajs, frames = [], [], {}, 0
         for start in sorted(by_start):
             m, s = by_start[start]
             metrics += m
             pixel_err += s["pixel_err"]
             trajs.update(s["traj"])
-        results[key] = (metrics, {"pixel_err": pixel_err, "traj": trajs})
+            frames += s["frames"]
+        results[key] = (metrics, {"pixel_err": pixel_err, "traj": trajs, "frames": frames})
     return results

@@ -15,6 +15,12 @@ from .stats import performance_profile
 
 LABELS = {m.name: m.label for m in METRIC_TABLE}
 """Metric name -> table label (from :data:`agents.metrics.METRIC_TABLE`)."""
+SHORT = {m.name: m.short for m in METRIC_TABLE}
+"""Metric name -> the compact table's column title."""
+TABLE_FORMATS = ("compact", "markdown", "csv")
+"""How :func:`format_table` writes the tables (``evaluate.py --format``); the first is the default."""
+WIDTH = 120
+"""The compact tables' width in characters (a wider table continues below, the policy column repeated)."""
 TABLE_METRICS = table_metrics("pursuit")
 """The mean-[CI] columns of the pursuit ids' tables (each kind's: :func:`agents.metrics.table_metrics`)."""
 PAIRED_METRICS = paired_metrics("pursuit")
@@ -57,21 +63,28 @@ def _row(cells) -> str:
     return "| " + " | ".join(cells) + " |"
 
 
-def format_table(summary: dict, paired_results: dict, kinds: dict | None = None, roles: dict | None = None) -> str:
-    """Markdown tables: per env id, mean [95 % CI] per policy; then the paired comparisons.
+def format_table(
+    summary: dict, paired_results: dict, kinds: dict | None = None, roles: dict | None = None, fmt: str = "markdown"
+) -> str:
+    """The tables: per env id, mean [95 % CI] per policy (markdown also the IQM); then the paired comparisons.
 
-    ``kinds``: ``{env_id: "pursuit" | "persistent"}`` (:func:`agents.metrics.env_kind`; default
-    :func:`summary_kind`) chooses the columns (:func:`agents.metrics.table_metrics`);
+    ``fmt`` (:data:`TABLE_FORMATS`): ``markdown`` (the full tables of ``table.md``), ``compact``
+    (plain text at most :data:`WIDTH` columns: short titles with a legend, mean and the CI's half
+    width, no IQM) or ``csv`` (one row per policy and metric). ``kinds``: ``{env_id: "pursuit" |
+    "persistent"}`` (:func:`agents.metrics.env_kind`; default :func:`summary_kind`) chooses the
+    columns (:func:`agents.metrics.table_metrics`);
     ``roles``: ``{policy label: "agent" | "baseline" | "privileged"}`` (default
     :func:`agents.episodes.policy_role` of the label). Privileged references come last, as
     the ceiling row labelled :data:`CEILING_TAG`.
     """
+    if fmt not in TABLE_FORMATS:
+        raise ValueError(f"table format {fmt!r} must be one of {TABLE_FORMATS}")
+    if fmt == "compact":
+        return _compact(summary, paired_results, kinds, roles)
+    if fmt == "csv":
+        return _csv(summary, paired_results, kinds, roles)
     lines = []
-    for env_id, per_policy in summary.items():
-        kind = (kinds or {}).get(env_id) or summary_kind(per_policy)
-        if kind not in ENV_KINDS:
-            raise ValueError(f"env kind {kind!r} of {env_id} must be one of {ENV_KINDS}")
-        role = {p: (roles or {}).get(p) or policy_role(p) for p in per_policy}
+    for env_id, per_policy, kind, role, order in _tables(summary, kinds, roles):
         means, counts = table_metrics(kind), table_metrics(kind, counts=True)
         n = next(iter(per_policy.values()))["n"]
         what = "persistent task, " if kind == "persistent" else ""
@@ -80,7 +93,6 @@ def format_table(summary: dict, paired_results: dict, kinds: dict | None = None,
         head = ["policy"] + [LABELS[m] for m in means] + [ends_header()] + [f"{LABELS[m]} (#)" for m in counts]
         lines.append(_row(head))
         lines.append("|" + "---|" * len(head))
-        order = [p for p in per_policy if role[p] != "privileged"] + [p for p in per_policy if role[p] == "privileged"]
         for name in order:
             s = per_policy[name]
             er = s["end_reasons"]
@@ -127,6 +139,116 @@ def format_table(summary: dict, paired_results: dict, kinds: dict | None = None,
                 lines.append(_row(cells))
             lines.append("")
     return "\n".join(lines)
+
+
+def _tables(summary: dict, kinds: dict | None, roles: dict | None):
+    """Per env id: ``(env_id, per_policy, kind, role, order)``, the privileged references last."""
+    for env_id, per_policy in summary.items():
+        kind = (kinds or {}).get(env_id) or summary_kind(per_policy)
+        if kind not in ENV_KINDS:
+            raise ValueError(f"env kind {kind!r} of {env_id} must be one of {ENV_KINDS}")
+        role = {p: (roles or {}).get(p) or policy_role(p) for p in per_policy}
+        order = [p for p in per_policy if role[p] != "privileged"] + [p for p in per_policy if role[p] == "privileged"]
+        yield env_id, per_policy, kind, role, order
+
+
+def _pm(mean: float, lo: float, hi: float, digits: int, sign: str = "") -> str:
+    """``mean ±h``: h half the CI's width (the CI itself may be asymmetric; markdown and csv give both ends)."""
+    if not np.isfinite(mean):
+        return "-"
+    return f"{mean:{sign}.{digits}f}±{(hi - lo) / 2:.{digits}f}"
+
+
+def _blocks(head: list[str], rows: list[list[str]], width: int = WIDTH) -> list[str]:
+    """An aligned plain-text table; columns past ``width`` continue in a block below (first column repeated)."""
+    cols = list(zip(head, *rows, strict=True))
+    w = [max(len(c) for c in col) for col in cols]
+    out, j = [], 1
+    while j < len(cols):
+        k, used = j, w[0]
+        while k < len(cols) and (k == j or used + 2 + w[k] <= width):
+            used += 2 + w[k]
+            k += 1
+        idx = [0, *range(j, k)]
+        if out:
+            out.append("")
+        for r in [head, *rows]:
+            out.append("  ".join(r[i].ljust(w[i]) if i == 0 else r[i].rjust(w[i]) for i in idx).rstrip())
+        j = k
+    return out
+
+
+def _legend(items: list[str], width: int = WIDTH) -> list[str]:
+    import textwrap
+
+    return textwrap.wrap("; ".join(items), width)
+
+
+def _compact(summary: dict, paired_results: dict, kinds: dict | None, roles: dict | None) -> str:
+    lines = []
+    for env_id, per_policy, kind, role, order in _tables(summary, kinds, roles):
+        means, counts = table_metrics(kind), table_metrics(kind, counts=True)
+        n = next(iter(per_policy.values()))["n"]
+        what = "persistent task, " if kind == "persistent" else ""
+        lines += [f"{env_id}: {n} episodes, {what}mean ±half-width of the 95 % bootstrap CI", ""]
+        head = ["policy", *(SHORT[m] for m in means), "ends", *(SHORT[m] for m in counts)]
+        rows = []
+        for name in order:
+            s = per_policy[name]
+            cells = [f"{name} *" if role[name] == "privileged" else name]
+            cells += [_pm(s[m]["mean"], s[m]["lo"], s[m]["hi"], BY_NAME[m].digits) for m in means]
+            cells += ["/".join(str(s["end_reasons"].get(r, 0)) for r in END_REASONS)]
+            cells += [str(s[m]["sum"]) for m in counts]
+            rows.append(cells)
+        lines += _blocks(head, rows)
+        legend = [f"{SHORT[m]}: {LABELS[m]}" for m in means if SHORT[m] != LABELS[m].rstrip(".")]
+        legend += [f"ends: episodes ended {ends_header().replace(' / ', '/')}"]
+        legend += [f"{SHORT[m]}: {LABELS[m]} (episodes)" for m in counts]
+        if any(role[p] == "privileged" for p in order):
+            legend += [f"*: {CEILING_TAG}, reads the ground truth, an upper reference, not paired"]
+        lines += [""] + _legend(legend) + [""]
+        pr = paired_results.get(env_id, {})
+        if pr:
+            pm = list(next(iter(pr.values())))
+            lines += [f"Paired differences on {env_id} (agent - baseline, same episodes; p: sign-flip test)", ""]
+            rows = []
+            for pair, res in pr.items():
+                cells = [pair]
+                for m in pm:
+                    r = res[m]
+                    ok = np.isfinite(r["mean_diff"])
+                    cells.append(f"{_pm(r['mean_diff'], r['lo'], r['hi'], 2, '+')} p={r['p']:.2g}" if ok else "-")
+                rows.append(cells)
+            lines += _blocks(["agent - baseline", *(SHORT[m] for m in pm)], rows) + [""]
+    lines.append("Full tables (both CI ends, the IQM): table.md in the results folder, or --format markdown.")
+    return "\n".join(lines)
+
+
+def _csv(summary: dict, paired_results: dict, kinds: dict | None, roles: dict | None) -> str:
+    """Rows ``table, env_id, policy, role, metric, n, value, lo, hi, p``: ``table`` mean (value the mean),
+    iqm, count (value the episodes counted), ends (value the episodes with that end reason) or paired."""
+    import io
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["table", "env_id", "policy", "role", "metric", "n", "value", "lo", "hi", "p"])
+    for env_id, per_policy, kind, role, order in _tables(summary, kinds, roles):
+        for name in order:
+            s = per_policy[name]
+            for m in table_metrics(kind):
+                w.writerow(["mean", env_id, name, role[name], m, s["n"], s[m]["mean"], s[m]["lo"], s[m]["hi"], ""])
+            for m in table_metrics(kind):
+                if "iqm" in s[m]:
+                    row = ["iqm", env_id, name, role[name], m, s["n"], s[m]["iqm"], s[m]["iqm_lo"], s[m]["iqm_hi"], ""]
+                    w.writerow(row)
+            for m in table_metrics(kind, counts=True):
+                w.writerow(["count", env_id, name, role[name], m, s["n"], s[m]["sum"], "", "", ""])
+            for r in END_REASONS:
+                w.writerow(["ends", env_id, name, role[name], r, s["n"], s["end_reasons"].get(r, 0), "", "", ""])
+        for pair, res in paired_results.get(env_id, {}).items():
+            for m, r in res.items():
+                w.writerow(["paired", env_id, pair, "", m, r["n"], r["mean_diff"], r["lo"], r["hi"], r["p"]])
+    return buf.getvalue().rstrip("\n")
 
 
 # --------------------------------------------------------------------------- files

@@ -478,5 +478,5 @@ def _final_benchmark(opts: TrainOptions, run_dir: str, final_dir: str):
         env_kwargs=opts.env_kwargs,
     )
     result = benchmark.run_benchmark(cfg)
-    print(result["table"])
+    print(result["text"])
     return result["summary"]

@@ -38,8 +38,8 @@ def test_the_custom_policy_example_runs_in_the_harness_from_the_repo_root(tmp_pa
     argv += ["--episodes", "2", "--env-kwargs", '{"time_limit_s": 4.0}', "--n-boot", "100", "--n-perm", "100"]
     argv += ["--no-plots", "--no-progress-bar", "--out", str(tmp_path / "out")]
     assert evaluate_main(argv) == 0
-    table = capsys.readouterr().out
-    assert "| mine |" in table and "| mine - gl_range |" in table
+    rows = [line.split("  ")[0] for line in capsys.readouterr().out.splitlines()]  # the compact table's first column
+    assert "mine" in rows and "mine - gl_range" in rows
 
 
 def test_trailing_gap_counts_the_frames_out_of_view_at_the_end():

@@ -34,3 +34,45 @@ def test_help_says_none_for_empty_list_defaults():
 
     text = build_parser(BenchmarkOptions, "x").format_help()
     assert "(default: [])" not in text and "(default: none)" in text
+
+
+def test_the_printed_tables_fit_120_columns_and_the_other_formats_hold_the_same_numbers(capsys, tmp_path):
+    """Every default policy of a persistent and a pursuit id (11 and 8): the compact tables are <= 120 wide;
+    csv and markdown (table.md, unchanged) from the same summary."""
+    import csv
+    import io
+    import json
+
+    from agents.commands import evaluate_main
+    from agents.report import format_table
+
+    out = tmp_path / "o"
+    argv = ["--env-ids", "UAVTrack-Persistent-v1", "UAVTrack-v0", "--episodes", "2", "--no-plots", "--out", str(out)]
+    argv += ["--env-kwargs", '{"time_limit_s": 2}', "--n-boot", "20", "--n-perm", "20", "--no-progress-bar"]
+    assert evaluate_main(argv) == 0
+    text = capsys.readouterr().out
+    run = json.loads((out / "summary.json").read_text())
+    assert len(run["summary"]["UAVTrack-Persistent-v1"]) >= 10 and len(run["summary"]["UAVTrack-v0"]) >= 8
+    assert max(len(line) for line in text.splitlines()) <= 120
+    assert (
+        "supervised_gl_sliding_deviated" in text and "privileged_weave *" in text and "detect: frac. detectable" in text
+    )
+    assert (out / "table.md").read_text().startswith("### UAVTrack-Persistent-v1")  # the file stays markdown
+    args = (run["summary"], run["paired"], run["env_kinds"], run["roles"])
+    rows = list(csv.DictReader(io.StringIO(format_table(*args, fmt="csv"))))
+    mean = {(r["policy"], r["metric"]): float(r["value"]) for r in rows if r["table"] == "mean"}
+    s = run["summary"]["UAVTrack-v0"]["gl_range"]["time_in_view_s"]
+    assert mean[("gl_range", "time_in_view_s")] == s["mean"]
+    assert f"{s['mean']:.1f}±{(s['hi'] - s['lo']) / 2:.1f}" in text
+    assert format_table(*args, fmt="markdown") in (out / "table.md").read_text()
+
+
+def test_an_unknown_table_format_is_one_line_and_status_2(capsys):
+    import pytest
+
+    from agents.commands import evaluate_main
+
+    with pytest.raises(SystemExit) as e:  # argparse's exit, one line (agents.cli.OneLineParser)
+        evaluate_main(["--format", "html", "--policies", "gl_range"])
+    err = capsys.readouterr().err.strip()
+    assert e.value.code == 2 and len(err.splitlines()) == 1 and "compact" in err

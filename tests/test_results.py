@@ -62,7 +62,7 @@ def plugin(tmp_path, monkeypatch):
 def test_a_module_factory_policy_is_in_the_table_with_cis_and_paired_comparisons(plugin, capsys):
     argv = ["--policies", "gl_range", "gl_sliding", f"mine={plugin}:make", f"{plugin}:Centre"]
     argv += ["--env-ids", "UAVTrack-v0", "--episodes", "4", "--env-kwargs", SHORT, "--out", "out", *FAST]
-    assert evaluate_main(argv) == 0, capsys.readouterr().err
+    assert evaluate_main([*argv, "--format", "markdown"]) == 0, capsys.readouterr().err
     table = capsys.readouterr().out
     rows = {line.split("|")[1].strip(): line for line in table.splitlines() if line.startswith("| ")}
     for label in ("mine", "Centre"):  # labelled, and unlabelled (the attribute's name)
