@@ -336,7 +336,7 @@ def run_benchmark(opts: BenchmarkOptions) -> dict[str, Any]:
     Returns ``{"episodes": {env_id: {policy: [metrics]}}, "summary": ..., "paired": ...,
     "table": str (markdown, table.md's), "text": str (the tables in ``opts.format``, what the commands
     print), "out": folder, "plots": [paths], "series": {env_id: {policy: series}},
-    "wall_time_s": float, "provenance": {...}, "results_files": [paths]}``; the files are
+    "wall_time_s": float, "provenance": {...}, "results_files": [paths], "roles": {label: role}}``; the files are
     documented in ``docs/results_schema.md``.
     """
     opts.validate()
@@ -391,7 +391,7 @@ def run_benchmark(opts: BenchmarkOptions) -> dict[str, Any]:
         "provenance": prov,
     }
     write_results(out, episodes, summary, paired_results, table, run_info)
-    plots = make_plots(out, episodes, series, opts.traj_episode, kinds) if opts.plots else []
+    plots = make_plots(out, episodes, series, opts.traj_episode, kinds, roles) if opts.plots else []
     selected = select_best(summary, kinds) if opts.select else None
     if selected is not None:
         from .runfolder import write_json
@@ -414,6 +414,7 @@ def run_benchmark(opts: BenchmarkOptions) -> dict[str, Any]:
         "results_files": results_files,
         "selected": selected,
         "reward_alignment": alignment,
+        "roles": roles,
     }
 
 

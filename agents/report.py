@@ -274,102 +274,188 @@ def _episodes_kind(per_policy: dict) -> str:
     return "persistent" if finite else "pursuit"
 
 
-def make_plots(out: str, episodes: dict, series: dict, traj_episode: int, kinds: dict | None = None) -> list[str]:
+MAX_TRAJECTORIES = 4
+"""The trajectory plot draws this many policies' paths: the best by the mean score (:data:`SCORE`)."""
+
+
+def _boxplot_horizontal(ax) -> dict:
+    """The keyword of a horizontal boxplot (``orientation`` from matplotlib 3.10, ``vert`` before)."""
+    import inspect
+
+    horizontal = "orientation" in inspect.signature(ax.boxplot).parameters
+    return {"orientation": "horizontal"} if horizontal else {"vert": False}
+
+
+def make_plots(
+    out: str, episodes: dict, series: dict, traj_episode: int, kinds: dict | None = None, roles: dict | None = None
+) -> list[str]:
     """Box plots per metric (the first six table columns of the env's kind), performance profiles
-    (:data:`PROFILE_METRICS`), pixel error over time, one episode's trajectories. Returns the PNG paths."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    (:data:`PROFILE_METRICS`), pixel error over time, one episode's trajectories (of the
+    :data:`MAX_TRAJECTORIES` best policies by the mean score; ``roles`` as in :func:`format_table`, the
+    privileged references never among them). Returns the PNG paths. Drawn on matplotlib ``Figure``
+    objects (no pyplot: the backend and pyplot's state stay as they were)."""
     paths = []
-
-    def save(fig, name):
-        fig.tight_layout()
-        paths.append(os.path.join(out, name))
-        fig.savefig(paths[-1], dpi=90)
-        plt.close(fig)
-
     for env_id, per_policy in episodes.items():
-        names = list(per_policy)
         tag = env_id.replace("/", "_")
         kind = (kinds or {}).get(env_id) or _episodes_kind(per_policy)
-        metrics = table_metrics(kind)[:6]
-        fig, axes = plt.subplots(2, 3, figsize=(14, 8))
-        for ax, m in zip(axes.flat, metrics, strict=False):
-            data = [np.array([ep[m] for ep in per_policy[p]], float) for p in names]
-            data = [d[np.isfinite(d)] for d in data]
-            keep = [i for i, d in enumerate(data) if d.size]
-            if keep:
-                ax.boxplot([data[i] for i in keep], showmeans=True)
-                ax.set_xticks(range(1, len(keep) + 1), [names[i] for i in keep], rotation=20, fontsize=8)
-            ax.set_title(LABELS[m])
-            ax.grid(alpha=0.3)
-        fig.suptitle(f"{env_id}: per-episode metrics ({len(per_policy[names[0]])} episodes)")
-        save(fig, f"box_{tag}.png")
-
-        profiles = PROFILE_METRICS[kind]
-        fig, axes = plt.subplots(1, len(profiles), figsize=(5 * len(profiles), 4.5))
-        for ax, (m, higher) in zip(np.atleast_1d(axes), profiles, strict=True):
-            values = {p: np.array([ep[m] for ep in per_policy[p]], float) for p in names}
-            finite = np.concatenate([v[np.isfinite(v)] for v in values.values()])
-            if finite.size == 0:
-                continue
-            taus = np.linspace(finite.min(), finite.max(), 101)
-            for p in names:
-                prof = performance_profile(values[p], taus, higher_is_better=higher)
-                (line,) = ax.plot(taus, prof["frac"], label=p)
-                ax.fill_between(taus, prof["lo"], prof["hi"], color=line.get_color(), alpha=0.2)
-            ax.set_xlabel(LABELS[m] + ("" if higher else " (lower is better)"))
-            ax.set_ylabel(f"fraction of episodes {'>' if higher else '<'} threshold")
-            ax.grid(alpha=0.3)
-            ax.legend(fontsize=8)
-        fig.suptitle(f"{env_id}: performance profiles (95 % bootstrap bands; Agarwal et al. 2021)")
-        save(fig, f"profile_{tag}.png")
-
-        fig, axes = plt.subplots(1, 2, figsize=(14, 5))
-        for p in names:
-            px = series[env_id][p]["pixel_err"]
-            dt = series[env_id][p]["dt"]
-            T = max(len(s) for s in px)
-            arr = np.full((len(px), T), np.nan)
-            for i, s in enumerate(px):
-                arr[i, : len(s)] = s
-            t = np.arange(1, T + 1) * dt
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns late in time
-                med = np.nanmedian(arr, axis=0)
-                q1, q3 = np.nanquantile(arr, 0.25, axis=0), np.nanquantile(arr, 0.75, axis=0)
-            (line,) = axes[0].plot(t, med, label=p)
-            axes[0].fill_between(t, q1, q3, color=line.get_color(), alpha=0.2)
-            tr = px[traj_episode]
-            axes[1].plot(np.arange(1, len(tr) + 1) * dt, tr, label=p)
-        axes[0].set_title("true pixel distance from centre: median and IQR over episodes in flight")
-        axes[1].set_title(f"episode {traj_episode}")
-        for ax in axes:
-            ax.set_xlabel("time [s]")
-            ax.set_ylabel("|pixel error| [px]")
-            ax.grid(alpha=0.3)
-            ax.legend(fontsize=8)
-        save(fig, f"pixel_error_{tag}.png")
-
-        fig, ax = plt.subplots(figsize=(8, 8))
-        for p in names:
-            tr = series[env_id][p]["traj"].get(traj_episode)
-            if tr is None:
-                continue
-            (line,) = ax.plot(tr["uav"][:, 1], tr["uav"][:, 0], label=f"{p} UAV")
-            ax.plot(tr["uav"][-1, 1], tr["uav"][-1, 0], "x", color=line.get_color())
-            ax.plot(tr["target"][:, 1], tr["target"][:, 0], "--", color=line.get_color(), lw=1, label=f"{p} target")
-        first = series[env_id][names[0]]["traj"].get(traj_episode)
-        if first is not None:
-            ax.plot(first["uav"][0, 1], first["uav"][0, 0], "ko", label="UAV start")
-            ax.plot(first["target"][0, 1], first["target"][0, 0], "k^", label="target start")
-        ax.set_xlabel("East [m]")
-        ax.set_ylabel("North [m]")
-        ax.set_aspect("equal", adjustable="datalim")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-        ax.set_title(f"{env_id}: episode {traj_episode} (seed {per_policy[names[0]][traj_episode]['seed']})")
-        save(fig, f"trajectories_{tag}.png")
+        figures = {
+            f"box_{tag}.png": box_figure(env_id, per_policy, kind),
+            f"profile_{tag}.png": profile_figure(env_id, per_policy, kind),
+            f"pixel_error_{tag}.png": pixel_error_figure(series[env_id], traj_episode),
+            f"trajectories_{tag}.png": trajectory_figure(env_id, per_policy, series[env_id], traj_episode, kind, roles),
+        }
+        for name, fig in figures.items():
+            paths.append(os.path.join(out, name))
+            fig.savefig(paths[-1], dpi=90)
     return paths
+
+
+def _legend_below(fig, handles, ncol: int = 4) -> None:
+    """One legend for the figure, under its axes, in rows of at most ``ncol`` entries."""
+    labels = [h.get_label() for h in handles]
+    fig.legend(handles, labels, loc="outside lower center", ncol=min(ncol, len(labels)), fontsize=8, frameon=False)
+
+
+def _style(k: int) -> dict:
+    """The line style of the ``k``-th policy: ten colours, then the same dashed."""
+    return {"color": f"C{k % 10}", "ls": "-" if k < 10 else "--"}
+
+
+def box_figure(env_id: str, per_policy: dict, kind: str):
+    """Horizontal box plots of the first six table metrics, one row per policy (the first on top); the
+    legend says what the marks are."""
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+    from matplotlib.ticker import MaxNLocator
+
+    names = list(per_policy)
+    metrics = table_metrics(kind)[:6]
+    fig = Figure(figsize=(15, 2.0 + 0.55 * len(names)), layout="constrained")
+    axes = fig.subplots(2, 3, sharey=True)
+    pos = np.arange(len(names), 0, -1)
+    for ax, m in zip(axes.flat, metrics, strict=False):
+        data = [np.array([ep[m] for ep in per_policy[p]], float) for p in names]
+        data = [d[np.isfinite(d)] for d in data]
+        keep = [i for i, d in enumerate(data) if d.size]
+        if keep:
+            ax.boxplot(
+                [data[i] for i in keep], positions=pos[keep], showmeans=True, widths=0.6, **_boxplot_horizontal(ax)
+            )
+        ax.set_yticks(pos, names, fontsize=8)
+        ax.set_ylim(0.4, len(names) + 0.6)
+        ax.xaxis.set_major_locator(MaxNLocator(6))
+        ax.set_title(LABELS[m] + ("" if len(keep) == len(names) else " (blank: no value)"), fontsize=10)
+        ax.grid(alpha=0.3, axis="x")
+    for ax in list(axes.flat)[len(metrics) :]:
+        ax.set_visible(False)
+    marks = [
+        Line2D([], [], marker="^", color="tab:green", ls="", label="mean"),
+        Line2D([], [], color="tab:orange", label="median"),
+        Patch(facecolor="none", edgecolor="k", label="box: middle 50 % of episodes"),
+        Line2D([], [], color="k", marker="|", label="whiskers: to the last episode within 1.5 box lengths"),
+        Line2D([], [], marker="o", mfc="none", color="k", ls="", label="circles: episodes beyond"),
+    ]
+    _legend_below(fig, marks, ncol=len(marks))
+    fig.suptitle(f"{env_id}: per-episode metrics ({len(per_policy[names[0]])} episodes)")
+    return fig
+
+
+def profile_figure(env_id: str, per_policy: dict, kind: str):
+    """Performance profiles of :data:`PROFILE_METRICS` with 95 % bootstrap bands."""
+    from matplotlib.figure import Figure
+
+    names = list(per_policy)
+    profiles = PROFILE_METRICS[kind]
+    fig = Figure(figsize=(5 * len(profiles), 4.5 + 0.2 * len(names)), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, len(profiles)))
+    lines = {}
+    for ax, (m, higher) in zip(axes, profiles, strict=True):
+        values = {p: np.array([ep[m] for ep in per_policy[p]], float) for p in names}
+        finite = np.concatenate([v[np.isfinite(v)] for v in values.values()])
+        if finite.size == 0:
+            continue
+        taus = np.linspace(finite.min(), finite.max(), 101)
+        for k, p in enumerate(names):
+            prof = performance_profile(values[p], taus, higher_is_better=higher)
+            (lines[p],) = ax.plot(taus, prof["frac"], label=p, **_style(k))
+            ax.fill_between(taus, prof["lo"], prof["hi"], color=_style(k)["color"], alpha=0.2)
+        ax.set_xlabel(LABELS[m] + ("" if higher else " (lower is better)"))
+        ax.set_ylabel(f"fraction of episodes {'>' if higher else '<'} threshold")
+        ax.grid(alpha=0.3)
+    if lines:
+        _legend_below(fig, list(lines.values()))
+    fig.suptitle(f"{env_id}: performance profiles (95 % bootstrap bands; Agarwal et al. 2021)")
+    return fig
+
+
+def pixel_error_figure(series: dict, traj_episode: int):
+    """The true pixel distance over time: median and IQR over the episodes, and one episode."""
+    from matplotlib.figure import Figure
+
+    names = list(series)
+    fig = Figure(figsize=(14, 5 + 0.2 * len(names)), layout="constrained")
+    axes = fig.subplots(1, 2)
+    lines = []
+    for k, p in enumerate(names):
+        px, dt = series[p]["pixel_err"], series[p]["dt"]
+        T = max(len(s) for s in px)
+        arr = np.full((len(px), T), np.nan)
+        for i, s in enumerate(px):
+            arr[i, : len(s)] = s
+        t = np.arange(1, T + 1) * dt
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns late in time
+            med = np.nanmedian(arr, axis=0)
+            q1, q3 = np.nanquantile(arr, 0.25, axis=0), np.nanquantile(arr, 0.75, axis=0)
+        lines += axes[0].plot(t, med, label=p, **_style(k))
+        axes[0].fill_between(t, q1, q3, color=_style(k)["color"], alpha=0.2)
+        tr = px[traj_episode]
+        axes[1].plot(np.arange(1, len(tr) + 1) * dt, tr, **_style(k))
+    axes[0].set_title("true pixel distance from centre: median and IQR over episodes in flight", fontsize=10)
+    axes[1].set_title(f"episode {traj_episode} (gaps: target out of view)", fontsize=10)
+    for ax in axes:
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("|pixel error| [px]")
+        ax.grid(alpha=0.3)
+    _legend_below(fig, lines)
+    return fig
+
+
+def trajectory_figure(env_id: str, per_policy: dict, series: dict, traj_episode: int, kind: str, roles=None):
+    """Top-down paths of episode ``traj_episode``: the :data:`MAX_TRAJECTORIES` best policies by the mean
+    score (no privileged reference) and the target's path (the same for every policy: the env draws it
+    from the episode's seed alone)."""
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+
+    names = list(per_policy)
+    score = SCORE[kind]
+    role = {p: (roles or {}).get(p) or policy_role(p) for p in names}
+    ranked = sorted(
+        (p for p in names if role[p] != "privileged" and series[p]["traj"].get(traj_episode) is not None),
+        key=lambda p: -np.nanmean([ep[score] for ep in per_policy[p]]),
+    )
+    shown = ranked[:MAX_TRAJECTORIES]
+    fig = Figure(figsize=(8, 8.6), layout="constrained")
+    ax = fig.subplots()
+    handles = []
+    for k, p in enumerate(shown):
+        tr = series[p]["traj"][traj_episode]
+        handles += ax.plot(tr["uav"][:, 1], tr["uav"][:, 0], color=f"C{k}", label=p)
+        ax.plot(tr["uav"][-1, 1], tr["uav"][-1, 0], "x", color=f"C{k}", ms=9, mew=2)
+    if shown:
+        tr = max((series[p]["traj"][traj_episode] for p in shown), key=lambda t: len(t["target"]))  # the longest
+        handles += ax.plot(tr["target"][:, 1], tr["target"][:, 0], "k--", lw=1, label="target")
+        handles += ax.plot(tr["uav"][0, 1], tr["uav"][0, 0], "ko", label="UAV start")
+        handles += ax.plot(tr["target"][0, 1], tr["target"][0, 0], "k^", label="target start")
+        handles.append(Line2D([], [], marker="x", color="k", ls="", mew=2, label="UAV at the end"))
+    ax.set_xlabel("East [m]")
+    ax.set_ylabel("North [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(alpha=0.3)
+    _legend_below(fig, handles)
+    seed = per_policy[names[0]][traj_episode]["seed"]
+    which = f"\nthe {len(shown)} best of {len(names)} by mean {LABELS[score]}" if len(shown) < len(names) else ""
+    ax.set_title(f"{env_id}: episode {traj_episode} (seed {seed}){which}", fontsize=10)
+    return fig

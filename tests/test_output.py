@@ -76,3 +76,49 @@ def test_an_unknown_table_format_is_one_line_and_status_2(capsys):
         evaluate_main(["--format", "html", "--policies", "gl_range"])
     err = capsys.readouterr().err.strip()
     assert e.value.code == 2 and len(err.splitlines()) == 1 and "compact" in err
+
+
+def _overlaps(boxes) -> bool:
+    return any(a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[i + 1 :])
+
+
+def test_the_figures_have_labels_that_do_not_overlap_a_legend_for_the_marks_and_a_handful_of_paths(tmp_path):
+    """11 policies on a persistent id: the box plot's names and ticks are apart, its legend names the mean
+    marker; the trajectory plot draws 4 paths and one target, its legend inside the figure."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from agents.benchmark import BenchmarkOptions, run_benchmark
+    from agents.report import MAX_TRAJECTORIES, box_figure, trajectory_figure
+
+    env_id = "UAVTrack-Persistent-v1"
+    opts = BenchmarkOptions(env_ids=[env_id], episodes=2, out=str(tmp_path), progress_bar=False, n_boot=20, n_perm=20)
+    opts.env_kwargs = {"time_limit_s": 2.0}
+    res = run_benchmark(opts)
+    per, series = res["episodes"][env_id], res["series"][env_id]
+    assert len(per) >= 10 and len(res["plots"]) == 4 and all((tmp_path / p).exists() for p in res["plots"])
+
+    fig = box_figure(env_id, per, "persistent")
+    FigureCanvasAgg(fig).draw()
+    r = fig.canvas.get_renderer()
+    for ax in fig.axes:
+        if ax.get_visible():
+            assert not _overlaps([t.get_window_extent(r) for t in ax.get_yticklabels() if t.get_text()])
+            assert not _overlaps([t.get_window_extent(r) for t in ax.get_xticklabels() if t.get_text()])
+    assert {t.get_text() for t in fig.axes[0].get_yticklabels()} == set(per)
+    marks = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "mean" in marks and "median" in marks
+
+    fig = trajectory_figure(env_id, per, series, 0, "persistent", res["roles"])
+    FigureCanvasAgg(fig).draw()
+    ax = fig.axes[0]
+    paths = [line for line in ax.get_lines() if line.get_label() in per]
+    assert len(paths) == MAX_TRAJECTORIES == 4
+    assert all(res["roles"][line.get_label()] != "privileged" for line in paths)
+    ours = [p for p in per if res["roles"][p] != "privileged"]
+    best = max(ours, key=lambda p: sum(e["frac_horizon_detectable"] for e in per[p]))
+    assert paths[0].get_label() == best
+    entries = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert len(entries) <= 8 and entries.count("target") == 1
+    assert fig.bbox.contains(*fig.legends[0].get_window_extent().min)
+    targets = [series[p]["traj"][0]["target"] for p in per]  # one target path: the same for every policy
+    assert all((t == targets[0]).all() for t in targets)
