@@ -24,6 +24,16 @@ ids (``--algo sac`` used to fail on the missing sac.yml); loading still reads SA
 
 def load_hyperparams(env_id: str, algo: str = "ppo", path: str | None = None) -> dict[str, Any]:
     """The rl-zoo style hyper-parameters of ``env_id`` from ``agents/hyperparams/<algo>.yml``."""
+    table, path = load_table(algo, path)
+    if env_id not in table:
+        raise ValueError(f"no hyper-parameters for env id {env_id!r} in {path} (has {sorted(map(str, table))})")
+    if not isinstance(table[env_id], dict):
+        raise ValueError(f"{path}: {env_id}: not a mapping of hyper-parameters, got {table[env_id]!r}")
+    return dict(table[env_id])
+
+
+def load_table(algo: str = "ppo", path: str | None = None) -> tuple[dict, str]:
+    """``(table, path)``: the whole yaml of ``algo`` (``{env_id: hyper-parameters}``), read bounded and checked."""
     path = hyperparams_path(algo, path)
     if not os.path.isfile(path):
         raise FileNotFoundError(f"no hyper-parameter file {path}")
@@ -36,11 +46,7 @@ def load_hyperparams(env_id: str, algo: str = "ppo", path: str | None = None) ->
     if not isinstance(table, dict):
         raise ValueError(f"{path} is empty or not a mapping of env ids to hyper-parameters")
     check_size(table, path)  # yaml aliases share objects: an alias bomb is small here and huge once written
-    if env_id not in table:
-        raise ValueError(f"no hyper-parameters for env id {env_id!r} in {path} (has {sorted(map(str, table))})")
-    if not isinstance(table[env_id], dict):
-        raise ValueError(f"{path}: {env_id}: not a mapping of hyper-parameters, got {table[env_id]!r}")
-    return dict(table[env_id])
+    return table, path
 
 
 MAX_YAML_BYTES = 2**20
@@ -140,7 +146,9 @@ def parse_literal(text: str, where: str = "hyper-parameter"):
     return walk(tree.body)
 
 
-SETUP_KEYS = ("n_envs", "n_timesteps", "env_wrapper", "normalize", "policy", "env_kwargs", "residual", "decision")
+UAVTRACK_KEYS = ("residual", "decision")
+"""The setup keys of ours that rl-zoo3 does not know (an entry with one trains with train.py only)."""
+SETUP_KEYS = ("n_envs", "n_timesteps", "env_wrapper", "normalize", "policy", "env_kwargs", *UAVTRACK_KEYS)
 """The keys of a yaml entry that set up the run rather than the algorithm (:func:`split_hyperparams`)."""
 
 

@@ -243,6 +243,24 @@ def export(agent: str, zoo_folder: str, exp_id: int = 1, overwrite: bool = False
     return write_folder(run, write)
 
 
+def __getattr__(name: str):
+    """``agents.zoo.hyperparams``: rl-zoo3's python-module form of ``--conf-file`` (its exp_manager imports a
+    ``--conf-file`` that ends in neither .yml nor .py and reads the module's ``hyperparams``)::
+
+        python -m rl_zoo3.train --algo ppo --env UAVTrack-v0 --gym-packages uavtrack_env --conf-file agents.zoo
+
+    The entries of the shipped ``agents/hyperparams/ppo.yml`` that rl-zoo3 can run: those without our
+    own keys (:data:`agents.hparams.UAVTRACK_KEYS`, the residual and decision agents of train.py), so
+    rl-zoo3 says "Hyperparameters not found" for those ids rather than failing inside PPO. Read when
+    asked for, not at import."""
+    if name == "hyperparams":
+        from .hparams import UAVTRACK_KEYS, load_table
+
+        table, _ = load_table("ppo")
+        return {k: dict(v) for k, v in table.items() if isinstance(v, dict) and not set(v) & set(UAVTRACK_KEYS)}
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 ZOO_MODULES = ("train", "enjoy", "record_video")
 """The rl-zoo3 modules ``python -m agents.zoo <module> ...`` runs with the uavtrack ids registered."""
 

@@ -130,3 +130,26 @@ def test_record_video_through_agents_zoo(tmp_path):
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-3000:]
     (video,) = os.listdir(tmp_path / "videos")
     assert video.endswith(".mp4") and os.path.getsize(tmp_path / "videos" / video) > 1000
+
+
+def test_rl_zoo_reads_our_yaml_through_the_module_form_of_conf_file(tmp_path):
+    """``--conf-file agents.zoo``: rl-zoo3's exp_manager imports the module and reads its ``hyperparams``
+    (the yaml's entries it can run; the ids whose entry has our own keys are not offered)."""
+    import argparse
+
+    pytest.importorskip("rl_zoo3", reason=NEEDS_ZOO)
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    import uavtrack_env  # noqa: F401  (what --gym-packages does)
+    from agents.hparams import UAVTRACK_KEYS, load_hyperparams
+
+    def read(env_id):
+        exp = ExperimentManager(argparse.Namespace(), "ppo", env_id, str(tmp_path), config="agents.zoo")
+        return exp.read_hyperparameters()[0]
+
+    hp = read("UAVTrack-v0")
+    assert hp == load_hyperparams("UAVTrack-v0") and hp["env_wrapper"] == ["agents.wrappers.UnitActionWrapper"]
+    ours = load_hyperparams("UAVTrack-Persistent-v1")
+    assert set(ours) & set(UAVTRACK_KEYS)  # a decision agent: train.py's
+    with pytest.raises(ValueError, match="Hyperparameters not found for ppo-UAVTrack-Persistent-v1 in agents.zoo"):
+        read("UAVTrack-Persistent-v1")

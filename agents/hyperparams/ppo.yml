@@ -1,6 +1,7 @@
 # PPO hyper-parameters per env id, in rl-zoo3's format:
-#   python -m rl_zoo3.train --algo ppo --env UAVTrack-v0 --gym-packages uavtrack_env \
-#       --conf-file agents/hyperparams/ppo.yml
+#   python -m rl_zoo3.train --algo ppo --env UAVTrack-v0 --gym-packages uavtrack_env --conf-file agents.zoo
+# (agents.zoo.hyperparams: this file's entries without our residual/decision keys, from any folder; or
+# --conf-file agents/hyperparams/ppo.yml from a checkout). Without --conf-file rl-zoo3 uses its own defaults.
 # train.py reads the same file (agents/training.py: load_hyperparams).
 # The learner acts in [-1, 1] (env_wrapper maps it to phi^c [rad], gamma_dot [rad/s]);
 # observations and rewards are normalised by VecNormalize (gamma taken from `gamma`).
