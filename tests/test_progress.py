@@ -59,3 +59,15 @@ def test_through_a_pipe_the_benchmark_prints_one_line_per_job(capsys, tmp_path):
     lines = capsys.readouterr().err.splitlines()  # splitlines also splits a bar's carriage returns
     assert len(lines) == 4, lines  # 2 policies x 2 ids
     assert lines[0].startswith("[1/4] UAVTrack-v0 gl_range: 3 episodes in ") and lines[-1].endswith(", done)")
+
+
+def test_on_a_terminal_the_bar_counts_frames_and_its_total_follows_the_estimate():
+    out = io.StringIO()
+    p = BenchmarkProgress([("UAVTrack-v0", "a"), ("UAVTrack-v0", "b")], 10, LIMITS, out, True, Clock())
+    assert p.bar.total == 48_000 and p.bar.smoothing == 0  # the average rate: the bar's ETA is eta_s()
+    p.start(0)
+    p.advance(0, 5_000, 10)
+    p.finish(0)
+    assert (p.bar.n, p.bar.total) == (5_000, 10_000)
+    p.close()
+    assert "UAVTrack-v0 a" in out.getvalue()
