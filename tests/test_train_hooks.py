@@ -40,8 +40,8 @@ def test_bad_hp_overrides_are_refused_before_the_run_folder(tmp_path, tiny_hp):
     common = dict(out=str(out), hyperparams=tiny_hp, bench_episodes=0, progress_bar=False)
     with pytest.raises(ValueError, match=r"unknown hyper-parameter.*learnin_rate.*allowed.*learning_rate"):
         train(TrainOptions(hp={"learnin_rate": 1e-4}, **common))
-    with pytest.raises(ValueError, match="schedules are not supported"):  # the yaml's own rule
-        train(TrainOptions(hp={"learning_rate": "lin_3e-4"}, **common))
+    with pytest.raises(ValueError, match="must be a number or 'lin_<x>'"):  # the yaml's own rule (lin_<x> schedules)
+        train(TrainOptions(hp={"learning_rate": "lin_fast"}, **common))
     with pytest.raises(ValueError, match="policy_kwargs"):  # parsed by the literal parser, like the yaml
         train(TrainOptions(hp={"policy_kwargs": "dict(net_arch=__import__('os'))"}, **common))
     with pytest.raises(ValueError, match="hp = .* must be a dict"):
