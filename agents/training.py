@@ -48,6 +48,7 @@ from typing import Any
 
 import numpy as np
 
+from .agentfiles import AGENT_FILE, MODEL_FILE
 from .benchmark import HELDOUT_SEED_BASE, env_config
 from .callbacks import EVAL_SEED_BASE, TaskMetricsCallback, make_callbacks  # noqa: F401  (EVAL_SEED_BASE re-exported)
 from .hparams import (  # noqa: F401  (re-exported: the training API)
@@ -62,7 +63,6 @@ from .hparams import (  # noqa: F401  (re-exported: the training API)
     split_hyperparams,
 )
 from .loading import (
-    MODEL_FILE,
     load_vec_normalize,
     load_weights,
     resolve_agent_files,
@@ -459,13 +459,23 @@ def final_label(algo: str) -> str:
     return f"{algo}_final"
 
 
+def _same_point(a: str, b: str) -> bool:
+    """Whether the agent folders ``a`` and ``b`` were saved at the same timestep of one run (the same weights)."""
+
+    def steps(folder):
+        meta = os.path.join(folder, AGENT_FILE)
+        return read_json(meta, "agent").get("num_timesteps") if os.path.isfile(meta) else None
+
+    return steps(a) is not None and steps(a) == steps(b)
+
+
 def _final_benchmark(opts: TrainOptions, run_dir: str, final_dir: str):
     from . import benchmark
 
     agents = {final_label(opts.algo): final_dir}
     best = os.path.join(run_dir, "best")
-    if os.path.exists(os.path.join(best, MODEL_FILE)):
-        agents[f"{opts.algo}_best"] = best
+    if os.path.exists(os.path.join(best, MODEL_FILE)) and not _same_point(best, final_dir):
+        agents[f"{opts.algo}_best"] = best  # (the same point as final: the table would repeat its rows)
     specs = [f"{k}={v}" for k, v in agents.items()] + benchmark.available_baselines()
     cfg = benchmark.BenchmarkOptions(
         policies=specs,

@@ -74,3 +74,17 @@ def test_report_gets_the_task_metrics_each_evaluation_and_the_benchmark_at_the_e
     assert last["frac_in_view"] == periodic[-1]["frac_in_view"]  # the final model was evaluated at 384 already
     agent = summary["benchmark"]["UAVTrack-v0"]["ppo_final"]
     assert last["benchmark"] == {m: agent[m]["mean"] for m in METRICS}
+
+
+def test_the_closing_benchmark_drops_best_when_it_is_final(tmp_path):
+    """best/ saved at the final timestep is the final agent: the run's table would repeat every row."""
+    import json
+
+    from agents.training import _same_point
+
+    for name, steps in (("final", 4096), ("best", 4096), ("earlier", 2048)):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "agent.json").write_text(json.dumps({"num_timesteps": steps}))
+    assert _same_point(str(tmp_path / "best"), str(tmp_path / "final"))
+    assert not _same_point(str(tmp_path / "earlier"), str(tmp_path / "final"))
+    assert not _same_point(str(tmp_path / "missing"), str(tmp_path / "final"))
