@@ -70,6 +70,7 @@ def check_inputs(opts) -> None:
     import gymnasium as gym
 
     import uavtrack_env  # noqa: F401  (registers the ids)
+    from uavtrack_env import config_of
 
     from .benchmark import default_policies, parse_spec, pretrained_agents
     from .episodes import is_import_spec, is_registered, resolve_import_spec
@@ -83,7 +84,7 @@ def check_inputs(opts) -> None:
     for env_id in env_ids:
         if env_id not in ours:
             raise ValueError(f"--env-ids {env_id}: not a uavtrack env (one of {ours})")
-        gym.make(env_id, **opts.env_kwargs).close()  # ValueError naming a bad or unknown parameter
+        config_of(env_id, **opts.env_kwargs)  # ValueError naming a bad or unknown parameter
         for spec in list(opts.policies) or default_policies(env_id):
             _, target = parse_spec(spec)
             if is_registered(target) or target in loaded:  # baselines and privileged references by name

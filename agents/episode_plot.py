@@ -70,14 +70,14 @@ def main(argv=None) -> int:
     def run() -> int:
         from .safeio import check_env_id
 
-        check_env_id(a.env_id, "--env-id")  # before gym.make, which imports the module an id names
+        check_env_id(a.env_id, "--env-id")
         label, target = parse_spec(a.policy)
         rows, series = run_episodes(target, a.env_id, [a.seed], batch=1, traj_episodes=(0,))
         traj = series["traj"][0]
         visible = ~np.isnan(np.asarray(series["pixel_err"][0], dtype=float))
-        import gymnasium as gym
+        from uavtrack_env import config_of
 
-        dt = gym.make(a.env_id).unwrapped.frame_dt
+        dt = config_of(a.env_id).camera.dt
         uav, tgt = traj["uav"][1:], traj["target"][1:]  # the traj starts at the reset frame, the series after step 1
         n = min(len(visible), len(uav))
         plot_episode(uav[:n], tgt[:n], visible[:n], dt, f"{label} on {a.env_id}, seed {a.seed}", a.out)

@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from uavtrack_env import state, task
+from uavtrack_env import config_of, state, task
 
 from .metrics import METRICS, Tally, env_kind, is_persistent  # noqa: F401 - METRICS, env_kind re-exported
 from .runfolder import read_json
@@ -233,15 +233,9 @@ def make_policy(target: str | Policy | Callable[[Any], Policy], env, cache: dict
 
 
 def env_config(env_id: str, env_kwargs: dict) -> EnvConfig:
-    """The :class:`~uavtrack_env.params.EnvConfig` of ``env_id`` with ``env_kwargs`` applied."""
-    import gymnasium as gym
-
-    import uavtrack_env  # noqa: F401
-
-    env = gym.make(env_id, **env_kwargs)
-    cfg = env.unwrapped.config
-    env.close()
-    return cfg
+    """The :class:`~uavtrack_env.params.EnvConfig` of ``env_id`` with ``env_kwargs`` applied
+    (:func:`uavtrack_env.config_of`: no env built)."""
+    return config_of(env_id, **env_kwargs)
 
 
 # --------------------------------------------------------------------------- env batches

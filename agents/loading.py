@@ -83,27 +83,26 @@ class LoadedAgent:
 
             self.observation_space = spaces.Box(box.low[:dim], box.high[:dim], dtype=box.dtype)
         if self.decision.get("tracker"):
-            from uavtrack_env import ENV_IDS
-            from uavtrack_env.frontend import build_config
+            from uavtrack_env import config_of
 
             from .safeio import check_env_id
 
             check_env_id(meta.get("env_id"), f"agent {path}")
-            self.config = build_config(ENV_IDS[meta["env_id"]], None, dict(meta.get("env_kwargs") or {}))
+            self.config = config_of(meta["env_id"], **dict(meta.get("env_kwargs") or {}))
         self.residual = None
         if meta.get("residual") is not None and self.stateful:
             raise ValueError(f"{path}: a residual agent with a decision interval, stack or memory is not supported")
         if meta.get("residual") is not None:  # a residual agent: rebuild its baseline (agents.residual)
-            import gymnasium as gym
+            from uavtrack_env import config_of
+            from uavtrack_env.frontend import observation_space
 
             from .residual import Residual
             from .safeio import check_env_id
 
-            check_env_id(meta.get("env_id"), f"agent {path}")  # gym.make imports the module an id names
-            env = gym.make(meta["env_id"], **(meta.get("env_kwargs") or {}))
-            self.residual = Residual(env.unwrapped.config, meta["residual"])
-            env.close()
-            self.observation_space = env.observation_space  # the raw observation the agent takes
+            check_env_id(meta.get("env_id"), f"agent {path}")
+            config = config_of(meta["env_id"], **(meta.get("env_kwargs") or {}))
+            self.residual = Residual(config, meta["residual"])
+            self.observation_space = observation_space(config)  # the raw observation the agent takes
 
     def normalize(self, observation):
         """The observation the network sees (VecNormalize's frozen transform, or unchanged)."""
@@ -232,21 +231,17 @@ class LoadedAgent:
 
 
 def _env_spaces(env_id: str, env_kwargs: dict, who: str):
-    import gymnasium as gym
-
-    import uavtrack_env  # noqa: F401
+    from uavtrack_env import config_of
+    from uavtrack_env.frontend import action_space, observation_space
 
     from .safeio import check_env_id
 
-    check_env_id(env_id, who)  # before gym.make, which imports the module an id names ("pkg.mod:Id")
+    check_env_id(env_id, who)
     try:
-        env = gym.make(env_id, **env_kwargs)
-    except (gym.error.Error, TypeError, OverflowError) as e:
+        config = config_of(env_id, **env_kwargs)
+    except (TypeError, OverflowError) as e:
         raise ValueError(f"{who}: env id {env_id!r} with env_kwargs {env_kwargs}: {e}") from None
-    try:
-        return env.observation_space, env.action_space
-    finally:
-        env.close()
+    return observation_space(config), action_space(config)
 
 
 def load_agent(path: str, env_id: str | None = None, trust: bool = False) -> LoadedAgent:

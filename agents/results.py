@@ -87,12 +87,12 @@ def env_origin(env_id: str, env_kwargs: dict) -> dict[str, Any]:
     """An env id's registered spec (entry point, max_episode_steps, kwargs), the overrides and the full config."""
     import gymnasium as gym
 
+    from uavtrack_env import config_of
+
     from .saving import _jsonable
 
     spec = gym.spec(env_id)
-    env = gym.make(env_id, **env_kwargs)
-    cfg = env.unwrapped.config
-    env.close()
+    cfg = config_of(env_id, **env_kwargs)
     return {
         "spec": {
             "entry_point": str(spec.entry_point),

@@ -24,13 +24,10 @@ def agent_metadata(model, env_id: str, algo: str, vec_normalize, env_kwargs: dic
     The action bounds are those of ``env_id`` built with ``env_kwargs``, the env the model
     was trained on (a non-default ``phi_max_deg`` changes them).
     """
-    import gymnasium as gym
+    from uavtrack_env import config_of
+    from uavtrack_env.frontend import action_space
 
-    import uavtrack_env  # noqa: F401
-
-    env = gym.make(env_id, **(env_kwargs or {}))
-    box = env.action_space
-    env.close()
+    box = action_space(config_of(env_id, **(env_kwargs or {})))
     meta = {
         "algo": algo,
         "env_id": env_id,

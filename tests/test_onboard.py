@@ -50,7 +50,7 @@ def test_the_track_follows_the_true_target_from_the_fixes_only():
     est = feats[later, :4] * np.array([1e3, 1e3, 1.0, 1.0])  # [m, m, m/s, m/s]
     # each entry, one at a time: a wrong sign, a swapped axis or a km/m slip breaks its correlation or its
     # error; the fixes' pixel noise leaves metres (position) and tenths of m/s (velocity)
-    for k, (name, tol) in enumerate(zip(TRACKER_NAMES[:4], (10.0, 10.0, 1.0, 1.0))):
+    for k, (name, tol) in enumerate(zip(TRACKER_NAMES[:4], (10.0, 10.0, 1.0, 1.0), strict=True)):
         err = np.median(np.abs(est[:, k] - truth[later, k]))
         assert np.corrcoef(est[:, k], truth[later, k])[0, 1] > 0.95 and err < tol, (name, err)
     pos_err = np.hypot(*(est[:, :2] - truth[later, :2]).T)

@@ -17,7 +17,9 @@ from .params import (
     SensorParams,
     TargetParams,
     TaskParams,
+    make_config,
 )
+from .presets import preset_config
 
 __version__ = "0.1.0"
 
@@ -31,6 +33,23 @@ ENV_IDS = {
     "UAVTrack-Persistent-Maneuver-v1": "persistent_maneuver_v1",
 }
 """Registered id -> preset (see :mod:`uavtrack_env.presets`)."""
+
+
+def preset_of(env_id: str) -> str:
+    """The preset behind a registered id (``"UAVTrack-v0"`` or ``"uavtrack_env:UAVTrack-v0"``);
+    ValueError naming ``env_id`` and listing the ids otherwise."""
+    name = env_id.split(":", 1)[1] if isinstance(env_id, str) and ":" in env_id else env_id
+    if not isinstance(name, str) or name not in ENV_IDS:
+        raise ValueError(f"env_id = {str(env_id)[:200]!r} must be one of {tuple(ENV_IDS)}")
+    return ENV_IDS[name]
+
+
+def config_of(env_id: str, **overrides) -> EnvConfig:
+    """The :class:`EnvConfig` of a registered id with parameter ``overrides`` applied, as
+    ``gymnasium.make(env_id, **overrides).unwrapped.config`` would give it, but pure: no env is
+    built. ValueError naming an unknown id (listing the ids) or a bad or unknown parameter."""
+    return make_config(preset_config(preset_of(env_id)), **overrides)
+
 
 for _id, _preset in ENV_IDS.items():
     if _id not in gym.registry:
@@ -70,4 +89,6 @@ __all__ = [
     "TaskParams",
     "UAVTrackEnv",
     "UAVTrackVectorEnv",
+    "config_of",
+    "preset_of",
 ]

@@ -30,7 +30,7 @@ import numpy as np
 from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
 
-from . import ENV_IDS, state
+from . import preset_of, state
 from .core import BatchCore, as_actions
 from .frontend import (
     END_REASON_ARRAY,
@@ -42,13 +42,6 @@ from .frontend import (
 )
 from .state import F, I
 from .task import TIME_LIMIT
-
-
-def _preset_of(env_id: str) -> str:
-    name = env_id.split(":", 1)[1] if ":" in env_id else env_id
-    if name not in ENV_IDS:
-        raise ValueError(f"env_id = {env_id!r} must be one of {tuple(ENV_IDS)}")
-    return ENV_IDS[name]
 
 
 class UAVTrackSB3VecEnv(CameraConstants, VecEnv):
@@ -209,7 +202,7 @@ def make_sb3_vec_env(
     **overrides
         Environment parameters (as ``gymnasium.make(env_id, **overrides)``).
     """
-    preset = _preset_of(env_id)
+    preset = preset_of(env_id)
     if vectorized:
         venv = UAVTrackSB3VecEnv(n_envs, preset=preset, **overrides)
     else:
