@@ -26,7 +26,8 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
-from baselines.supervisor import OBS_CHI, Constants, Navigator, SupervisorParams
+from baselines.policy import Constants
+from baselines.supervisor import OBS_CHI, Navigator, SupervisorParams
 from uavtrack_env.task import NAV_OBS_NAMES, OBS_DIM
 
 TRACKER_NAMES = ("track_fwd_km", "track_right_km", "track_v_fwd", "track_v_right", "track_sigma_km", "has_track")

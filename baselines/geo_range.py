@@ -36,7 +36,7 @@ from uavtrack_env.params import CameraParams, G
 
 from .ekf import R_PIXELS_DEFAULT, RANGE_GUESS
 from .geolocation import GATE_CHI2, Q_DENSITY_CV, REINIT_AFTER, SIGMA_V0, TargetTracker, dead_reckon_step
-from .policy import OBS_ALT, OBS_DETECTED, OBS_GAMMA, OBS_PHI, PolicyConstants, resolve_config
+from .policy import OBS_ALT, OBS_DETECTED, OBS_GAMMA, OBS_PHI, Constants, resolve_config
 
 MAX_FIX_REL_SIGMA = 0.1
 """Fixes whose first-order along-line-of-sight standard deviation (at the track's predicted
@@ -132,7 +132,7 @@ class GeoRange:
     @classmethod
     def factory(cls, env, **kwargs):
         """``n -> GeoRange(n, ...)`` with the constants of ``env`` (the ``estimator=`` of GL_range)."""
-        k = PolicyConstants.from_config(resolve_config(env))
+        k = Constants.from_config(resolve_config(env))
         base = dict(V_g=k.V_g, f=k.f, frame_dt=k.frame_dt, g=k.g, az=k.az, el=k.el)
         base.update(kwargs)
         return lambda n: cls(n, **base)

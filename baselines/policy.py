@@ -33,6 +33,7 @@ The policy protocol (what the benchmark harness, :mod:`agents.episodes`, relies 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -139,8 +140,16 @@ def resolve_config(env) -> EnvConfig:
 
 
 @dataclass(frozen=True)
-class PolicyConstants:
-    """Env constants a baseline needs, from :func:`resolve_config` (SI, radians)."""
+class Constants:
+    """The env constants a baseline or a supervisor uses beside the observation, from the env's
+    :class:`~uavtrack_env.params.EnvConfig` (SI, radians): the one class of them
+    (:func:`resolve_config` gives the config).
+
+    Camera ``f``, ``M`` [px], mount ``az``, ``el``, ``frame_dt`` [s], ``half_fov`` =
+    ``atan(M / (2 f))``; aircraft ``V_g``, ``g``, ``phi_max``, ``gamma_max``, ``gamma_dot_max``;
+    task ``floor``, ``ceiling`` (the safe band [m]), ``horizon`` (the time limit [s]); sensor
+    ``detection_range`` [m].
+    """
 
     f: float
     M: float
@@ -150,12 +159,44 @@ class PolicyConstants:
     V_g: float
     g: float
     phi_max: float
+    gamma_max: float
     gamma_dot_max: float
+    half_fov: float
+    floor: float
+    ceiling: float
+    detection_range: float
+    horizon: float
 
     @classmethod
-    def from_config(cls, config: EnvConfig) -> PolicyConstants:
-        cam, ac = config.camera, config.aircraft
-        return cls(cam.f, float(cam.M), cam.az, cam.el, cam.dt, ac.V_g, ac.g, ac.phi_max, ac.gamma_dot_max)
+    def from_config(cls, config: EnvConfig) -> Constants:
+        cam, ac, tk = config.camera, config.aircraft, config.task
+        return cls(
+            f=cam.f,
+            M=float(cam.M),
+            az=cam.az,
+            el=cam.el,
+            frame_dt=cam.dt,
+            V_g=ac.V_g,
+            g=ac.g,
+            phi_max=ac.phi_max,
+            gamma_max=ac.gamma_max,
+            gamma_dot_max=ac.gamma_dot_max,
+            half_fov=math.atan(0.5 * cam.M / cam.f),
+            floor=tk.altitude_floor,
+            ceiling=tk.altitude_ceiling,
+            detection_range=config.sensor.detection_range,
+            horizon=tk.time_limit_s,
+        )
+
+    @property
+    def dt(self) -> float:
+        """[s] The frame period, :attr:`frame_dt` (the name the supervisor's callers used)."""
+        return self.frame_dt
+
+    @property
+    def guard_margin(self) -> float:
+        """[m] One frame of the steepest climb or descent, ``V dt sin(gamma_max)``."""
+        return self.V_g * self.frame_dt * math.sin(self.gamma_max)
 
     @property
     def action_low(self) -> np.ndarray:
@@ -166,7 +207,7 @@ class PolicyConstants:
         return np.array([self.phi_max, self.gamma_dot_max])
 
 
-def observation_angles(obs, k: PolicyConstants, attitude=None):
+def observation_angles(obs, k: Constants, attitude=None):
     """(eta, xi) [rad] from the observed pixels and attitude, Sec III-C.
 
     ``eps = obs[..., 0:2] * M / 2`` and ``(phi, gamma)`` through
@@ -175,7 +216,7 @@ def observation_angles(obs, k: PolicyConstants, attitude=None):
     Parameters
     ----------
     obs : array (..., 8)
-    k : PolicyConstants
+    k : Constants
     attitude : array (..., 2), optional
         ``(phi, gamma)`` when the image behind the pixels was taken; default the
         observation's current ``obs[..., 4], obs[..., 5]``.
@@ -225,7 +266,7 @@ class GuidancePolicy:
 
     def __init__(self, env):
         self.config = resolve_config(env)
-        self.k = PolicyConstants.from_config(self.config)
+        self.k = Constants.from_config(self.config)
         self.delay = int(self.config.sensor.delay_frames)
         self.n = None
         self.eta = self.xi = None

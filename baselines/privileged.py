@@ -53,7 +53,7 @@ import numpy as np
 from uavtrack_env.dynamics import wrap_angle
 
 from .policy import GuidancePolicy, RecurrentState
-from .supervisor import pullout_angle
+from .supervisor import guard_band
 
 TRUTH_USED = ("uav_ned", "uav_attitude", "target_ned", "time")
 """The ``info`` keys :meth:`RacetrackPlanner.observe_truth` needs."""
@@ -222,7 +222,8 @@ class RacetrackPlanner(GuidancePolicy):
         return self.v_t
 
     def _guard(self, h):
-        """The altitude guard: the flight-path angles allowed at altitude ``h`` (n,), as (lowest, highest).
+        """The altitude guard (:func:`baselines.supervisor.guard_band`, this planner's margins, rate and
+        recovery): the flight-path angles allowed at altitude ``h`` (n,), as (lowest, highest).
 
         Above ``h_lo`` the UAV may dive as steeply as lets it pull out by ``h_lo`` at ``pullout_frac``
         of its pitch-rate limit: the pull-out from ``-gamma`` loses ``V_g (1 - cos gamma) / q`` metres;
@@ -232,15 +233,11 @@ class RacetrackPlanner(GuidancePolicy):
         p, V = self.params, self.k.V_g
         q = p.pullout_frac * self.k.gamma_dot_max
 
-        def reach(room):  # the steepest angle whose pull-out fits in `room` metres (room >= 0)
-            return pullout_angle(room, V, q, self.gamma_lim)
+        def recover(depth):  # outside the margin, `depth` metres out: steer back in
+            return self.gamma_lim * np.clip(depth / max(p.guard_blend, 1e-9), 0.0, 1.0)
 
-        def recover(room):  # room < 0: outside the margin, steer back in
-            return self.gamma_lim * np.clip(-room / max(p.guard_blend, 1e-9), 0.0, 1.0)
-
-        lo_room, hi_room = h - self.h_lo, self.h_hi - h
-        g_lo = np.where(lo_room >= 0, -reach(np.maximum(lo_room, 0.0)), recover(lo_room))
-        g_hi = np.where(hi_room >= 0, reach(np.maximum(hi_room, 0.0)), -recover(hi_room))
+        gam, _ = guard_band(h, self.h_lo, self.h_hi, V, q, self.gamma_lim, recover)
+        g_lo, g_hi = gam[0], gam[1]
         return g_lo, np.maximum(g_hi, g_lo)
 
     # ------------------------------------------------------------------ hooks (:mod:`baselines.privileged_weave`)

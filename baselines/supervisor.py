@@ -33,7 +33,7 @@ from uavtrack_env.dynamics import wrap_angle
 from uavtrack_env.geolocation import geolocation_sigma
 
 from .geolocation import Q_DENSITY, TargetTracker, dead_reckon_step
-from .policy import OBS_ALT, OBS_DETECTED, OBS_GAMMA, OBS_PHI
+from .policy import OBS_ALT, OBS_DETECTED, OBS_GAMMA, OBS_PHI, Constants
 
 OBS_CHI, OBS_FIX_FWD, OBS_FIX_RIGHT = 8, 9, 10
 """Indices of the navigation entries of the persistent ids (:data:`uavtrack_env.task.NAV_OBS_NAMES`)."""
@@ -101,36 +101,6 @@ class SupervisorParams:
             raise ValueError(f"SupervisorParams.guard_rate = {self.guard_rate!r} must be in (0, 1]")
 
 
-@dataclass(frozen=True)
-class Constants:
-    """The env constants the supervisor uses (from the env's EnvConfig)."""
-
-    V_g: float
-    g: float
-    dt: float
-    f: float
-    half_fov: float
-    phi_max: float
-    gamma_max: float
-    gamma_dot_max: float
-    floor: float
-    ceiling: float
-    detection_range: float
-    horizon: float = math.inf  # [s] the episode's time limit (the horizon rule's T)
-
-    @classmethod
-    def from_config(cls, config):
-        cam, ac, tk = config.camera, config.aircraft, config.task
-        half_fov = math.atan(0.5 * cam.M / cam.f)
-        ac_ = (ac.V_g, ac.g, cam.dt, cam.f, half_fov, ac.phi_max, ac.gamma_max, ac.gamma_dot_max)
-        return cls(*ac_, tk.altitude_floor, tk.altitude_ceiling, config.sensor.detection_range, tk.time_limit_s)
-
-    @property
-    def guard_margin(self) -> float:
-        """[m] One frame of the steepest climb or descent, ``V dt sin(gamma_max)``."""
-        return self.V_g * self.dt * math.sin(self.gamma_max)
-
-
 # --------------------------------------------------------------------------- guidance primitives
 def pullout_angle(room, V, q, gamma_max):
     """The steepest |gamma| [rad] whose pull-out, at pitch rate ``q`` [rad/s] and speed ``V``, loses at
@@ -142,29 +112,54 @@ def pullout_angle(room, V, q, gamma_max):
     return np.arccos(np.clip(1.0 - np.maximum(room, 0.0) * q / V, math.cos(gamma_max), 1.0))
 
 
-def _admissible(b, c: Constants, G):
-    """The admissible |gamma| [rad] of :func:`altitude_guard` at ``b`` metres from the protected limit
-    (pull-out rate ``G``): :func:`pullout_angle` inside, minus the angle back in within ~2 s beyond (b < 0)."""
-    mag = pullout_angle(b, c.V_g, G, c.gamma_max)
-    beyond = np.arcsin(np.clip(-b / (c.V_g * 2.0), 0.0, math.sin(c.gamma_max)))  # b < 0: back in, in ~2 s
-    return np.where(b > 0, mag, -beyond)
+_EDGE_SIGNS = np.array([-1.0, 1.0])
+"""The sign of the admissible angle at each edge of the band: a dive toward the floor, a climb toward the ceiling."""
+
+
+def guard_band(h, floor, ceiling, V, q, gamma_max, recover):
+    """The altitude guard: the flight-path angles [rad] admissible at altitude ``h`` [m] in the protected
+    band [``floor``, ``ceiling``], the one rule of the supervisor's and the privileged planner's guards.
+
+    ``room`` = (h - floor, ceiling - h), the metres from each edge. Inside (room > 0): the steepest dive
+    (floor) or climb (ceiling) whose pull-out at pitch rate ``q`` [rad/s] and speed ``V`` loses at most
+    the room, :func:`pullout_angle` (capped at ``gamma_max``). Beyond an edge: the angle back in,
+    ``recover(depth)`` >= 0 at ``depth`` = -room metres out (a climb below the floor, a dive above the
+    ceiling); each guard passes its own recovery rule.
+
+    Returns ``(gamma, room)``, both stacked on a leading axis of 2 (the floor, then the ceiling):
+    ``gamma[0]`` the steepest dive allowed (gamma_lo), ``gamma[1]`` the steepest climb (gamma_hi).
+    """
+    room = np.stack(np.broadcast_arrays(h - floor, ceiling - h))
+    signs = _EDGE_SIGNS.reshape((2,) + (1,) * (room.ndim - 1))
+    mag = np.where(room > 0, pullout_angle(room, V, q, gamma_max), -recover(-room))  # the admissible |gamma|
+    return signs * mag, room
+
+
+def safe_band_angles(h, c: Constants, rate=0.9):
+    """The supervisor's :func:`guard_band` at altitude ``h``: the env's safe band shrunk by
+    :attr:`~baselines.policy.Constants.guard_margin` at each edge, pull-outs at ``rate`` of the
+    pitch-rate limit and, beyond an edge, the angle back in within ~2 s. Returns ``(gamma, room)``."""
+    m = c.guard_margin
+
+    def back_in(depth):  # the angle whose climb (or descent) covers `depth` metres in ~2 s
+        return np.arcsin(np.clip(depth / (c.V_g * 2.0), 0.0, math.sin(c.gamma_max)))
+
+    return guard_band(h, c.floor + m, c.ceiling - m, c.V_g, rate * c.gamma_dot_max, c.gamma_max, back_in)
 
 
 def altitude_guard(gamma_dot, h, gamma, c: Constants, rate=0.9, gain=2.0):
     """``gamma_dot`` [rad/s] bounded so that the aircraft never leaves the safe band (module docstring).
 
     Returns ``(gamma_dot, gamma_lo, gamma_hi)``: the guarded rate and the admissible
-    flight-path angles at ``h`` (``gamma_lo`` the steepest dive, ``gamma_hi`` the steepest climb).
+    flight-path angles at ``h`` (``gamma_lo`` the steepest dive, ``gamma_hi`` the steepest climb) of
+    :func:`safe_band_angles`; the rate steers onto them with ``gain`` and feeds their motion forward.
     """
     G = rate * c.gamma_dot_max
-    m = c.guard_margin
     sg = np.sin(gamma)
-    # both limits at once, stacked on a leading axis of 2 (the floor, then the ceiling): elementwise the same terms
-    b = np.stack(np.broadcast_arrays(h - (c.floor + m), (c.ceiling - m) - h))  # metres from each protected limit
+    gam, b = safe_band_angles(h, c, rate)  # (gamma_lo, gamma_hi) and the metres from each protected limit
     free = 1.0 - np.maximum(b, 0.0) * G / c.V_g < math.cos(c.gamma_max)  # far from the limit: gamma_max bounds
-    mag = _admissible(b, c, G)  # the admissible |gamma| at each limit
-    signs = np.array([-1.0, 1.0]).reshape((2,) + (1,) * (b.ndim - 1))
-    gam = signs * mag  # (gamma_lo, gamma_hi)
+    signs = _EDGE_SIGNS.reshape((2,) + (1,) * (b.ndim - 1))
+    mag = signs * gam  # the admissible |gamma| at each limit
     gamma_lo, gamma_hi = gam[0], gam[1]
     extra = np.ndim(gamma) - (b.ndim - 1)
     if extra > 0:  # gamma has more axes than h: broadcast the limits against it after the leading axis
@@ -225,7 +220,7 @@ class Navigator:
             self._allocate(n)
         c, tr = self.c, self.tracker
         gamma, chi, h = obs[:, OBS_GAMMA], obs[:, OBS_CHI], obs[:, OBS_ALT]
-        dn, de = dead_reckon_step(c.V_g, self.prev[:, 0], gamma, self.prev[:, 1], chi, c.dt)
+        dn, de = dead_reckon_step(c.V_g, self.prev[:, 0], gamma, self.prev[:, 1], chi, c.frame_dt)
         self.pos[:, 0] += dn
         self.pos[:, 1] += de
         self.prev[:, 0], self.prev[:, 1] = gamma, chi
@@ -234,7 +229,7 @@ class Navigator:
             self.last_fix[starts] = np.nan
             tr.initialised[starts] = False
             tr.x[starts], tr.P[starts], tr.misses[starts] = np.nan, np.nan, 0
-        tr.predict(c.dt, mask=tr.initialised & ~starts)
+        tr.predict(c.frame_dt, mask=tr.initialised & ~starts)
         fwd, right = obs[:, OBS_FIX_FWD] * 1e3, obs[:, OBS_FIX_RIGHT] * 1e3
         cc, sc = np.cos(chi), np.sin(chi)
         off = np.empty((n, 2))  # (n, e) offset to the fix
@@ -287,9 +282,9 @@ class Supervisor:
 
     def hold_limit(self, h):
         """The deepest depression [rad] the camera can hold at altitude ``h``: the guard's steepest dive + FOV/2."""
-        c = self.c  # -gamma_lo of altitude_guard (the same terms, without the rest of the guard)
-        steepest = _admissible(h - (c.floor + c.guard_margin), c, self.p.guard_rate * c.gamma_dot_max)
-        return np.minimum(steepest, c.gamma_max) + c.half_fov
+        c = self.c
+        gam, _ = safe_band_angles(h, c, self.p.guard_rate)  # the guard's own band: -gamma_lo of altitude_guard
+        return np.minimum(-gam[0], c.gamma_max) + c.half_fov
 
     def step(self, obs, starts):
         """Navigation and mode transitions for ``obs`` (n, 11); returns the bool rows entering TRACK."""
@@ -329,10 +324,10 @@ class Supervisor:
         new[(in_track | in_reacq) & too_steep] = BREAK_OFF
         new[in_reacq & detected & not_steep] = TRACK
         # REACQUIRE -> SEARCH (the track has been in view, unseen, for confirm_s: it is wrong)
-        new[in_reacq & not_detected & (self.unseen * c.dt >= p.confirm_s)] = SEARCH
+        new[in_reacq & not_detected & (self.unseen * c.frame_dt >= p.confirm_s)] = SEARCH
         # SEARCH -> TRACK (detected: a new track) or -> REACQUIRE (after search_turns turns)
         new[in_search & detected] = TRACK
-        new[in_search & not_detected & (self.searching * c.dt >= p.search_turns * turn + 1.0)] = REACQUIRE
+        new[in_search & not_detected & (self.searching * c.frame_dt >= p.search_turns * turn + 1.0)] = REACQUIRE
         # BREAK-OFF -> REPOSITION (back at cruise altitude)
         new[in_break & (h >= p.cruise_altitude - 5.0)] = REPOSITION
         # REPOSITION -> REACQUIRE (at the standoff point, or beyond it)
@@ -369,7 +364,7 @@ class Supervisor:
         p, c = self.p, self.c
         if not p.clock or self._geom is None:
             return False
-        left = c.horizon - self.frames * c.dt
+        left = c.horizon - self.frames * c.frame_dt
         r_hat = np.nan_to_num(self.track_range(), nan=0.0)
         return left < p.turn_back_a + p.turn_back_b * r_hat / c.V_g
 

@@ -56,7 +56,7 @@ from uavtrack_env.dynamics import wrap_angle
 from uavtrack_env.params import CameraParams, G
 
 from .ekf import R_PIXELS_DEFAULT, RANGE_GUESS, VAR_RHO_MAX
-from .policy import OBS_ALT, PolicyConstants, resolve_config
+from .policy import OBS_ALT, Constants, resolve_config
 
 N_X = 5
 RHO, ETA, XI, V1, V2 = range(N_X)
@@ -279,7 +279,7 @@ class TargetEKF:
         """``n -> TargetEKF(n, ...)`` with ``V_g``, ``f``, ``frame_dt``, ``g`` from ``env``
         (anything :func:`baselines.policy.resolve_config` takes): the ``estimator=`` of
         :class:`~baselines.backstepping.BacksteppingPolicy`."""
-        k = PolicyConstants.from_config(resolve_config(env))
+        k = Constants.from_config(resolve_config(env))
         base = dict(V_g=k.V_g, f=k.f, frame_dt=k.frame_dt, g=k.g)
         base.update(kwargs)
         return lambda n: cls(n, **base)
