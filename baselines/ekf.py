@@ -17,6 +17,8 @@ Defaults and safeguards are ERRATA's ("Parameters the paper does not give").
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from uavtrack_env.dynamics import CHI, PHI, VG, uav_rates_e, wrap_angle
@@ -28,11 +30,27 @@ C = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
 
 P0_DEFAULT = np.diag([0.02**2, 1e-4, 1e-4])
 Q_DEFAULT = np.diag([1e-8, 1e-6, 1e-6])
-R_PIXELS_DEFAULT = 1.5
-"""ERRATA defaults: P0, Q, and R = (1.5 px / f)^2 I."""
+"""ERRATA defaults (docs/errata.md, Defaults): P0, Q, and R = (ASSUMED_SIGMA_PX / f)^2 I."""
+ASSUMED_SIGMA_PX = 1.5
+"""[px] The pixel noise the baselines' filters ASSUME on each image axis (ERRATA default, R = (1.5 px /
+f)^2 I): the RangeEKF's and the TargetEKF's bearing noise, the fix covariance of GeoRange and of the
+supervisor's Navigator. Not the env's truth, :attr:`uavtrack_env.params.SensorParams.sigma_px` (1 px on
+the registered ids): a filter does not know it."""
 RANGE_GUESS = 1000.0
 """ERRATA default initial range guess [m]: rho_hat0 = V_g / 1000."""
 VAR_RHO_MAX = 0.05**2
+
+
+def resolve_assumed_sigma_px(value: float | None, old: float | None, old_name: str, who: str) -> float:
+    """The assumed pixel noise of a filter's constructor: ``value`` (the keyword ``assumed_sigma_px``;
+    None: :data:`ASSUMED_SIGMA_PX`), or ``old``, the same under its former keyword ``old_name``
+    (accepted with a DeprecationWarning). ValueError naming ``who`` if both are given."""
+    if old is None:
+        return ASSUMED_SIGMA_PX if value is None else value
+    if value is not None:
+        raise ValueError(f"{who}: give assumed_sigma_px or its former name {old_name}, not both")
+    warnings.warn(f"{who}({old_name}=...) is deprecated: pass assumed_sigma_px=...", DeprecationWarning, stacklevel=3)
+    return old
 
 
 def model_rates(x, u, V_g, g=G):
@@ -123,7 +141,7 @@ class RangeEKF:
     V_g : float
         Ground speed [m/s] (eq 6 in the model, and the safeguard bounds).
     f : float, optional
-        Focal length [px]; sets the default ``R = (r_pixels / f)^2 I``. Default: that of
+        Focal length [px]; sets the default ``R = (ASSUMED_SIGMA_PX / f)^2 I``. Default: that of
         :class:`~uavtrack_env.params.CameraParams` (554.3 px).
     frame_dt : float
         Time between frames [s] (the default prediction interval).
@@ -135,7 +153,7 @@ class RangeEKF:
         Process-noise spectral density; default ``diag(1e-8, 1e-6, 1e-6)`` (ERRATA).
     R : array (2, 2), optional
         Measurement-noise covariance of ``y = (eta, xi)`` [rad^2]; default
-        ``(r_pixels / f)^2 I`` with ``r_pixels = 1.5`` px (ERRATA).
+        ``(ASSUMED_SIGMA_PX / f)^2 I`` with :data:`ASSUMED_SIGMA_PX` = 1.5 px (ERRATA).
     range_guess : float
         Initial range guess [m]; ``rho_hat0 = V_g / range_guess`` (ERRATA: 1000 m).
     rho_bounds : (float, float), optional
@@ -187,7 +205,7 @@ class RangeEKF:
         self.n, self.V_g, self.g, self.frame_dt, self.substeps = int(n), float(V_g), float(g), frame_dt, int(substeps)
         self.P0 = self._spd("P0", P0_DEFAULT if P0 is None else P0, 3)
         self.Q = self._spd("Q", Q_DEFAULT if Q is None else Q, 3, allow_zero=True)
-        self.R = self._spd("R", (R_PIXELS_DEFAULT / f) ** 2 * np.eye(2) if R is None else R, 2)
+        self.R = self._spd("R", (ASSUMED_SIGMA_PX / f) ** 2 * np.eye(2) if R is None else R, 2)
         self.rho0 = self.V_g / range_guess
         lo, hi = (self.V_g / 2000.0, self.V_g / 10.0) if rho_bounds is None else map(float, rho_bounds)
         if not (0 < lo < hi < np.inf):

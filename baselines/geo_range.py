@@ -16,7 +16,7 @@ altitude:
 
 Observability (``docs/estimation.md``): a single fix gives the range whenever the line of
 sight is below the horizon; its relative error from pixel noise is
-``sigma_xi |cot(xi)|`` (``sigma_xi = sigma_px / f``, on the optical axis) plus the relative
+``sigma_xi |cot(xi)|`` (``sigma_xi = assumed_sigma_px / f``, on the optical axis) plus the relative
 error of the height above the target, so it is poor only near the horizon (a shallow line of
 sight, at low altitude or long range) and needs no manoeuvre. It rests on the flat-ground
 assumption (the target on the plane ``h`` below the aircraft).
@@ -34,7 +34,7 @@ from uavtrack_env import camera
 from uavtrack_env.geolocation import geolocate, geolocation_sigma
 from uavtrack_env.params import CameraParams, G
 
-from .ekf import R_PIXELS_DEFAULT, RANGE_GUESS
+from .ekf import RANGE_GUESS, resolve_assumed_sigma_px
 from .geolocation import GATE_CHI2, Q_DENSITY_CV, REINIT_AFTER, SIGMA_V0, TargetTracker, dead_reckon_step
 from .policy import OBS_ALT, OBS_DETECTED, OBS_GAMMA, OBS_PHI, Constants, resolve_config
 
@@ -66,8 +66,10 @@ class GeoRange:
     g : float
     az, el : float
         Camera mount angles [rad].
-    sigma_px : float
-        Pixel noise assumed for the fixes' covariance [px] (the RangeEKF's 1.5 px).
+    assumed_sigma_px : float, optional
+        The pixel noise the fixes' covariance assumes [px] (default
+        :data:`baselines.ekf.ASSUMED_SIGMA_PX`, the RangeEKF's 1.5 px; not the env's ``sigma_px``).
+        Formerly ``sigma_px``, still accepted (deprecated).
     q : float
         Tracker's CWNA density [m^2/s^3].
     sigma_v0, gate, reinit_after
@@ -98,26 +100,29 @@ class GeoRange:
         g: float = G,
         az: float = 0.0,
         el: float = 0.0,
-        sigma_px: float = R_PIXELS_DEFAULT,
+        assumed_sigma_px: float | None = None,
         q: float = Q_GEO,
         sigma_v0: float = SIGMA_V0,
         gate: float = GATE_CHI2,
         reinit_after: int = REINIT_AFTER,
         range_guess: float = RANGE_GUESS,
         max_fix_rel_sigma: float = MAX_FIX_REL_SIGMA,
+        *,
+        sigma_px: float | None = None,
     ) -> None:
         if int(n) != n or n < 1:
             raise ValueError(f"GeoRange.n = {n!r} must be an integer >= 1")
+        assumed_sigma_px = resolve_assumed_sigma_px(assumed_sigma_px, sigma_px, "sigma_px", "GeoRange")
         f = CameraParams().f if f is None else f
-        for name, v in (("V_g", V_g), ("f", f), ("frame_dt", frame_dt), ("g", g), ("sigma_px", sigma_px),
-                        ("range_guess", range_guess)):  # fmt: skip
+        for name, v in (("V_g", V_g), ("f", f), ("frame_dt", frame_dt), ("g", g),
+                        ("assumed_sigma_px", assumed_sigma_px), ("range_guess", range_guess)):  # fmt: skip
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"GeoRange.{name} = {v!r} must be finite and > 0")
         if not max_fix_rel_sigma > 0:
             raise ValueError(f"GeoRange.max_fix_rel_sigma = {max_fix_rel_sigma!r} must be > 0")
         self.max_fix_rel_sigma = float(max_fix_rel_sigma)
         self.n, self.V_g, self.f, self.frame_dt, self.g = int(n), float(V_g), float(f), float(frame_dt), float(g)
-        self.az, self.el, self.sigma_px = float(az), float(el), float(sigma_px)
+        self.az, self.el, self.assumed_sigma_px = float(az), float(el), float(assumed_sigma_px)
         self.rho0 = self.V_g / range_guess
         self.tracker = TargetTracker(self.n, q=q, sigma_v0=sigma_v0, gate=gate, reinit_after=reinit_after)
         self.chi = np.zeros(self.n)
@@ -188,7 +193,7 @@ class GeoRange:
         h = self.altitude[rows]
         d, valid = geolocate(pix, att, h, self.f, self.az, self.el)
         ref = np.where(self.tracker.initialised[rows, None], self.tracker.x[rows, :2] - self.p[rows], d)
-        s_along, _, R = geolocation_sigma(ref, h, self.f, self.sigma_px)
+        s_along, _, R = geolocation_sigma(ref, h, self.f, self.assumed_sigma_px)
         with np.errstate(invalid="ignore"):
             valid = valid & (s_along <= self.max_fix_rel_sigma * np.hypot(ref[:, 0], ref[:, 1]))
         return self.p[rows] + d, R, valid

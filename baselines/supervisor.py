@@ -32,6 +32,7 @@ import numpy as np
 from uavtrack_env.dynamics import wrap_angle
 from uavtrack_env.geolocation import geolocation_sigma
 
+from .ekf import ASSUMED_SIGMA_PX
 from .geolocation import Q_DENSITY, TargetTracker, dead_reckon_step
 from .policy import OBS_ALT, OBS_DETECTED, OBS_GAMMA, OBS_PHI, Constants
 
@@ -41,9 +42,6 @@ OBS_CHI, OBS_FIX_FWD, OBS_FIX_RIGHT = 8, 9, 10
 TRACK, BREAK_OFF, REPOSITION, REACQUIRE, SEARCH = range(5)
 MODE_NAMES = ("track", "break_off", "reposition", "reacquire", "search")
 """Mode code -> name (the ``"mode"`` diagnostic)."""
-
-FIX_SIGMA_PX = 1.5
-"""[px] Pixel noise assumed for a fix's covariance (the EKF's ERRATA value, not the env's truth)."""
 
 
 @dataclass(frozen=True)
@@ -196,7 +194,7 @@ class Navigator:
     observed gamma and course (V_g constant); a fresh detection's fix (entries 9-10, along and
     across the current course from the aircraft now) becomes an absolute fix
     ``pos + R(chi) (fwd, right)`` folded into the tracker with the covariance of
-    :func:`uavtrack_env.geolocation.geolocation_sigma` (:data:`FIX_SIGMA_PX`). A detection
+    :func:`uavtrack_env.geolocation.geolocation_sigma` (:data:`baselines.ekf.ASSUMED_SIGMA_PX`). A detection
     whose fix did not move (its ray missed the ground: the env kept the last fix) is not used.
     The frame's origin is each episode's start position.
     """
@@ -241,7 +239,7 @@ class Navigator:
         if fresh.any():
             if restart is not None:
                 tr.initialised[fresh & restart] = False
-            _, _, R = geolocation_sigma(off, np.maximum(h, 1.0), c.f, FIX_SIGMA_PX)
+            _, _, R = geolocation_sigma(off, np.maximum(h, 1.0), c.f, ASSUMED_SIGMA_PX)
             tr.update(fix, R, mask=fresh)
         return fresh
 

@@ -55,7 +55,7 @@ import numpy as np
 from uavtrack_env.dynamics import wrap_angle
 from uavtrack_env.params import CameraParams, G
 
-from .ekf import R_PIXELS_DEFAULT, RANGE_GUESS, VAR_RHO_MAX
+from .ekf import RANGE_GUESS, VAR_RHO_MAX, resolve_assumed_sigma_px
 from .policy import OBS_ALT, Constants, resolve_config
 
 N_X = 5
@@ -176,7 +176,7 @@ class TargetEKF:
         Ground speed [m/s].
     f : float, optional
         Focal length [px] (default that of :class:`~uavtrack_env.params.CameraParams`), for
-        ``R = (r_pixels / f)^2 I`` on the bearings.
+        ``R = (assumed_sigma_px / f)^2 I`` on the bearings.
     frame_dt : float
         Default prediction interval [s].
     g : float
@@ -190,8 +190,10 @@ class TargetEKF:
         White-acceleration density on (v1, v2) [m^2/s^3].
     q_angles, q_rho : float
         Process-noise densities on (eta, xi) [rad^2/s] and on rho [1/s^3].
-    r_pixels : float
-        Bearing noise [px] (the RangeEKF's ERRATA default 1.5 px).
+    assumed_sigma_px : float, optional
+        The pixel noise the filter assumes on the bearings [px] (default
+        :data:`baselines.ekf.ASSUMED_SIGMA_PX`, the RangeEKF's ERRATA 1.5 px; not the env's
+        ``sigma_px``). Formerly ``r_pixels``, still accepted (deprecated).
     altitude_sigma : float or None
         If given, the altitude of each update is a measurement of ``-V_g sin(xi) / rho`` with
         this standard deviation [m] (flat ground); None (default): bearings only.
@@ -230,17 +232,20 @@ class TargetEKF:
         q_v: float = Q_V,
         q_angles: float = Q_ANGLES,
         q_rho: float = Q_RHO,
-        r_pixels: float = R_PIXELS_DEFAULT,
+        assumed_sigma_px: float | None = None,
         altitude_sigma: float | None = None,
         rho_bounds: tuple[float, float] | None = None,
         var_rho_max: float = VAR_RHO_MAX,
         substeps: int = 1,
+        *,
+        r_pixels: float | None = None,
     ) -> None:
         if int(n) != n or n < 1:
             raise ValueError(f"TargetEKF.n = {n!r} must be an integer >= 1")
+        assumed_sigma_px = resolve_assumed_sigma_px(assumed_sigma_px, r_pixels, "r_pixels", "TargetEKF")
         f = CameraParams().f if f is None else f
         checks = [("V_g", V_g), ("f", f), ("frame_dt", frame_dt), ("g", g), ("range_guess", range_guess),
-                  ("sigma_rho0", sigma_rho0), ("sigma_v0", sigma_v0), ("r_pixels", r_pixels),
+                  ("sigma_rho0", sigma_rho0), ("sigma_v0", sigma_v0), ("assumed_sigma_px", assumed_sigma_px),
                   ("var_rho_max", var_rho_max)]  # fmt: skip
         if altitude_sigma is not None:
             checks.append(("altitude_sigma", altitude_sigma))
@@ -258,7 +263,7 @@ class TargetEKF:
         self.P0 = np.diag([sigma_rho0**2, *P0_ANGLES, sigma_v0**2, sigma_v0**2])
         self.Q = np.diag([q_rho, q_angles, q_angles, q_v, q_v])
         self.with_altitude = altitude_sigma is not None
-        bearing_var = (r_pixels / f) ** 2
+        bearing_var = (assumed_sigma_px / f) ** 2
         diag = [bearing_var, bearing_var] + ([float(altitude_sigma) ** 2] if self.with_altitude else [])
         self.R = np.diag(diag)
         lo, hi = (self.V_g / 2000.0, self.V_g / 10.0) if rho_bounds is None else map(float, rho_bounds)

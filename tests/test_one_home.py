@@ -67,3 +67,45 @@ def test_both_altitude_guards_are_the_one_guard_band(monkeypatch):
     )
     assert gam[0, 0] == 0.0 and gam[0, 1] < 0.0 and gam[0, 2] == 0.5 * planner.gamma_lim
     assert np.array_equal(room[0], [0.0, 0.5 * (planner.h_hi - planner.h_lo), -20.0])
+
+
+# --------------------------------------------------------------------------- the pixel noise a filter assumes
+def test_one_assumed_pixel_noise_distinct_from_the_envs_truth(monkeypatch):
+    import pytest
+
+    import baselines.ekf as ekf
+    import baselines.geo_range as geo_range
+    import baselines.target_ekf as target_ekf
+
+    f = 400.0
+    assert ekf.ASSUMED_SIGMA_PX == 1.5  # the ERRATA default (docs/errata.md, Defaults)
+    assert np.array_equal(ekf.RangeEKF(2, f=f).R, (1.5 / f) ** 2 * np.eye(2))
+    assert np.array_equal(target_ekf.TargetEKF(2, f=f).R, (1.5 / f) ** 2 * np.eye(2))
+    assert geo_range.GeoRange(2, f=f).assumed_sigma_px == 1.5
+    # the env's truth is not what a filter assumes: a noisier env leaves the filters' assumption alone
+    cfg = config_of("UAVTrack-v0", sigma_px=4.0)
+    assert target_ekf.TargetEKF.factory(cfg)(1).R[0, 0] == (1.5 / cfg.camera.f) ** 2
+    assert geo_range.GeoRange.factory(cfg)(1).assumed_sigma_px == 1.5
+    # the former keywords still work, with a DeprecationWarning, and give the same filter
+    with pytest.warns(DeprecationWarning, match="r_pixels"):
+        old = target_ekf.TargetEKF(2, f=f, r_pixels=2.0)
+    assert np.array_equal(old.R, target_ekf.TargetEKF(2, f=f, assumed_sigma_px=2.0).R)
+    with pytest.warns(DeprecationWarning, match="sigma_px"):
+        assert geo_range.GeoRange(2, f=f, sigma_px=2.0).assumed_sigma_px == 2.0
+    with pytest.raises(ValueError, match="not both"):
+        target_ekf.TargetEKF(2, f=f, assumed_sigma_px=2.0, r_pixels=2.0)
+    with pytest.raises(ValueError, match=r"GeoRange.assumed_sigma_px = -1.0 must be finite and > 0"):
+        geo_range.GeoRange(2, f=f, assumed_sigma_px=-1.0)
+    # one place: the supervisor's fixes read the same constant
+    monkeypatch.setattr(supervisor, "ASSUMED_SIGMA_PX", 3.0)
+    seen = []
+    real = supervisor.geolocation_sigma
+    monkeypatch.setattr(supervisor, "geolocation_sigma", lambda *a: seen.append(a[3]) or real(*a))
+    env_cfg = config_of("UAVTrack-Persistent-v1")
+    from uavtrack_env.vector_env import UAVTrackVectorEnv
+
+    env = UAVTrackVectorEnv(2, config=env_cfg)
+    obs, _ = env.reset(seed=0)
+    sup = supervisor.Supervisor(env_cfg)
+    sup.step(obs, np.ones(2, bool))
+    assert seen and set(seen) == {3.0}
