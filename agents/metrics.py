@@ -9,7 +9,8 @@ paired comparisons test it. :data:`METRICS`, the table columns and the paired me
 in :meth:`Tally.rows`.
 
 Env kinds (:func:`env_kind`): ``"persistent"`` ids never end on loss of view within the
-horizon (``task.lost_frames`` > the horizon's frames: ``UAVTrack-Persistent-*``), every
+horizon (``task.ends_on_target_lost`` False, or ``lost_frames`` beyond the horizon's frames:
+``UAVTrack-Persistent-*``), every
 other id is a ``"pursuit"`` id (the episode ends at overflight, on loss of view or on the
 ground). The persistent metrics are NaN on pursuit ids.
 
@@ -32,10 +33,11 @@ detection range the two are the same):
   once (so after the first loss);
 - ``left_band``: the episode ended ``crashed`` or ``ceiling`` (left the safe altitude band);
 - ``reached_target``: the episode ended ``overflight``, or ``crashed`` (ground contact on the
-  pursuit ids, whose floor is the ground) within :data:`REACH_FACTOR` x ``task.min_range`` of
+  pursuit ids, whose floor is the ground) within :data:`REACH_FACTOR` x ``task.overflight_range`` of
   the target (final 3-D range): the end of a pursuit dive, not a crash. ``crash_away``: left
   the band and did not reach the target. (The env's end reasons are unchanged; on the
-  persistent ids ``min_range`` = 0, so every ground contact is a crash.)
+  persistent ids, which do not end on overflight, ``overflight_range`` = 0, so every ground contact
+  is a crash.)
 """
 
 from __future__ import annotations
@@ -115,8 +117,8 @@ def paired_metrics(kind: str) -> tuple[str, ...]:
 
 def is_persistent(config) -> bool:
     """Whether an :class:`~uavtrack_env.params.EnvConfig` is a persistent task: no end on loss of
-    view within the horizon (``task.lost_frames`` larger than ``frame_steps``)."""
-    return config.task.lost_frames > config.frame_steps
+    view within the horizon (``task.ends_on_target_lost`` False, or ``lost_frames`` beyond ``frame_steps``)."""
+    return config.task.lost_frames_limit > config.frame_steps
 
 
 def env_kind(config) -> str:
@@ -198,7 +200,7 @@ class Tally:
         out = []
         for i, seed in enumerate(seeds):
             steps, in_view, rerr_n = self.steps[i], self.in_view[i], self.rerr_n[i]
-            reached = reached_target(reasons[i], float(self.final_range[i]), config.task.min_range)
+            reached = reached_target(reasons[i], float(self.final_range[i]), config.task.overflight_range)
             nan = float("nan")
             if persistent:
                 vis = visibility_metrics(seen[:steps, i], config.frame_steps, dt)

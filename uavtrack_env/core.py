@@ -5,8 +5,9 @@ the SB3 VecEnv are cores of N. The step itself is :mod:`uavtrack_env.step` (the
 composition of the physics kernels); the arrays it works on are named in
 :mod:`uavtrack_env.state`; the per-episode random streams come from
 :mod:`uavtrack_env.seeding`. The core owns the arrays, the random generators and the
-draws (initial states at reset, a manoeuvre segment when one ends, a noise block every
-:data:`~uavtrack_env.seeding.NOISE_BLOCK` frames), which stay in Python.
+draws (initial states at reset, the target model's segment when one ends, a noise block
+every :data:`~uavtrack_env.seeding.NOISE_BLOCK` frames), which stay in Python. The target
+model is an entry of :data:`uavtrack_env.targets.MODELS`, picked by ``TargetParams.model``.
 
 Two back ends run the same step: numba (the compiled :mod:`uavtrack_env._numba`) when it
 is installed, numpy otherwise or with the environment variable ``UAVTRACK_NO_NUMBA=1``;
@@ -19,14 +20,13 @@ import os
 
 import numpy as np
 
-from . import dynamics, scenarios, seeding, step, task
-from .dynamics import TV
+from . import dynamics, scenarios, seeding, step, targets, task
+from .dynamics import TN, TV
 from .params import EnvConfig
 from .seeding import NOISE_BLOCK
 from .state import FLOAT_COLUMNS, INT_COLUMNS, REWARD_ROWS, F, I, parameter_vector
 
 _MAX_RESAMPLE = 100
-_INT_MAX = np.iinfo(np.int64).max
 _STATE_NAMES = ("p_n", "p_e", "p_d", "chi", "gamma", "phi", "V_g", "t_n", "t_e", "t_d", "h", "v")  # dynamics' order
 
 
@@ -104,7 +104,8 @@ class BatchCore:
         self.n = n = int(n)
         self.dt = config.camera.dt
         self._kern = backend(backend_name)
-        self._maneuvering = config.target.model == "maneuvering"
+        self.target_model = targets.get(config.target.model)  # uavtrack_env.targets: how the target moves
+        self.target_data: list = [None] * n  # the model's per-env data (its new_data at each reset)
         self.P = parameter_vector(config)
         # component-first storage (uavtrack_env.state); (N, ...) views below
         self.sT = np.zeros((dynamics.N_STATE, n))
@@ -169,17 +170,18 @@ class BatchCore:
             )
         self.fsT[:, rows] = 0.0
         self.intsT[:, rows] = 0
+        model = self.target_model
         for i in idx:
-            if self._maneuvering:
-                self._new_segment(i)
-            else:
-                self.fsT[F.W0, i], self.fsT[F.W1, i] = 0.0, self.sT[TV, i]
-                self.intsT[I.SEG, i] = _INT_MAX
+            if model.new_data is not None:
+                self.target_data[i] = model.new_data(self.config.target, self._rngs[i][1])
+            self._set_segment(i, model.first)
             self._refill_noise(i)
         self._kern.sense_rows(rows, True, *self._argt)
 
-    def _new_segment(self, i):
-        frames, omega, v_c = dynamics.maneuver_segment(self._rngs[i][1], self.config.target, 1.0 / self.dt)
+    def _set_segment(self, i, draw):
+        """The target inputs of env ``i`` for its next segment, from the model's ``draw`` (first or next)."""
+        x = self.sT[TN : TV + 1, i]  # (t_n, t_e, t_d, heading, speed): targets.HEADING, targets.SPEED
+        frames, omega, v_c = draw(self._rngs[i][1], self.config.target, 1.0 / self.dt, x, self.target_data[i])
         self.fsT[F.W0, i], self.fsT[F.W1, i] = omega, v_c
         self.intsT[I.SEG, i] = frames
 
@@ -209,10 +211,10 @@ class BatchCore:
             self._non_finite()
         if need:
             # the next frame needs draws: a manoeuvre segment or a noise block
-            ints = self.intsT
+            ints, nxt = self.intsT, self.target_model.next
             for i in np.flatnonzero(ints[I.NEED]):
-                if self._maneuvering and ints[I.SEG, i] <= 0:
-                    self._new_segment(i)
+                if nxt is not None and ints[I.SEG, i] <= 0:
+                    self._set_segment(i, nxt)
                 if ints[I.CURSOR, i] >= NOISE_BLOCK:
                     self._refill_noise(i)
 

@@ -193,8 +193,8 @@ def wrap_angle(a):
 
 
 # ---------------------------------------------------------------------------
-# Target motion models: they choose the target inputs w = (omega, v_c) per frame
-# from the target's own random stream.
+# The manoeuvring target's segment draw (the models themselves, and how the core calls
+# them, are the registry of uavtrack_env.targets).
 # ---------------------------------------------------------------------------
 
 

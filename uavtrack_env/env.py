@@ -102,14 +102,15 @@ class UAVTrackEnv(CameraConstants, gym.Env):
     ## Episode End
 
     Terminated (``info["end_reason"]``): ``"target_lost"`` (out of the image or behind
-    the camera for ``lost_frames`` frames), ``"crashed"`` (altitude below
-    ``altitude_floor``, 0 m), ``"ceiling"`` (above ``altitude_ceiling``, none),
-    ``"overflight"`` (range below ``min_range``, 20 m).
+    the camera for ``lost_frames`` frames, if ``ends_on_target_lost``), ``"crashed"``
+    (altitude below ``altitude_floor``, 0 m), ``"ceiling"`` (above ``altitude_ceiling``,
+    none), ``"overflight"`` (range below ``min_range``, 20 m, if ``ends_on_overflight``).
     Truncated: ``"time_limit"`` at ``time_limit_s`` (120 s).
 
     The persistent ids (``UAVTrack-Persistent-v0``, ``-Maneuver-v0``) never end on loss of
-    view or overflight; only leaving the band [40, 300] m ends them (``crashed`` /
-    ``ceiling``, penalty 100), else the 300 s horizon truncates. The detector finds the
+    view or overflight (``ends_on_target_lost`` and ``ends_on_overflight`` False); only
+    leaving the band [40, 300] m ends them (``crashed`` / ``ceiling``, penalty 100), else
+    the 300 s horizon truncates. The detector finds the
     target up to 800 m (``detection_range``).
 
     ## Arguments

@@ -34,6 +34,8 @@ import numbers
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
+from . import targets
+
 G = 9.80665
 """Standard gravity [m/s^2] (the paper's g)."""
 
@@ -228,12 +230,9 @@ class SensorParams(_Validated):
             raise ValueError(f"SensorParams.nav_obs = {self.nav_obs!r} must be True or False")
 
 
-TARGET_MODELS = ("constant_velocity", "maneuvering")
-
-
 @dataclass(frozen=True)
 class TargetParams(_Validated):
-    """Ground-target motion.
+    """Ground-target motion: ``model`` names an entry of :data:`uavtrack_env.targets.MODELS`.
 
     ``constant_velocity`` (the paper): heading and speed fixed for the episode.
     ``maneuvering``: piecewise-constant turn rate, drawn uniformly in
@@ -260,8 +259,7 @@ class TargetParams(_Validated):
     }
 
     def _validate_more(self):
-        if self.model not in TARGET_MODELS:
-            raise ValueError(f"TargetParams.model = {self.model!r} must be one of {TARGET_MODELS}")
+        targets.get(self.model)  # ValueError naming TargetParams.model and the registered models
         if self.speed_max < self.speed_min:
             raise ValueError(
                 f"TargetParams.speed_max = {self.speed_max} must be in [speed_min={self.speed_min}, 100.0]"
@@ -327,15 +325,24 @@ class ScenarioParams(_Validated):
             )
 
 
+LOST_FRAMES_NEVER = 1_000_000
+"""The former "never ends on loss of view" value of ``TaskParams.lost_frames`` (the top of its range),
+read as ``ends_on_target_lost=False``."""
+
+
 @dataclass(frozen=True)
 class TaskParams(_Validated):
     """Episode end, reward and integration.
 
         Episode end: ``target_lost`` after ``lost_frames`` consecutive frames with the
-        target out of view, ``crashed`` below ``altitude_floor`` [m], ``ceiling`` above
-        ``altitude_ceiling`` [m] (default none), ``overflight`` below ``min_range`` [m],
-        ``time_limit`` at ``time_limit_s``. ``[altitude_floor, altitude_ceiling]`` is the
-        safe altitude band; leaving it above costs ``penalty_crash`` too.
+        target out of view (if ``ends_on_target_lost``), ``crashed`` below ``altitude_floor``
+        [m], ``ceiling`` above ``altitude_ceiling`` [m] (default none), ``overflight`` below
+        ``min_range`` [m] (if ``ends_on_overflight``), ``time_limit`` at ``time_limit_s``.
+        ``[altitude_floor, altitude_ceiling]`` is the safe altitude band; leaving it above
+        costs ``penalty_crash`` too. The task kinds differ in these flags: the pursuit ids
+        end on both, the persistent ids on neither. The former "off" values are still read as
+        the flags: ``lost_frames = 1_000_000`` (:data:`LOST_FRAMES_NEVER`) as
+        ``ends_on_target_lost=False``, ``min_range = 0`` as ``ends_on_overflight=False``.
 
         Reward per frame (see :func:`uavtrack_env.task.reward_terms_e`)::
 
@@ -367,6 +374,8 @@ class TaskParams(_Validated):
     band_margin: float = 20.0
     rk4_substeps: int = 1
     track_detectable: bool = False
+    ends_on_target_lost: bool = True
+    ends_on_overflight: bool = True
 
     _ranges = {
         "time_limit_s": (0.0, 1e6, True, False),
@@ -386,8 +395,14 @@ class TaskParams(_Validated):
     }
 
     def _validate_more(self):
-        if not isinstance(self.track_detectable, bool):
-            raise ValueError(f"TaskParams.track_detectable = {self.track_detectable!r} must be True or False")
+        for name in ("track_detectable", "ends_on_target_lost", "ends_on_overflight"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"TaskParams.{name} = {getattr(self, name)!r} must be True or False")
+        # the former sentinels (saved configs, overrides): read as the flags they stood for
+        if self.lost_frames >= LOST_FRAMES_NEVER:
+            object.__setattr__(self, "ends_on_target_lost", False)
+        if self.min_range == 0:
+            object.__setattr__(self, "ends_on_overflight", False)
         for name in ("lost_frames", "rk4_substeps"):
             v = getattr(self, name)
             if int(v) != v:
@@ -397,6 +412,18 @@ class TaskParams(_Validated):
                 f"TaskParams.altitude_ceiling = {self.altitude_ceiling!r} must be above "
                 f"altitude_floor = {self.altitude_floor!r}"
             )
+
+    @property
+    def lost_frames_limit(self) -> float:
+        """Consecutive frames out of view that end the episode: ``lost_frames``, or inf when
+        ``ends_on_target_lost`` is False (what the step compares with)."""
+        return float(self.lost_frames) if self.ends_on_target_lost else INF
+
+    @property
+    def overflight_range(self) -> float:
+        """[m] The range below which the episode ends in an overflight: ``min_range``, or 0 (never:
+        a range is >= 0) when ``ends_on_overflight`` is False (what the step compares with)."""
+        return float(self.min_range) if self.ends_on_overflight else 0.0
 
 
 @dataclass(frozen=True)
@@ -435,8 +462,8 @@ class EnvConfig:
 
         The truth's only feedback loops are two first-order lags: the roll, rate
         ``alpha_phi`` (eq 9), and, for the manoeuvring target, its speed, rate
-        ``1 / tau_speed`` (the constant-velocity target holds ``v_c = v``, so its speed
-        never moves). The rest is quadrature (position, course, heading) or clipped
+        ``1 / tau_speed`` (a model with ``speed_lag``; the constant-velocity target holds
+        ``v_c = v``, so its speed never moves). The rest is quadrature (position, course, heading) or clipped
         (gamma), so the Jacobian is triangular with eigenvalues ``-alpha_phi``,
         ``-1/tau_speed`` and 0: RK4 is stable iff each ``h * rate`` is below
         :data:`RK4_REAL_STABILITY`; we ask for :data:`RK4_MAX_STEP_RATE` (a safety factor
@@ -444,7 +471,7 @@ class EnvConfig:
         """
         dt, n = self.camera.dt, int(self.task.rk4_substeps)
         rates = {"AircraftParams.alpha_phi": float(self.aircraft.alpha_phi)}
-        if self.target.model == "maneuvering":
+        if targets.get(self.target.model).speed_lag:
             rates["1 / TargetParams.tau_speed"] = 1.0 / float(self.target.tau_speed)
         bad = {k: r for k, r in rates.items() if r * dt / n > RK4_MAX_STEP_RATE}
         if not bad:

@@ -47,16 +47,16 @@ PERSISTENT_TASK = TaskParams(
     time_limit_s=300.0,
     altitude_floor=40.0,
     altitude_ceiling=300.0,
-    min_range=0.0,
-    lost_frames=1_000_000,
+    ends_on_overflight=False,
+    ends_on_target_lost=False,
     penalty_crash=100.0,
     w_band=1.0,
     band_margin=30.0,
 )
 """The persistent ids' task: 300 s horizon, the safe band [40, 300] m (leaving it ends the
 episode with ``penalty_crash`` = 100, and the ``band`` term warns within 30 m of either
-edge, down to -1 per frame at the edge), no end on overflight or on loss of view (1e6
-frames is longer than any horizon)."""
+edge, down to -1 per frame at the edge), no end on overflight or on loss of view
+(``ends_on_overflight``, ``ends_on_target_lost`` False)."""
 DETECTION_RANGE = 800.0
 """[m] The persistent ids' detector range: a 4.5 m car spans f * 4.5 / r = 3.1 px at 800 m
 (f = 554 px), about the smallest blob a detector reports reliably."""
