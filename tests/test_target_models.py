@@ -149,6 +149,12 @@ def test_end_conditions_are_flags_and_the_former_sentinels_map_to_them():
     assert config_of("UAVTrack-v0", lost_frames=10**6, min_range=0.0) == config_of(
         "UAVTrack-v0", lost_frames=10**6, min_range=0.0, **KEEP_GOING
     )
+    # a threshold given without its flag turns its end on (as the threshold alone did before the flags)
+    on = config_of("UAVTrack-Persistent-v1", lost_frames=20).task
+    assert on.ends_on_target_lost and on.lost_frames_limit == 20.0 and not on.ends_on_overflight
+    on = persistent.replace(min_range=15.0)
+    assert on.ends_on_overflight and on.overflight_range == 15.0 and not on.ends_on_target_lost
+    assert not config_of("UAVTrack-Persistent-v1", lost_frames=20, ends_on_target_lost=False).task.ends_on_target_lost
     with pytest.raises(ValueError, match=r"TaskParams.ends_on_overflight = 0 must be True or False"):
         TaskParams(ends_on_overflight=0)
 

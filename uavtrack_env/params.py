@@ -329,6 +329,12 @@ LOST_FRAMES_NEVER = 1_000_000
 """The former "never ends on loss of view" value of ``TaskParams.lost_frames`` (the top of its range),
 read as ``ends_on_target_lost=False``."""
 
+END_THRESHOLDS = {"lost_frames": "ends_on_target_lost", "min_range": "ends_on_overflight"}
+"""Each end condition's threshold -> its flag: a threshold changed without its flag
+(:meth:`TaskParams.replace`, :func:`make_config`) turns that end on, as setting the threshold
+did before the flags existed (``gym.make("UAVTrack-Persistent-v1", lost_frames=20)`` ends after
+20 frames out of view); the former "off" values still turn it off."""
+
 
 @dataclass(frozen=True)
 class TaskParams(_Validated):
@@ -342,7 +348,8 @@ class TaskParams(_Validated):
         costs ``penalty_crash`` too. The task kinds differ in these flags: the pursuit ids
         end on both, the persistent ids on neither. The former "off" values are still read as
         the flags: ``lost_frames = 1_000_000`` (:data:`LOST_FRAMES_NEVER`) as
-        ``ends_on_target_lost=False``, ``min_range = 0`` as ``ends_on_overflight=False``.
+        ``ends_on_target_lost=False``, ``min_range = 0`` as ``ends_on_overflight=False``; and a
+        threshold changed without its flag turns its end on (:data:`END_THRESHOLDS`).
 
         Reward per frame (see :func:`uavtrack_env.task.reward_terms_e`)::
 
@@ -412,6 +419,14 @@ class TaskParams(_Validated):
                 f"TaskParams.altitude_ceiling = {self.altitude_ceiling!r} must be above "
                 f"altitude_floor = {self.altitude_floor!r}"
             )
+
+    def replace(self, **changes) -> TaskParams:
+        """A copy with ``changes`` applied (validated again); a threshold of :data:`END_THRESHOLDS`
+        changed without its flag turns its end on."""
+        for threshold, flag in END_THRESHOLDS.items():
+            if threshold in changes and flag not in changes:
+                changes[flag] = True
+        return replace(self, **changes)
 
     @property
     def lost_frames_limit(self) -> float:
@@ -581,5 +596,5 @@ def make_config(config: EnvConfig | None = None, **overrides) -> EnvConfig:
         for key in changes:
             if key not in names:
                 raise _unknown(key, g)
-        config = replace(config, **{g: replace(getattr(config, g), **changes)})
+        config = replace(config, **{g: getattr(config, g).replace(**changes)})
     return config
