@@ -326,14 +326,10 @@ class ScenarioParams(_Validated):
 
 
 LOST_FRAMES_NEVER = 1_000_000
-"""The former "never ends on loss of view" value of ``TaskParams.lost_frames`` (the top of its range),
-read as ``ends_on_target_lost=False``."""
-
+"""The former "never" value of ``TaskParams.lost_frames`` (its top), read as ``ends_on_target_lost=False``."""
 END_THRESHOLDS = {"lost_frames": "ends_on_target_lost", "min_range": "ends_on_overflight"}
-"""Each end condition's threshold -> its flag: a threshold changed without its flag
-(:meth:`TaskParams.replace`, :func:`make_config`) turns that end on, as setting the threshold
-did before the flags existed (``gym.make("UAVTrack-Persistent-v1", lost_frames=20)`` ends after
-20 frames out of view); the former "off" values still turn it off."""
+"""Threshold -> flag: a threshold changed without its flag (:meth:`TaskParams.replace`, :func:`make_config`)
+turns its end on, as the threshold alone did before the flags (the former "off" values still turn it off)."""
 
 
 @dataclass(frozen=True)
