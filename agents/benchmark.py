@@ -18,7 +18,6 @@ and the orchestration (:func:`run_benchmark`); the work is done by
 - :mod:`agents.report`: tables, plots and the result files;
 - :mod:`agents.results`: provenance (summary.json) and the shared ``results/<env_id>.csv`` files.
 
-Their public names are importable from here too.
 """
 
 from __future__ import annotations
@@ -29,72 +28,21 @@ from dataclasses import dataclass, field, fields
 from typing import Any
 
 from .episodes import (
-    END_REASONS,
-    HELDOUT_SEED_BASE,
-    PRETRAINED_DIR,
-    available_baselines,
     default_policies,
     env_config,
-    is_baseline,
     is_import_spec,
-    is_privileged,
     is_registered,
-    make_batch,
-    make_policy,
     parse_spec,
     policy_role,
     pretrained_agents,
-    privileged_references,
     resolve_import_spec,
     run_episodes,
-    vector_backend_available,
 )
-from .metrics import METRIC_TABLE, METRICS, SCORE, env_kind, is_persistent, paired_metrics, table_metrics
-from .report import LABELS, PAIRED_METRICS, TABLE_FORMATS, TABLE_METRICS, format_table, make_plots, write_results
+from .metrics import SCORE, env_kind, paired_metrics
+from .report import TABLE_FORMATS, format_table, make_plots, write_results
 from .results import append_results, provenance
 from .splits import SPLITS, check_selection, split_of, split_seeds
-from .stats import bootstrap_ci, paired, reward_alignment, sign_flip_pvalue, summarize
-
-__all__ = [
-    "END_REASONS",
-    "HELDOUT_SEED_BASE",
-    "LABELS",
-    "METRICS",
-    "METRIC_TABLE",
-    "PAIRED_METRICS",
-    "PRETRAINED_DIR",
-    "TABLE_FORMATS",
-    "TABLE_METRICS",
-    "BenchmarkOptions",
-    "available_baselines",
-    "bootstrap_ci",
-    "default_policies",
-    "env_config",
-    "env_kind",
-    "format_table",
-    "is_baseline",
-    "is_import_spec",
-    "is_persistent",
-    "is_privileged",
-    "is_registered",
-    "make_batch",
-    "make_plots",
-    "make_policy",
-    "paired",
-    "paired_comparisons",
-    "paired_metrics",
-    "parse_spec",
-    "policy_role",
-    "pretrained_agents",
-    "privileged_references",
-    "resolve_import_spec",
-    "run_benchmark",
-    "run_episodes",
-    "sign_flip_pvalue",
-    "summarize",
-    "table_metrics",
-    "vector_backend_available",
-]
+from .stats import paired, reward_alignment, summarize
 
 
 @dataclass
@@ -253,7 +201,7 @@ def _jobs(opts: BenchmarkOptions, env_ids: list[str]) -> list[tuple[str, str, st
             if is_import_spec(target):
                 resolve_import_spec(target)  # fail early, naming the module or attribute
             elif not is_registered(target):
-                from .loading import resolve_agent_files
+                from .agentfiles import resolve_agent_files
                 from .rllib_policy import check_rllib_target, is_rllib_target
 
                 if is_rllib_target(target):

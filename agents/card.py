@@ -18,8 +18,9 @@ import shutil
 
 import yaml
 
-from .benchmark import PRETRAINED_DIR, BenchmarkOptions, available_baselines, run_benchmark
-from .loading import AGENT_FILE, MODEL_FILE
+from .agentfiles import AGENT_FILE, MODEL_FILE
+from .benchmark import BenchmarkOptions, run_benchmark
+from .episodes import PRETRAINED_DIR, available_baselines
 from .wrappers import VECNORMALIZE_FILE
 
 FILES = (MODEL_FILE, VECNORMALIZE_FILE, AGENT_FILE)

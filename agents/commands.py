@@ -72,9 +72,16 @@ def check_inputs(opts) -> None:
     import uavtrack_env  # noqa: F401  (registers the ids)
     from uavtrack_env import config_of
 
-    from .benchmark import default_policies, parse_spec, pretrained_agents
-    from .episodes import is_import_spec, is_registered, resolve_import_spec
-    from .loading import load_agent, resolve_agent_files
+    from .agentfiles import resolve_agent_files
+    from .episodes import (
+        default_policies,
+        is_import_spec,
+        is_registered,
+        parse_spec,
+        pretrained_agents,
+        resolve_import_spec,
+    )
+    from .loading import load_agent
     from .rllib_policy import is_rllib_target, load_rllib_policy
 
     opts.validate()

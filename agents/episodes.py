@@ -42,7 +42,7 @@ import numpy as np
 
 from uavtrack_env import config_of, state, task
 
-from .metrics import METRICS, Tally, env_kind, is_persistent  # noqa: F401 - METRICS, env_kind re-exported
+from .metrics import Tally, is_persistent
 from .runfolder import read_json
 
 if TYPE_CHECKING:

@@ -36,19 +36,16 @@ import zipfile
 
 import numpy as np
 
-from .agentfiles import (  # noqa: F401  (re-exported: the loading API)
+from .agentfiles import (
     AGENT_FILE,
     ALGOS,
-    MODEL_FILE,
-    STATS_FORMAT,
-    UntrustedFileError,
     algo_class,
     check_observation,
     resolve_agent_files,
 )
 from .decision import DecisionMemory, agent_space, check_decision, raw_dim
-from .normstats import convert_stats, load_vec_normalize, read_vec_normalize, save_vec_normalize  # noqa: F401
-from .weights import load_model_weights_only, load_weights, policy_kwargs_to_json, zip_data  # noqa: F401
+from .normstats import convert_stats, load_vec_normalize
+from .weights import load_model_weights_only
 from .wrappers import unit_to_physical
 
 

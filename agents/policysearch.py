@@ -27,10 +27,12 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from baselines.supervised_clock import SupervisedGLSlidingClock
+
 from .episodes import env_config, run_episodes
 from .metrics import SCORE, is_persistent
 from .splits import SPLITS, split_of
-from .tuned_law import SPACE, SupervisedGLSlidingClock, policy_kwargs
+from .tuned_law import SPACE, policy_kwargs
 
 
 @dataclass

@@ -9,7 +9,7 @@ facts of its training run and the SHA-256 of its files).
 :func:`append_results` adds one row per policy to ``<folder>/<env_id>.csv`` (``evaluate.py
 --append-results results``): a file per env id that anyone can add comparable rows to, because every
 row is measured the same way (the registered env, no env overrides, the held-out seeds from
-:data:`agents.benchmark.HELDOUT_SEED_BASE`). The columns: :func:`results_columns`;
+:data:`agents.episodes.HELDOUT_SEED_BASE`). The columns: :func:`results_columns`;
 ``docs/results_schema.md`` documents them and every other output file.
 """
 

@@ -29,18 +29,12 @@ from typing import Any
 import numpy as np
 
 from .rayutil import require_module
-from .rllib_policy import (  # noqa: F401  (re-exported: the adapter's API)
+from .rllib_policy import (
     CHECKPOINT_DIR,
     POLICY_DIR,
     RUN_FILE,
     WHAT,
-    RLlibPolicy,
-    check_rllib_target,
     export_policy,
-    is_rllib_target,
-    load_rllib_policy,
-    read_policy_json,
-    rllib_origin,
 )
 
 HYPERPARAMS_FILE = os.path.join(os.path.dirname(__file__), "hyperparams", "rllib_ppo.yml")

@@ -387,7 +387,8 @@ def load_rllib_policy(path: str, trust: bool = False) -> RLlibPolicy:
     if not trust:
         raise UntrustedFileError(
             f"RLlib checkpoint {ckpt} has no {POLICY_DIR}/{POLICY_FILE} export and its pickles can run code when "
-            "loaded: refused; in Python, agents.rllib.load_rllib_policy(path, trust=True) loads it, only if you made "
+            "loaded: refused; in Python, agents.rllib_policy.load_rllib_policy(path, trust=True) loads it, "
+            "only if you made "
             "it or trust its origin"
         )
     rl_module = require_module("ray.rllib.core.rl_module.rl_module", WHAT)

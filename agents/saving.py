@@ -11,8 +11,10 @@ from typing import Any
 
 import numpy as np
 
-from .loading import AGENT_FILE, MODEL_FILE, policy_kwargs_to_json, save_vec_normalize
+from .agentfiles import AGENT_FILE, MODEL_FILE
+from .normstats import save_vec_normalize
 from .runfolder import write_folder, write_json
+from .weights import policy_kwargs_to_json
 from .wrappers import VECNORMALIZE_FILE
 
 _REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

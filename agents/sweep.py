@@ -312,7 +312,8 @@ def _copy_best(best: dict, out: str) -> dict[str, str]:
 
 def _benchmark(copied: dict[str, str], spec: SweepSpec, opts: SweepOptions, out: str) -> dict[str, dict]:
     """The best agent of each env id against that id's default policies, on held-out episodes."""
-    from .benchmark import BenchmarkOptions, default_policies, run_benchmark
+    from .benchmark import BenchmarkOptions, run_benchmark
+    from .episodes import default_policies
 
     results = {}
     env_kwargs = dict(spec.train.get("env_kwargs") or {})

@@ -30,7 +30,7 @@ registered env, with only the command line's ``env_kwargs``, like ``evaluate.py`
 
 Seeds: training envs use ``seed .. seed + n_envs - 1``, the evaluation env
 ``EVAL_SEED_BASE + seed * 100 + i``; the benchmark's held-out episodes start at
-:data:`agents.benchmark.HELDOUT_SEED_BASE`, which training seeds must stay below.
+:data:`agents.episodes.HELDOUT_SEED_BASE`, which training seeds must stay below.
 
 :func:`train` leaves process-wide state alone: the torch thread count is the entry
 point's choice (``train.py`` sets it, see :func:`agents.cli.set_torch_threads`).
@@ -48,26 +48,18 @@ from typing import Any
 
 import numpy as np
 
-from .agentfiles import AGENT_FILE, MODEL_FILE
-from .benchmark import HELDOUT_SEED_BASE, env_config
-from .callbacks import EVAL_SEED_BASE, TaskMetricsCallback, make_callbacks  # noqa: F401  (EVAL_SEED_BASE re-exported)
-from .hparams import (  # noqa: F401  (re-exported: the training API)
+from .agentfiles import AGENT_FILE, MODEL_FILE, resolve_agent_files
+from .callbacks import TaskMetricsCallback, make_callbacks
+from .episodes import HELDOUT_SEED_BASE, env_config
+from .hparams import (
     ALGOS,
-    HYPERPARAMS_DIR,
-    SETUP_KEYS,
     apply_overrides,
-    hyperparam_names,
     hyperparams_path,
     load_hyperparams,
-    parse_literal,
     split_hyperparams,
 )
-from .loading import (
-    load_vec_normalize,
-    load_weights,
-    resolve_agent_files,
-)
 from .metrics import METRICS
+from .normstats import load_vec_normalize
 from .runfolder import (
     RunFolderError,
     RunLock,
@@ -81,8 +73,9 @@ from .runfolder import (
     write_eval_history,
 )
 from .runfolder import clear as clear_run_dir
-from .saving import agent_metadata, git_commit, jsonable, package_versions, save_agent, write_record  # noqa: F401
-from .vecenvs import make_train_vec_env, resolve_vec_env_kind  # noqa: F401
+from .saving import git_commit, jsonable, package_versions, save_agent, write_record
+from .vecenvs import make_train_vec_env, resolve_vec_env_kind
+from .weights import load_weights
 from .wrappers import VECNORMALIZE_FILE
 
 
@@ -471,12 +464,13 @@ def _same_point(a: str, b: str) -> bool:
 
 def _final_benchmark(opts: TrainOptions, run_dir: str, final_dir: str):
     from . import benchmark
+    from .episodes import available_baselines
 
     agents = {final_label(opts.algo): final_dir}
     best = os.path.join(run_dir, "best")
     if os.path.exists(os.path.join(best, MODEL_FILE)) and not _same_point(best, final_dir):
         agents[f"{opts.algo}_best"] = best  # (the same point as final: the table would repeat its rows)
-    specs = [f"{k}={v}" for k, v in agents.items()] + benchmark.available_baselines()
+    specs = [f"{k}={v}" for k, v in agents.items()] + available_baselines()
     cfg = benchmark.BenchmarkOptions(
         policies=specs,
         env_ids=[opts.env_id],

@@ -130,7 +130,9 @@ def paired(a: np.ndarray, b: np.ndarray) -> dict:
 
 def speed_bins(speed, values) -> list[dict]:
     """Per speed bin (:func:`agents.speedbins.bin_of`): count, mean of ``values``."""
-    from .speedbins import SPEED_BINS, bin_of
+    from baselines.ceiling_bound import SPEED_BINS
+
+    from .speedbins import bin_of
 
     bins = np.array([bin_of(float(v)) for v in speed], dtype=object)
     rows = []

@@ -185,14 +185,6 @@ def test_end_reasons_are_the_envs():
     assert END_REASONS == task.END_REASONS[1:]  # all but the running code, in the env's order
 
 
-def test_benchmark_reexports_the_names_other_modules_import():
-    import agents.benchmark as b
-
-    for name in ("HELDOUT_SEED_BASE", "env_config", "PRETRAINED_DIR", "available_baselines", "run_episodes"):
-        assert hasattr(b, name), name
-    assert set(b.__all__) <= set(dir(b))
-
-
 # --------------------------------------------------------------------------- persistent metrics, reached target, truth
 def _runs(seen):
     """Independent count: (value, run length) pairs with itertools.groupby."""

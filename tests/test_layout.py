@@ -4,6 +4,8 @@
 - the floors: ``uavtrack_env`` imports nothing from ``baselines`` or ``agents``; ``baselines`` nothing from
   ``agents``;
 - no private name (``_x``) imported from another module (a package may import its own private modules);
+- no facade: a name is imported from the module that defines it, not from one that imports it from
+  elsewhere (a package's ``__init__`` may hand names on: ``baselines.POLICIES``);
 - no module over :data:`MAX_LINES` lines; no ``eval()`` call in the packages.
 
 Each check runs on the repository and, to show it can fail, on a small tree written for the test.
@@ -60,10 +62,30 @@ def _imports(mod: str, path: str, mods: dict) -> list[tuple[str, str, int]]:
     return out
 
 
+def _top_level(path: str) -> tuple[set, dict]:
+    """(names a module defines at its top level, names it imports there -> the module they come from)."""
+    defined, imported = set(), {}
+    tree = ast.parse(open(path).read(), path)
+    for node in ast.walk(tree):
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef | ast.ClassDef) and node in tree.body:
+            defined.add(node.name)
+        elif isinstance(node, ast.Assign | ast.AnnAssign) and node in tree.body:
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            defined |= {n.id for t in targets for n in ast.walk(t) if isinstance(n, ast.Name)}
+    for node in tree.body:
+        if isinstance(node, ast.If | ast.Try):  # optional definitions (try: import ... except: def ...)
+            defined |= {n.name for n in ast.walk(node) if isinstance(n, ast.FunctionDef | ast.ClassDef)}
+        if isinstance(node, ast.ImportFrom):
+            for a in node.names:
+                imported[a.asname or a.name] = node
+    return defined, imported
+
+
 def problems(root: str = ROOT) -> list[str]:
     """Every breach of the module docstring's rules in the tree at ``root`` (empty: the house is in order)."""
     mods = _modules(root)
     graph = {m: set() for m in mods}
+    tops = {m: _top_level(path) for m, path in mods.items()}
     found = []
     for m, path in mods.items():
         rel = os.path.relpath(path, root)
@@ -79,6 +101,10 @@ def problems(root: str = ROOT) -> list[str]:
                 found.append(f"{rel}:{line} imports {target} (a floor above {m.split('.')[0]})")
             if name.startswith("_") and not name.startswith("__"):
                 found.append(f"{rel}:{line} imports the private name {name} of {target}")
+            defined, imported = tops[target]
+            facade = name and not mods[target].endswith("__init__.py") and name not in defined and name in imported
+            if facade:
+                found.append(f"{rel}:{line} imports {name} from {target}, which only hands it on (a facade)")
             private_module = target.rsplit(".", 1)[-1].startswith("_") and not target.endswith("__init__")
             if private_module and target.rsplit(".", 1)[0] != m.rsplit(".", 1)[0] and target.rsplit(".", 1)[0] != m:
                 found.append(f"{rel}:{line} imports the private module {target} from outside its package")
@@ -158,6 +184,14 @@ def _tree(tmp_path, files: dict[str, str]) -> str:
         ),
         ({"agents/big.py": "x = 1\n" * (MAX_LINES + 1)}, f"{MAX_LINES + 1} lines"),
         ({"baselines/bad.py": "y = eval('1')\n"}, "calls eval()"),
+        (
+            {
+                "agents/home.py": "def f(): ...\n",
+                "agents/face.py": "from .home import f\n",
+                "agents/user.py": "from .face import f\n",
+            },
+            "imports f from agents.face, which only hands it on",
+        ),
     ],
 )
 def test_each_rule_catches_its_breach(tmp_path, files, expected):

@@ -241,7 +241,8 @@ def test_the_policy_search_refuses_seeds_outside_train(tmp_path):
 def test_speed_bins_measure_the_targets_own_speed():
     """The constant-velocity target's episode-mean speed is its drawn speed (the state's v), and bins are
     closed below, the last one closed above too."""
-    from agents.speedbins import SPEED_BINS, bin_of, episode_geometry
+    from agents.speedbins import bin_of, episode_geometry
+    from baselines.ceiling_bound import SPEED_BINS
 
     kw = {"time_limit_s": 5.0}
     geo = episode_geometry(V1_IDS[0], [3, 4, 5], kw)

@@ -17,7 +17,7 @@ import warnings
 import numpy as np
 import pytest
 
-from agents import rllib
+from agents import rllib, rllib_policy
 from agents.agentfiles import UntrustedFileError
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -71,7 +71,8 @@ def test_command_without_ray_says_how_to_install_it_in_one_line(tmp_path):
         f"""
         import runpy
         import agents.rllib  # imports without Ray
-        assert not agents.rllib.is_rllib_target({str(tmp_path)!r})
+        import agents.rllib_policy
+        assert not agents.rllib_policy.is_rllib_target({str(tmp_path)!r})
         sys.argv = ["x", "--env-id", "UAVTrack-v0", "--iterations", "1", "--out", {str(out)!r}]
         runpy.run_module("agents.rllib_train", run_name="__main__")
         """,
@@ -206,8 +207,8 @@ def test_adapter_matches_rllibs_env_runner_and_reloads_bitwise(ray_local, tiny_y
     try:
         algo.train()
         module = algo.get_module()
-        folder = rllib.export_policy(module, str(tmp_path / "policy"), "UAVTrack-v0", config.normalize_actions)
-        loaded = rllib.load_rllib_policy(folder)
+        folder = rllib_policy.export_policy(module, str(tmp_path / "policy"), "UAVTrack-v0", config.normalize_actions)
+        loaded = rllib_policy.load_rllib_policy(folder)
         assert loaded.normalize_actions is True
 
         # what RLlib's own env runner sends to the env (forward_inference + its module-to-env connectors)
@@ -240,8 +241,8 @@ def test_adapter_matches_rllibs_env_runner_and_reloads_bitwise(ray_local, tiny_y
 
         # saved and reloaded (three ways in) == the Algorithm's module, bitwise
         obs = np.random.default_rng(0).uniform(-2, 2, (64, 8)).astype(np.float32)
-        direct, _ = rllib.RLlibPolicy(module, config.normalize_actions).predict(obs)
-        again, _ = rllib.load_rllib_policy(folder).predict(obs)
+        direct, _ = rllib_policy.RLlibPolicy(module, config.normalize_actions).predict(obs)
+        again, _ = rllib_policy.load_rllib_policy(folder).predict(obs)
         np.testing.assert_array_equal(loaded.predict(obs)[0], direct)
         np.testing.assert_array_equal(again, direct)
         high = np.array([np.pi / 4, 0.5], np.float32)
@@ -262,7 +263,8 @@ def test_adapter_matches_rllibs_env_runner_and_reloads_bitwise(ray_local, tiny_y
 
 def test_run_policy_and_checkpoint_folders_load_the_same_export(run_dir):
     obs = np.random.default_rng(1).uniform(-1, 1, (16, 8)).astype(np.float32)
-    acts = [rllib.load_rllib_policy(p).predict(obs)[0] for p in (run_dir, f"{run_dir}/policy", f"{run_dir}/checkpoint")]
+    folders = (run_dir, f"{run_dir}/policy", f"{run_dir}/checkpoint")
+    acts = [rllib_policy.load_rllib_policy(p).predict(obs)[0] for p in folders]
     for a in acts[1:]:
         np.testing.assert_array_equal(a, acts[0])
 
@@ -273,9 +275,9 @@ def test_bare_checkpoint_is_refused_without_trust(run_dir, tmp_path):
 
     bare = str(tmp_path / "bare")
     shutil.copytree(os.path.join(run_dir, "checkpoint"), bare)
-    assert rllib.is_rllib_target(bare)
+    assert rllib_policy.is_rllib_target(bare)
     with pytest.raises(UntrustedFileError, match=f"RLlib checkpoint {bare} has no policy/policy.json"):
-        rllib.load_rllib_policy(bare)
+        rllib_policy.load_rllib_policy(bare)
     opts = BenchmarkOptions(policies=[bare], env_ids=["UAVTrack-v0"], episodes=1, plots=False, progress_bar=False)
     opts.out = str(tmp_path / "bench")
     with pytest.raises(UntrustedFileError, match=bare):
@@ -285,10 +287,11 @@ def test_bare_checkpoint_is_refused_without_trust(run_dir, tmp_path):
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        trusted = rllib.load_rllib_policy(bare, trust=True)
+        trusted = rllib_policy.load_rllib_policy(bare, trust=True)
     assert any("can run code" in str(w.message) for w in caught)
     obs = np.random.default_rng(2).uniform(-1, 1, (8, 8)).astype(np.float32)
-    np.testing.assert_allclose(trusted.predict(obs)[0], rllib.load_rllib_policy(run_dir).predict(obs)[0], atol=1e-6)
+    again = rllib_policy.load_rllib_policy(run_dir).predict(obs)[0]
+    np.testing.assert_allclose(trusted.predict(obs)[0], again, atol=1e-6)
 
 
 def test_corrupt_export_is_a_clear_error(run_dir, tmp_path):
@@ -299,4 +302,4 @@ def test_corrupt_export_is_a_clear_error(run_dir, tmp_path):
     with open(os.path.join(bad, "policy.json"), "w") as f:
         json.dump(meta, f)
     with pytest.raises(ValueError, match="module_class 'os.system' is not one of"):
-        rllib.load_rllib_policy(bad)
+        rllib_policy.load_rllib_policy(bad)

@@ -28,15 +28,14 @@ import torch
 import yaml
 
 import uavtrack_env  # noqa: F401  (registers the ids)
-from agents.loading import (
-    UntrustedFileError,
-    convert_stats,
-    load_agent,
-    load_vec_normalize,
-    save_vec_normalize,
-)
+from agents.agentfiles import UntrustedFileError
+from agents.hparams import load_hyperparams
+from agents.loading import load_agent
+from agents.normstats import convert_stats, load_vec_normalize, save_vec_normalize
 from agents.runfolder import LOCK_FILE, RunFolderError, RunLock
-from agents.training import TrainOptions, load_hyperparams, make_train_vec_env, save_agent, train
+from agents.saving import save_agent
+from agents.training import TrainOptions, train
+from agents.vecenvs import make_train_vec_env
 from uavtrack_env import core
 from uavtrack_env.core import BatchCore
 from uavtrack_env.params import RK4_MAX_STEP_RATE, EnvConfig, ScenarioParams, TaskParams, make_config

@@ -10,15 +10,8 @@ import pytest
 
 import uavtrack_env  # noqa: F401
 from baselines import POLICIES, SupervisedGLRange, SupervisedGLSliding
-from baselines.supervisor import (
-    BREAK_OFF,
-    REACQUIRE,
-    REPOSITION,
-    SEARCH,
-    TRACK,
-    Constants,
-    altitude_guard,
-)
+from baselines.policy import Constants
+from baselines.supervisor import BREAK_OFF, REACQUIRE, REPOSITION, SEARCH, TRACK, altitude_guard
 from uavtrack_env.vector_env import UAVTrackVectorEnv
 
 SUPERVISED = ("supervised_gl_sliding", "supervised_gl_range")

@@ -12,16 +12,10 @@ import pytest
 import torch
 import yaml
 
+from agents.hparams import HYPERPARAMS_DIR, load_hyperparams, parse_literal, split_hyperparams
 from agents.loading import load_agent
-from agents.training import (
-    HYPERPARAMS_DIR,
-    TrainOptions,
-    agent_metadata,
-    load_hyperparams,
-    parse_literal,
-    split_hyperparams,
-    train,
-)
+from agents.saving import agent_metadata
+from agents.training import TrainOptions, train
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PY = sys.executable

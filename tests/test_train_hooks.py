@@ -9,8 +9,9 @@ import sys
 
 import pytest
 
+from agents.hparams import hyperparam_names
 from agents.metrics import METRIC_TABLE, METRICS
-from agents.training import TrainOptions, hyperparam_names, train
+from agents.training import TrainOptions, train
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

@@ -9,7 +9,8 @@ import sys
 import numpy as np
 import pytest
 
-from agents.loading import UntrustedFileError, load_agent
+from agents.agentfiles import UntrustedFileError
+from agents.loading import load_agent
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 NEEDS_ZOO = 'needs the zoo extra: pip install -e ".[zoo]"'
