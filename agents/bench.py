@@ -154,6 +154,16 @@ def ppo_fps(vectorized, n_envs, total_timesteps, ppo_kwargs, seed=0):
     return model.num_timesteps / total, clock.steps / clock.collect
 
 
+def _learn_fps(model, n_envs: int, rollouts: int) -> float:
+    """Timesteps/s of ``model.learn`` over ``rollouts`` rollouts of ``n_envs`` envs, after one warm-up rollout
+    (compilation, first allocations)."""
+    per = n_envs * model.n_steps
+    model.learn(per)
+    t0 = time.perf_counter()
+    model.learn(per * rollouts, reset_num_timesteps=False)
+    return per * rollouts / (time.perf_counter() - t0)
+
+
 class ZeroVecEnv:
     """The do-nothing reference of :func:`recipe_fps`: an SB3 ``VecEnv`` with given spaces that returns zero
     observations and rewards and never ends an episode, so that training on it times the learner and the
@@ -227,11 +237,7 @@ def recipe_fps(env_id, rollouts, overrides=None, seed=0, repeats=2):
             venv = VecNormalize(venv, gamma=algo_kwargs.get("gamma", 0.99), **(norm if isinstance(norm, dict) else {}))
         model = PPO(setup.get("policy", "MlpPolicy"), venv, seed=seed, device="cpu", verbose=0, **algo_kwargs)
         shapes[null] = (model.observation_space.shape, model.action_space.shape)
-        per = n_envs * model.n_steps
-        model.learn(per)  # warm-up: compile, first allocations
-        t0 = time.perf_counter()
-        model.learn(per * rollouts, reset_num_timesteps=False)
-        fps = per * rollouts / (time.perf_counter() - t0)
+        fps = _learn_fps(model, n_envs, rollouts)
         venv.close()
         return fps
 
@@ -259,14 +265,10 @@ def ppo_yaml_fps(env_id, rollouts, seed=0):
     if norm:
         venv = VecNormalize(venv, gamma=algo_kwargs.get("gamma", 0.99), **(norm if isinstance(norm, dict) else {}))
     model = PPO(setup.get("policy", "MlpPolicy"), venv, seed=seed, device="cpu", verbose=0, **algo_kwargs)
-    per = n_envs * model.n_steps
-    model.learn(per)  # warm-up: compile, first allocations
-    t0 = time.perf_counter()
-    model.learn(per * rollouts, reset_num_timesteps=False)
-    fps = per * rollouts / (time.perf_counter() - t0)
+    fps = _learn_fps(model, n_envs, rollouts)
     venv.close()
     return {"env_id": env_id, "n_envs": n_envs, "n_steps": model.n_steps, "batch_size": model.batch_size,
-            "n_epochs": model.n_epochs, "timesteps": per * rollouts, "fps": fps}  # fmt: skip
+            "n_epochs": model.n_epochs, "timesteps": n_envs * model.n_steps * rollouts, "fps": fps}  # fmt: skip
 
 
 # ---------------------------------------------------------------------- baselines
