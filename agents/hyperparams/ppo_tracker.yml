@@ -8,8 +8,11 @@
 # - learning_rate lin_3e-4: a linear decay to 0 over n_timesteps.
 # Measured (500 test episodes, paired against supervised_gl_sliding_deviated): on Maneuver-v1 seed 0 0.558 vs 0.562
 # (p = 0.16, 2 crashes), seed 2 0.550 (-0.012, p = 0.0002), seed 1 learned to dive into the floor (every validation
-# episode crashed at 7M decisions); without the tracker (ppo.yml) seed 0 scored 0.492. On Persistent-v1 two seeds
-# crashed every validation episode at 2M decisions (the recipe of ppo.yml: 0.49-0.60 there at 2M): not kept for that id.
+# episode crashed at 7M decisions); without the tracker (ppo.yml) seed 0 scored 0.492. On Persistent-v1, with the
+# registered crash penalty (100), two seeds crashed every validation episode at 2M decisions; with a training-only
+# penalty of 500 (env_kwargs below; the agent is scored on the registered id) seed 0 learned the pull-out and scored
+# 0.631 on 500 test episodes after 10M decisions (29 min), -0.059 against the deviated law (ppo.yml's seed 0: 0.626
+# after 20M).
 UAVTrack-Persistent-Maneuver-v1: &tracker
   n_envs: 128
   n_timesteps: !!float 1.6e7
@@ -29,3 +32,6 @@ UAVTrack-Persistent-Maneuver-v1: &tracker
   policy_kwargs: "dict(net_arch=[128, 128], log_std_init=-1.0)"
 UAVTrack-Persistent-v1:
   <<: *tracker
+  n_timesteps: !!float 1e7
+  env_kwargs:
+    penalty_crash: 500.0
