@@ -164,17 +164,13 @@ def _learn_fps(model, n_envs: int, rollouts: int) -> float:
     return per * rollouts / (time.perf_counter() - t0)
 
 
-class ZeroVecEnv:
-    """The do-nothing reference of :func:`recipe_fps`: an SB3 ``VecEnv`` with given spaces that returns zero
-    observations and rewards and never ends an episode, so that training on it times the learner and the
-    policy's inference alone. Built lazily as a subclass of SB3's ``VecEnv`` (:func:`zero_vec_env`)."""
-
-
 def zero_vec_env(n_envs, observation_space, action_space):
-    """A :class:`ZeroVecEnv` of ``n_envs`` envs with these spaces."""
+    """The do-nothing reference of :func:`recipe_fps`: an SB3 ``VecEnv`` of ``n_envs`` envs with these spaces that
+    returns zero observations and rewards and never ends an episode, so that training on it times the learner and
+    the policy's inference alone (SB3 imported here, when it is used)."""
     from stable_baselines3.common.vec_env import VecEnv
 
-    class _Zero(ZeroVecEnv, VecEnv):
+    class _Zero(VecEnv):
         def __init__(self):
             VecEnv.__init__(self, n_envs, observation_space, action_space)
             self._obs = np.zeros((n_envs, *observation_space.shape), observation_space.dtype)

@@ -79,27 +79,23 @@ class LoadedAgent:
             from gymnasium import spaces
 
             self.observation_space = spaces.Box(box.low[:dim], box.high[:dim], dtype=box.dtype)
-        if self.decision.get("tracker"):
+        self.residual = None
+        if meta.get("residual") is not None and self.stateful:
+            raise ValueError(f"{path}: a residual agent with a decision interval, stack or memory is not supported")
+        if self.decision.get("tracker") or meta.get("residual") is not None:  # both rebuild from the env's config
             from uavtrack_env import config_of
 
             from .safeio import check_env_id
 
             check_env_id(meta.get("env_id"), f"agent {path}")
             self.config = config_of(meta["env_id"], **dict(meta.get("env_kwargs") or {}))
-        self.residual = None
-        if meta.get("residual") is not None and self.stateful:
-            raise ValueError(f"{path}: a residual agent with a decision interval, stack or memory is not supported")
         if meta.get("residual") is not None:  # a residual agent: rebuild its baseline (agents.residual)
-            from uavtrack_env import config_of
             from uavtrack_env.frontend import observation_space
 
             from .residual import Residual
-            from .safeio import check_env_id
 
-            check_env_id(meta.get("env_id"), f"agent {path}")
-            config = config_of(meta["env_id"], **(meta.get("env_kwargs") or {}))
-            self.residual = Residual(config, meta["residual"])
-            self.observation_space = observation_space(config)  # the raw observation the agent takes
+            self.residual = Residual(self.config, meta["residual"])
+            self.observation_space = observation_space(self.config)  # the raw observation the agent takes
 
     def normalize(self, observation):
         """The observation the network sees (VecNormalize's frozen transform, or unchanged)."""

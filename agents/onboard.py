@@ -84,7 +84,6 @@ class OnboardTracker:
         v_fwd, v_right = along(tr.x[:, 2:4])
         sigma = np.sqrt(np.abs(tr.P[:, 0, 0] + tr.P[:, 1, 1]))
         out = np.stack([fwd * 1e-3, right * 1e-3, v_fwd, v_right, sigma * 1e-3, have.astype(np.float64)], axis=1)
-        out[~have] = 0.0  # NaN (no track) as zeros, flagged by has_track
-        out[~np.isfinite(out)] = 0.0
+        out[~have] = 0.0  # NaN (no track) as zeros, flagged by has_track; a track's rows are finite
         self.last = out
         return out
