@@ -85,7 +85,7 @@ def model_rates(x, u, V_g, g=G):
     out[..., 0] = rho_model_rate(rho, eta, xi, gamma)
     uav = [0.0] * 7  # component-first UAV state for the env's kinematics: chi_dot needs only phi and V_g
     uav[PHI], uav[VG] = phi, V_g
-    chi_dot = uav_rates_e(uav, phi, 0.0, 1.0, g, np.inf)[CHI] + np.zeros_like(phi)  # eq (6), ERRATA 3
+    chi_dot = uav_rates_e(uav, phi, 0.0, 1.0, g, np.inf, 0.0, 0.0, 0.0)[CHI] + np.zeros_like(phi)  # eq (6), ERRATA 3
     out[..., 1], out[..., 2] = bearing_model_rates(rho, eta, xi, gamma, chi_dot)
     return out
 

@@ -10,7 +10,8 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
 import uavtrack_env  # noqa: F401
 from baselines import POLICIES, BacksteppingPolicy, SlidingModePolicy, backstepping_command
-from uavtrack_env.params import EnvConfig, make_config
+from uavtrack_env.overrides import make_config
+from uavtrack_env.params import EnvConfig
 
 
 @pytest.mark.parametrize("name", ["gl_range", "gl_sliding"])

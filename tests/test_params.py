@@ -16,9 +16,8 @@ from uavtrack_env.params import (
     SensorParams,
     TargetParams,
     TaskParams,
-    UnknownParameterError,
-    make_config,
 )
+from uavtrack_env.overrides import UnknownParameterError, make_config
 from uavtrack_env.presets import preset_config
 from uavtrack_env.sb3 import make_sb3_vec_env
 
@@ -103,7 +102,9 @@ def test_make_config_overrides_and_errors():
     c = make_config(preset_config("paper"), sigma_px=0.0, camera={"fov_deg": 90.0}, task=TaskParams(lost_frames=3))
     assert c.sensor.sigma_px == 0.0 and c.camera.f == pytest.approx(320.0) and c.task.lost_frames == 3
     assert c.scenario.kind == "paper"
-    with pytest.raises(ValueError, match="unknown environment parameter 'wind'"):
+    with pytest.raises(ValueError, match="unknown environment parameter 'gust'"):
+        make_config(gust=3.0)
+    with pytest.raises(ValueError, match="wind must be a WindParams or a dict"):
         make_config(wind=3.0)
     with pytest.raises(ValueError, match="SensorParams.sigma_px"):
         make_config(sensor={"sigma_px": -1.0})

@@ -11,7 +11,7 @@ import pytest
 
 import uavtrack_env  # noqa: F401
 from uavtrack_env import geolocation
-from uavtrack_env.params import make_config
+from uavtrack_env.overrides import make_config
 from uavtrack_env.presets import preset_config
 
 IDS = ("UAVTrack-Persistent-v0", "UAVTrack-Persistent-Maneuver-v0")

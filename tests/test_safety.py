@@ -38,7 +38,8 @@ from agents.training import TrainOptions, train
 from agents.vecenvs import make_train_vec_env
 from uavtrack_env import core
 from uavtrack_env.core import BatchCore
-from uavtrack_env.params import RK4_MAX_STEP_RATE, EnvConfig, ScenarioParams, TaskParams, make_config
+from uavtrack_env.overrides import make_config
+from uavtrack_env.params import RK4_MAX_STEP_RATE, EnvConfig, ScenarioParams, TaskParams
 from uavtrack_env.presets import preset_config
 
 torch.set_num_threads(1)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 
+from .overrides import make_config
 from .params import (
     AircraftParams,
     CameraParams,
@@ -17,7 +18,7 @@ from .params import (
     SensorParams,
     TargetParams,
     TaskParams,
-    make_config,
+    WindParams,
 )
 from .presets import preset_config
 
@@ -31,6 +32,8 @@ ENV_IDS = {
     "UAVTrack-Persistent-Maneuver-v0": "persistent_maneuver",
     "UAVTrack-Persistent-v1": "persistent_v1",
     "UAVTrack-Persistent-Maneuver-v1": "persistent_maneuver_v1",
+    "UAVTrack-Wind-v0": "wind",
+    "UAVTrack-Persistent-Wind-v1": "persistent_wind_v1",
 }
 """Registered id -> preset (see :mod:`uavtrack_env.presets`)."""
 
@@ -89,6 +92,7 @@ __all__ = [
     "TaskParams",
     "UAVTrackEnv",
     "UAVTrackVectorEnv",
+    "WindParams",
     "config_of",
     "preset_of",
 ]

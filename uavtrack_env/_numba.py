@@ -28,11 +28,11 @@ from numba import types
 from numba.core import caching
 from numba.extending import overload, register_jitable
 
-from . import _ops, camera, dynamics, frames, geolocation, geometry, seeding, state, step, task
+from . import _ops, camera, dynamics, frames, geolocation, geometry, seeding, state, step, task, wind
 from .cache import numba_cache_dir
 from .state import I
 
-_MODULES = (_ops, frames, dynamics, geometry, camera, geolocation, task, state, seeding, step)
+_MODULES = (_ops, frames, dynamics, geometry, camera, geolocation, task, state, seeding, step, wind)
 
 
 @overload(_ops.where)
@@ -66,7 +66,12 @@ _JITABLE = (
     geolocation.tmatvec_e,
     geolocation.ned_from_camera_e,
     geolocation.geolocate_e,
+    wind.gust_step_e,
+    wind.gusts_e,
+    wind.total_e,
+    wind.ground_velocity_e,
     task.observation_e,
+    task.wind_obs_row,
     task.centre_error,
     task.reward_terms_e,
     task.end_code_e,
@@ -74,6 +79,8 @@ _JITABLE = (
     step.store_state,
     step.mount_of,
     step.view_rows,
+    step.wind_rows,
+    step.gust_rows,
     step.sense_rows,
     step.step_rows,
 )

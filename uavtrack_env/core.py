@@ -20,7 +20,7 @@ import os
 
 import numpy as np
 
-from . import dynamics, scenarios, seeding, step, targets, task
+from . import dynamics, scenarios, seeding, step, targets, task, wind
 from .dynamics import TN, TV
 from .params import EnvConfig
 from .seeding import NOISE_BLOCK
@@ -112,11 +112,13 @@ class BatchCore:
         self.fsT = np.zeros((len(FLOAT_COLUMNS), n))
         self.intsT = np.zeros((len(INT_COLUMNS), n), dtype=np.int64)
         self.buf = np.zeros((int(config.sensor.delay_frames) + 1, 5, n))  # delayed (z_x, z_y, detected, fix)
-        self.noise = np.zeros((n, NOISE_BLOCK, 3))  # standard normal x, y; uniform
-        self.obsT = np.zeros((task.OBS_DIM, n), dtype=np.float32)  # every entry; front ends show obs_dim
+        self.has_wind = config.wind.enabled
+        # standard normal x, y; uniform; with wind the five gust normals of uavtrack_env.wind
+        self.noise = np.zeros((n, NOISE_BLOCK, 3 + wind.GUST_STATES * self.has_wind))
+        self.obsT = np.zeros((task.OBS_ROWS, n), dtype=np.float32)  # every entry; front ends show obs_dim
         self.obs_dim = len(task.obs_names(config))
-        self._rngs: list[tuple | None] = [None] * n  # (geometry, target, noise) per env
-        self._words = np.zeros((3, 8), dtype=np.int64)
+        self._rngs: list[tuple | None] = [None] * n  # seeding.STREAMS per env
+        self._words = np.zeros((len(seeding.STREAMS), 8), dtype=np.int64)
         self._argt = (self.sT, self.fsT, self.intsT, self.buf, self.noise, self.obsT, self.P)  # the step's arrays
 
     s = property(lambda self: self.sT.T, doc="Joint truth state (N, 12) (a view).")
@@ -169,14 +171,27 @@ class BatchCore:
                 f"the scenario parameters never start with the target in view ({_MAX_RESAMPLE} draws): {hint}"
             )
         self.fsT[:, rows] = 0.0
+        self.fsT[F.WDIR_C, rows] = 1.0  # calm air: the gust axes are north, east, down
         self.intsT[:, rows] = 0
         model = self.target_model
         for i in idx:
             if model.new_data is not None:
                 self.target_data[i] = model.new_data(self.config.target, self._rngs[i][1])
             self._set_segment(i, model.first)
+            if self.has_wind:
+                self._start_wind(i)
             self._refill_noise(i)
+        if self.has_wind:
+            step.wind_rows(rows, self.fsT, self.P)
         self._kern.sense_rows(rows, True, *self._argt)
+
+    def _start_wind(self, i):
+        """The steady wind and the stationary gust states of env ``i``'s episode, from its wind stream."""
+        rng, w = self._rngs[i][3], self.config.wind
+        self.fsT[F.WS_N, i], self.fsT[F.WS_E, i], self.fsT[F.WDIR_C, i], self.fsT[F.WDIR_S, i] = wind.steady_draw(
+            rng, w
+        )
+        self.fsT[F.GUST0 : F.GUST4 + 1, i] = wind.stationary_states(rng, w, self.config.aircraft.V_g)
 
     def _set_segment(self, i, draw):
         """The target inputs of env ``i`` for its next segment, from the model's ``draw`` (first or next)."""
@@ -189,6 +204,8 @@ class BatchCore:
         rng = self._rngs[i][2]
         self.noise[i, :, 0:2] = rng.standard_normal((NOISE_BLOCK, 2))
         self.noise[i, :, 2] = rng.random(NOISE_BLOCK)
+        if self.has_wind:
+            self.noise[i, :, 3:] = self._rngs[i][3].standard_normal((NOISE_BLOCK, wind.GUST_STATES))
         self.intsT[I.CURSOR, i] = 0
 
     # ------------------------------------------------------------------ step

@@ -15,9 +15,15 @@ idx   name       meaning
 11    v          target speed [m/s]
 ====  =========  ==========================================================
 
-Inputs held over a frame: the UAV's ``u = (phi_c, gamma_dot)`` and the target's
+Inputs held over a frame: the UAV's ``u = (phi_c, gamma_dot)``, the target's
 ``w = (omega, v_c)`` (turn rate, commanded speed), drawn by the target model from its
-own random stream, so the target's path never depends on the UAV's actions.
+own random stream, so the target's path never depends on the UAV's actions, and the wind
+``(w_n, w_e, w_d)`` (0 in still air; :mod:`uavtrack_env.wind`).
+
+With wind, slots 3, 4 and 6 hold the air-relative heading psi, flight-path angle gamma_a
+and airspeed V_a (ERRATA 15): in still air these are the course, the flight-path angle and
+the ground speed of the table, and the equations below are the paper's exactly (the wind
+terms add 0).
 """
 
 from __future__ import annotations
@@ -32,19 +38,20 @@ UAV = slice(0, 7)
 TARGET = slice(7, 12)
 
 
-def uav_rates_e(x, phi_c, gamma_dot, alpha_phi, g, gamma_max):
+def uav_rates_e(x, phi_c, gamma_dot, alpha_phi, g, gamma_max, wn, we, wd):
     """Eqs (3)-(9), elementwise: the UAV rates as a 7-tuple (see :func:`uav_rates`).
 
     ``x`` is component-first: ``x[CHI]``, ``x[GAMMA]`` ... are scalars (compiled path)
-    or arrays of one shape (numpy path).
+    or arrays of one shape (numpy path). ``(wn, we, wd)`` the wind [m/s] (ERRATA 15: the
+    position rates are the wind triangle, the turn rate ``g / V_a tan(phi)``).
     """
     chi, gamma, phi, V = x[CHI], x[GAMMA], x[PHI], x[VG]
     cg = cos(gamma)
     at_limit = ((gamma >= gamma_max) & (gamma_dot > 0)) | ((gamma <= -gamma_max) & (gamma_dot < 0))
     return (
-        V * cos(chi) * cg,  # (3)
-        V * sin(chi) * cg,  # (4)
-        -V * sin(gamma),  # (5)
+        V * cos(chi) * cg + wn,  # (3), ERRATA 15
+        V * sin(chi) * cg + we,  # (4), ERRATA 15
+        -V * sin(gamma) + wd,  # (5), ERRATA 15
         g / V * tan(phi),  # (6), ERRATA 3
         where(at_limit, 0.0, gamma_dot),  # ERRATA 5: gamma_dot applied directly
         alpha_phi * (phi_c - phi),  # (9)
@@ -52,13 +59,14 @@ def uav_rates_e(x, phi_c, gamma_dot, alpha_phi, g, gamma_max):
     )
 
 
-def uav_rates(x, phi_c, gamma_dot, alpha_phi, g, gamma_max=np.inf):
+def uav_rates(x, phi_c, gamma_dot, alpha_phi, g, gamma_max=np.inf, wind=(0.0, 0.0, 0.0)):
     """Time derivative of the UAV state (p_n, p_e, p_d, chi, gamma, phi, V_g).
 
     Eqs (3)-(5) position, eq (6) with ERRATA 3 ``chi_dot = g / V_g tan(phi)``, eq (9)
     ``phi_dot = alpha_phi (phi_c - phi)``, gamma integrates the commanded ``gamma_dot``
     (ERRATA 5; the rate is zeroed when ``|gamma|`` sits at ``gamma_max`` and the command
     pushes outward), ``V_g_dot = 0`` (ERRATA 4). The equations are in :func:`uav_rates_e`.
+    ``wind`` (..., 3) NED [m/s] adds to the position rates (ERRATA 15).
 
     Parameters
     ----------
@@ -72,7 +80,10 @@ def uav_rates(x, phi_c, gamma_dot, alpha_phi, g, gamma_max=np.inf):
     array (..., 7)
     """
     x = np.asarray(x, dtype=float)
-    out = uav_rates_e(np.moveaxis(x, -1, 0), np.asarray(phi_c), np.asarray(gamma_dot), alpha_phi, g, gamma_max)
+    wn, we, wd = np.moveaxis(np.asarray(wind, dtype=float), -1, 0)
+    out = uav_rates_e(
+        np.moveaxis(x, -1, 0), np.asarray(phi_c), np.asarray(gamma_dot), alpha_phi, g, gamma_max, wn, we, wd
+    )
     return stack_last(out)
 
 
@@ -101,21 +112,23 @@ def target_rates(y, omega, v_c, tau_speed):
     return stack_last(target_rates_e(y[..., 3], y[..., 4], np.asarray(omega), np.asarray(v_c), tau_speed))
 
 
-def joint_rates_e(s, u0, u1, w0, w1, alpha_phi, g, gamma_max, tau_speed):
+def joint_rates_e(s, u0, u1, w0, w1, alpha_phi, g, gamma_max, tau_speed, wn, we, wd):
     """Rates of the component-first joint state ``s`` (12 components), as a 12-tuple."""
-    a = uav_rates_e(s, u0, u1, alpha_phi, g, gamma_max)
+    a = uav_rates_e(s, u0, u1, alpha_phi, g, gamma_max, wn, we, wd)
     b = target_rates_e(s[TH], s[TV], w0, w1, tau_speed)
     return (a[0], a[1], a[2], a[3], a[4], a[5], a[6], b[0], b[1], b[2], b[3], b[4])
 
 
-def joint_rates(s, u, w, alpha_phi, g, gamma_max, tau_speed):
-    """Derivative of the joint state ``s`` (..., 12) under inputs ``u`` (..., 2), ``w`` (..., 2)."""
-    s, u, w = (np.asarray(v, dtype=float) for v in (s, u, w))
+def joint_rates(s, u, w, alpha_phi, g, gamma_max, tau_speed, wind=(0.0, 0.0, 0.0)):
+    """Derivative of the joint state ``s`` (..., 12) under inputs ``u`` (..., 2), ``w`` (..., 2) and the
+    wind (..., 3)."""
+    s, u, w, wind = (np.asarray(v, dtype=float) for v in (s, u, w, wind))
     return stack_last(
         joint_rates_e(
-            np.moveaxis(s, -1, 0), u[..., 0], u[..., 1], w[..., 0], w[..., 1], alpha_phi, g, gamma_max, tau_speed
+            np.moveaxis(s, -1, 0), u[..., 0], u[..., 1], w[..., 0], w[..., 1], alpha_phi, g, gamma_max, tau_speed,
+            wind[..., 0], wind[..., 1], wind[..., 2],
         )
-    )
+    )  # fmt: skip
 
 
 def _axpy(a, x, y):
@@ -127,17 +140,17 @@ def _axpy(a, x, y):
     )  # fmt: skip
 
 
-def rk4_step_e(s, u0, u1, w0, w1, dt, alpha_phi, g, gamma_max, tau_speed):
+def rk4_step_e(s, u0, u1, w0, w1, dt, alpha_phi, g, gamma_max, tau_speed, wn, we, wd):
     """One classical RK4 step of :func:`joint_rates_e` (12-tuples, elementwise); see :func:`rk4_step`.
 
     .. math::
         s_{k+1} = s_k + \\frac{h}{6}(k_1 + 2 k_2 + 2 k_3 + k_4),\\quad
         \\gamma_{k+1} \\leftarrow \\mathrm{clip}(\\gamma_{k+1}, -\\gamma_{max}, \\gamma_{max})
     """
-    k1 = joint_rates_e(s, u0, u1, w0, w1, alpha_phi, g, gamma_max, tau_speed)
-    k2 = joint_rates_e(_axpy(0.5 * dt, k1, s), u0, u1, w0, w1, alpha_phi, g, gamma_max, tau_speed)
-    k3 = joint_rates_e(_axpy(0.5 * dt, k2, s), u0, u1, w0, w1, alpha_phi, g, gamma_max, tau_speed)
-    k4 = joint_rates_e(_axpy(dt, k3, s), u0, u1, w0, w1, alpha_phi, g, gamma_max, tau_speed)
+    k1 = joint_rates_e(s, u0, u1, w0, w1, alpha_phi, g, gamma_max, tau_speed, wn, we, wd)
+    k2 = joint_rates_e(_axpy(0.5 * dt, k1, s), u0, u1, w0, w1, alpha_phi, g, gamma_max, tau_speed, wn, we, wd)
+    k3 = joint_rates_e(_axpy(0.5 * dt, k2, s), u0, u1, w0, w1, alpha_phi, g, gamma_max, tau_speed, wn, we, wd)
+    k4 = joint_rates_e(_axpy(dt, k3, s), u0, u1, w0, w1, alpha_phi, g, gamma_max, tau_speed, wn, we, wd)
     h6 = dt / 6.0
     return (
         s[0] + h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
@@ -155,34 +168,36 @@ def rk4_step_e(s, u0, u1, w0, w1, dt, alpha_phi, g, gamma_max, tau_speed):
     )
 
 
-def rk4_step(s, u, w, dt, alpha_phi, g, gamma_max, tau_speed):
-    """One classical Runge-Kutta (RK4) step of :func:`joint_rates` with ``u, w`` held.
+def rk4_step(s, u, w, dt, alpha_phi, g, gamma_max, tau_speed, wind=(0.0, 0.0, 0.0)):
+    """One classical Runge-Kutta (RK4) step of :func:`joint_rates` with ``u, w`` and the wind held.
 
     After the step gamma is clipped to ``[-gamma_max, gamma_max]`` (:func:`rk4_step_e`).
     """
-    s, u, w = (np.asarray(v, dtype=float) for v in (s, u, w))
+    s, u, w, wind = (np.asarray(v, dtype=float) for v in (s, u, w, wind))
     out = rk4_step_e(
-        np.moveaxis(s, -1, 0), u[..., 0], u[..., 1], w[..., 0], w[..., 1], dt, alpha_phi, g, gamma_max, tau_speed
-    )
+        np.moveaxis(s, -1, 0), u[..., 0], u[..., 1], w[..., 0], w[..., 1], dt, alpha_phi, g, gamma_max, tau_speed,
+        wind[..., 0], wind[..., 1], wind[..., 2],
+    )  # fmt: skip
     return stack_last(out)
 
 
-def integrate_frame_e(s, u0, u1, w0, w1, frame_dt, substeps, alpha_phi, g, gamma_max, tau_speed):
+def integrate_frame_e(s, u0, u1, w0, w1, frame_dt, substeps, alpha_phi, g, gamma_max, tau_speed, wn, we, wd):
     """:func:`integrate_frame` on a component-first 12-tuple (elementwise)."""
     h = frame_dt / substeps
-    s = rk4_step_e(s, u0, u1, w0, w1, h, alpha_phi, g, gamma_max, tau_speed)
+    s = rk4_step_e(s, u0, u1, w0, w1, h, alpha_phi, g, gamma_max, tau_speed, wn, we, wd)
     if substeps > 1:  # (no loop at substeps = 1: the compiled driver runs that case as SIMD)
         for _ in range(1, substeps):
-            s = rk4_step_e(s, u0, u1, w0, w1, h, alpha_phi, g, gamma_max, tau_speed)
+            s = rk4_step_e(s, u0, u1, w0, w1, h, alpha_phi, g, gamma_max, tau_speed, wn, we, wd)
     return s
 
 
-def integrate_frame(s, u, w, frame_dt, substeps, alpha_phi, g, gamma_max, tau_speed):
-    """Advance the truth over one frame of length ``frame_dt`` in ``substeps`` RK4 steps."""
-    s, u, w = (np.asarray(v, dtype=float) for v in (s, u, w))
+def integrate_frame(s, u, w, frame_dt, substeps, alpha_phi, g, gamma_max, tau_speed, wind=(0.0, 0.0, 0.0)):
+    """Advance the truth over one frame of length ``frame_dt`` in ``substeps`` RK4 steps (the wind
+    (..., 3) NED held over the frame)."""
+    s, u, w, wind = (np.asarray(v, dtype=float) for v in (s, u, w, wind))
     out = integrate_frame_e(
         tuple(np.moveaxis(s, -1, 0)), u[..., 0], u[..., 1], w[..., 0], w[..., 1],
-        frame_dt, substeps, alpha_phi, g, gamma_max, tau_speed,
+        frame_dt, substeps, alpha_phi, g, gamma_max, tau_speed, wind[..., 0], wind[..., 1], wind[..., 2],
     )  # fmt: skip
     return stack_last(out)
 

@@ -123,7 +123,7 @@ class UAVTrackEnv(CameraConstants, gym.Env):
     ``config`` an :class:`~uavtrack_env.params.EnvConfig`, and keyword overrides change
     single fields (``sigma_px=2.0``, ``camera={"fov_deg": 90}``). Bad values raise
     ``ValueError`` naming the field and its range; an unknown keyword raises
-    :class:`~uavtrack_env.params.UnknownParameterError`, a ``TypeError`` (as Python's for an
+    :class:`~uavtrack_env.overrides.UnknownParameterError`, a ``TypeError`` (as Python's for an
     unexpected keyword) and a ``ValueError``, naming it and the allowed ones.
 
     ## Info

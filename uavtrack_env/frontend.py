@@ -13,7 +13,8 @@ import numpy as np
 from gymnasium import spaces
 
 from . import task
-from .params import EnvConfig, make_config
+from .overrides import make_config
+from .params import EnvConfig
 from .presets import preset_config
 
 END_REASON_ARRAY = np.array(task.END_REASONS, dtype=object)
@@ -31,21 +32,27 @@ def build_config(preset: str | None, config: EnvConfig | None, overrides: dict) 
 
 def observation_space(config: EnvConfig) -> spaces.Box:
     """The observation Box (index table in :class:`~uavtrack_env.env.UAVTrackEnv`)."""
-    ac, b, tk, sc = config.aircraft, task.OBS_PIXEL_BOUND, config.task, config.scenario
+    ac, b, tk, sc, w = config.aircraft, task.OBS_PIXEL_BOUND, config.task, config.scenario, config.wind
     dt = config.camera.dt
+    # the fastest ground speed: the airspeed, plus with wind the steady part and 8 standard
+    # deviations of the gusts (a Gaussian gust beyond it: probability ~1e-15 per frame)
+    v_max = ac.V_g + (w.steady_max + 8.0 * float(np.hypot(np.hypot(w.sigma_u, w.sigma_v), w.sigma_w))) * w.enabled
     # finite bounds: the time since detection cannot exceed the episode; the altitude ends at
-    # most one frame's descent below the floor and at most V_g * T above the highest start
+    # most one frame's descent below the floor and at most v_max * T above the highest start
     since_max = tk.time_limit_s + dt
     alt_start = sc.paper_altitude if sc.kind == "paper" else sc.altitude_max
-    alt_lo = tk.altitude_floor - 1.01 * ac.V_g * dt
-    alt_hi = alt_start + ac.V_g * (tk.time_limit_s + dt)
-    alt_hi = min(alt_hi, tk.altitude_ceiling + 1.01 * ac.V_g * dt)
+    alt_lo = tk.altitude_floor - 1.01 * v_max * dt
+    alt_hi = alt_start + v_max * (tk.time_limit_s + dt)
+    alt_hi = min(alt_hi, tk.altitude_ceiling + 1.01 * v_max * dt)
     low = [-b, -b, 0.0, 0.0, -ac.phi_max, -ac.gamma_max, 0.0, alt_lo]
-    high = [b, b, 1.0, since_max, ac.phi_max, ac.gamma_max, ac.V_g, alt_hi]
+    high = [b, b, 1.0, since_max, ac.phi_max, ac.gamma_max, v_max, alt_hi]
     if config.sensor.nav_obs:
         k = task.FIX_BOUND_KM
         low += [-np.pi, -k, -k]
         high += [np.pi, k, k]
+    if w.enabled:  # airspeed, crab angle
+        low += [0.0, -np.pi]
+        high += [ac.V_g, np.pi]
     return spaces.Box(np.array(low, dtype=np.float32), np.array(high, dtype=np.float32), dtype=np.float32)
 
 

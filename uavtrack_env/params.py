@@ -437,6 +437,57 @@ class TaskParams(_Validated):
         return float(self.min_range) if self.ends_on_overflight else 0.0
 
 
+TURBULENCE = {"none": (0.0, 0.0, 0.0), "light": (1.06, 1.06, 0.7), "moderate": (2.12, 2.12, 1.4)}
+"""Dryden intensities ``(sigma_u, sigma_v, sigma_w)`` [m/s] at low altitude (MIL-F-8785C, as Beard &
+McLain 2012 Sec 4.4 tabulate them with ``L_u = L_v = 200`` m, ``L_w = 50`` m)."""
+
+
+@dataclass(frozen=True)
+class WindParams(_Validated):
+    """Wind (:mod:`uavtrack_env.wind`; ERRATA 15-17): a steady part drawn at each reset plus Dryden gusts.
+
+    ``steady_min``, ``steady_max`` [m/s]: the steady wind's speed, uniform in the range at each reset
+    (below the airspeed ``AircraftParams.V_g``, or the aircraft could not make headway);
+    ``from_deg``: the direction it blows from, clockwise from north [deg], or None: uniform at each
+    reset. ``sigma_u``, ``sigma_v``, ``sigma_w`` [m/s]: gust intensities along the wind, across it
+    and vertical (:data:`TURBULENCE` has the standard levels); ``L_u``, ``L_v``, ``L_w`` [m] their
+    scale lengths. The default is still air, the paper's assumption (``enabled`` False: the
+    kernels skip the wind and every output is the same as without this section).
+    """
+
+    steady_min: float = 0.0
+    steady_max: float = 0.0
+    from_deg: float | None = None
+    sigma_u: float = 0.0
+    sigma_v: float = 0.0
+    sigma_w: float = 0.0
+    L_u: float = 200.0
+    L_v: float = 200.0
+    L_w: float = 50.0
+
+    _ranges = {
+        "steady_min": (0.0, 200.0, False, False),
+        "steady_max": (0.0, 200.0, False, False),
+        "sigma_u": (0.0, 50.0, False, False),
+        "sigma_v": (0.0, 50.0, False, False),
+        "sigma_w": (0.0, 50.0, False, False),
+        "L_u": (0.0, 1e5, True, False),
+        "L_v": (0.0, 1e5, True, False),
+        "L_w": (0.0, 1e5, True, False),
+    }
+
+    def _validate_more(self):
+        if self.steady_max < self.steady_min:
+            raise ValueError(f"WindParams.steady_max = {self.steady_max} must be >= steady_min={self.steady_min}")
+        if self.from_deg is not None:
+            _check("WindParams", "from_deg", self.from_deg, -360.0, 360.0)
+
+    @property
+    def enabled(self) -> bool:
+        """Any wind at all (a steady part or gusts)."""
+        return self.steady_max > 0.0 or self.sigma_u > 0.0 or self.sigma_v > 0.0 or self.sigma_w > 0.0
+
+
 @dataclass(frozen=True)
 class EnvConfig:
     """Everything that defines an environment: one frozen dataclass per concern."""
@@ -447,12 +498,13 @@ class EnvConfig:
     target: TargetParams = field(default_factory=TargetParams)
     scenario: ScenarioParams = field(default_factory=ScenarioParams)
     task: TaskParams = field(default_factory=TaskParams)
+    wind: WindParams = field(default_factory=WindParams)
 
     def __post_init__(self):
         for f in fields(self):
             v = getattr(self, f.name)
-            if not isinstance(v, _FIELD_TYPES[f.name]):
-                raise ValueError(f"EnvConfig.{f.name} must be a {_FIELD_TYPES[f.name].__name__}, got {v!r}")
+            if not isinstance(v, SECTIONS[f.name]):
+                raise ValueError(f"EnvConfig.{f.name} must be a {SECTIONS[f.name].__name__}, got {v!r}")
         # the start must lie inside the safe altitude band
         sc, tk = self.scenario, self.task
         starts = (
@@ -466,6 +518,11 @@ class EnvConfig:
                     f"ScenarioParams.{name} = {h!r} starts outside the altitude band "
                     f"[TaskParams.altitude_floor, altitude_ceiling] = [{tk.altitude_floor}, {tk.altitude_ceiling}]"
                 )
+        if self.wind.steady_max >= self.aircraft.V_g:
+            raise ValueError(
+                f"WindParams.steady_max = {self.wind.steady_max!r} must be below the airspeed AircraftParams.V_g = "
+                f"{self.aircraft.V_g!r} (in a wind as fast as the aircraft it cannot make headway)"
+            )
         self._check_rk4_step()
 
     def _check_rk4_step(self):
@@ -515,82 +572,12 @@ class EnvConfig:
         return replace(self, **changes)
 
 
-_FIELD_TYPES = {
+SECTIONS = {
     "aircraft": AircraftParams,
     "camera": CameraParams,
     "sensor": SensorParams,
     "target": TargetParams,
     "scenario": ScenarioParams,
     "task": TaskParams,
+    "wind": WindParams,
 }
-
-
-class UnknownParameterError(TypeError, ValueError):
-    """An environment keyword that is no parameter (``gym.make("UAVTrack-v0", frameskip=4)``).
-
-    A ``TypeError``, as Python raises for an unexpected keyword argument (clients such as TorchRL's
-    ``GymEnv`` probe optional keywords and catch it), and a ``ValueError``, as every other bad
-    environment parameter, so ``except ValueError`` keeps working. The message names the keyword and
-    what is allowed.
-    """
-
-
-def _allowed(group: str | None = None) -> str:
-    if group is not None:
-        names = sorted(f.name for f in fields(_FIELD_TYPES[group]))
-        return f"{_FIELD_TYPES[group].__name__}'s fields are {', '.join(names)}"
-    names = sorted(f.name for cls in _FIELD_TYPES.values() for f in fields(cls))
-    return (
-        f"allowed are a sub-config ({', '.join(_FIELD_TYPES)}: a params object or a dict of its fields) "
-        f"or one field of them: {', '.join(names)}"
-    )
-
-
-def _unknown(key: str, group: str | None = None) -> UnknownParameterError:
-    import difflib
-
-    pool = (
-        [f.name for f in fields(_FIELD_TYPES[group])]
-        if group is not None
-        else [*_FIELD_TYPES, *(f.name for cls in _FIELD_TYPES.values() for f in fields(cls))]
-    )
-    close = difflib.get_close_matches(key, pool, n=3)
-    hint = f"; did you mean {' or '.join(map(repr, close))}?" if close else ""
-    if group is not None:
-        return UnknownParameterError(f"unknown {_FIELD_TYPES[group].__name__} field {key!r}{hint}; {_allowed(group)}")
-    # Python's own wording too: clients match it (TorchRL's GymEnv retries without its frameskip=)
-    return UnknownParameterError(
-        f"unknown environment parameter {key!r} (unexpected keyword argument {key!r}){hint}; {_allowed()}"
-    )
-
-
-def make_config(config: EnvConfig | None = None, **overrides) -> EnvConfig:
-    """Build an :class:`EnvConfig` from ``config`` and keyword overrides.
-
-    Overrides are either whole sub-configs (``camera=CameraParams(...)``), dicts of
-    fields for a sub-config (``camera={"fov_deg": 90}``), or dotted-free flat field
-    names that exist in exactly one sub-config (``sigma_px=2.0``). A name that is none of
-    these raises :class:`UnknownParameterError` (a ``TypeError`` and a ``ValueError``).
-    """
-    config = config if config is not None else EnvConfig()
-    groups: dict[str, dict] = {}
-    for key, value in overrides.items():
-        if key in _FIELD_TYPES:
-            if isinstance(value, dict):
-                groups.setdefault(key, {}).update(value)
-            elif isinstance(value, _FIELD_TYPES[key]):
-                config = replace(config, **{key: value})
-            else:
-                raise ValueError(f"{key} must be a {_FIELD_TYPES[key].__name__} or a dict, got {value!r}")
-            continue
-        owners = [g for g, cls in _FIELD_TYPES.items() if key in {f.name for f in fields(cls)}]
-        if len(owners) != 1:
-            raise _unknown(key)
-        groups.setdefault(owners[0], {})[key] = value
-    for g, changes in groups.items():
-        names = {f.name for f in fields(_FIELD_TYPES[g])}
-        for key in changes:
-            if key not in names:
-                raise _unknown(key, g)
-        config = replace(config, **{g: getattr(config, g).replace(**changes)})
-    return config

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from .params import EnvConfig, ScenarioParams, SensorParams, TargetParams, TaskParams
+from .params import TURBULENCE, EnvConfig, ScenarioParams, SensorParams, TargetParams, TaskParams, WindParams
 
 
 def paper_config() -> EnvConfig:
@@ -140,6 +140,28 @@ def persistent_maneuver_v1_config() -> EnvConfig:
     return persistent_maneuver_config().replace(task=PERSISTENT_V1_TASK)
 
 
+WIND = WindParams(
+    steady_min=0.0,
+    steady_max=8.0,
+    from_deg=None,
+    **dict(zip(("sigma_u", "sigma_v", "sigma_w"), TURBULENCE["light"], strict=True)),
+)
+"""The wind ids' wind: a steady wind of 0-8 m/s (about half the 15 m/s airspeed at the top) from a direction
+drawn at each reset, and light Dryden turbulence (:data:`uavtrack_env.params.TURBULENCE`)."""
+
+
+def wind_config() -> EnvConfig:
+    """``UAVTrack-Wind-v0``: ``UAVTrack-v0`` in :data:`WIND` (the paper's laws' robustness study): the
+    observation adds the airspeed and the crab angle, and its ``V_g`` is the ground speed."""
+    return random_config().replace(wind=WIND)
+
+
+def persistent_wind_v1_config() -> EnvConfig:
+    """``UAVTrack-Persistent-Wind-v1``: ``UAVTrack-Persistent-v1`` in :data:`WIND` (its ``course`` is the
+    course over the ground; the air-data entries follow the navigation entries)."""
+    return persistent_v1_config().replace(wind=WIND)
+
+
 PRESETS = {
     "paper": paper_config,
     "random": random_config,
@@ -148,6 +170,8 @@ PRESETS = {
     "persistent_maneuver": persistent_maneuver_config,
     "persistent_v1": persistent_v1_config,
     "persistent_maneuver_v1": persistent_maneuver_v1_config,
+    "wind": wind_config,
+    "persistent_wind_v1": persistent_wind_v1_config,
 }
 
 

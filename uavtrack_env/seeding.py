@@ -1,11 +1,13 @@
-"""Per-episode random streams: geometry, target and noise.
+"""Per-episode random streams: geometry, target, noise and wind.
 
-Each episode draws one 63-bit episode seed from its env's ``np_random`` and spawns three
-independent generators from it (numpy's ``SeedSequence(seed).spawn(3)``): ``geometry``
-(the initial state), ``target`` (manoeuvres) and ``noise`` (pixel noise and missed
+Each episode draws one 63-bit episode seed from its env's ``np_random`` and spawns four
+independent generators from it (numpy's ``SeedSequence(seed).spawn(4)``): ``geometry``
+(the initial state), ``target`` (manoeuvres), ``noise`` (pixel noise and missed
 detections, drawn in blocks of :data:`NOISE_BLOCK` frames whatever the target's
-visibility). The target's path and the noise sequence therefore depend on the seed
-alone, never on the actions.
+visibility) and ``wind`` (the steady wind and the gusts, :mod:`uavtrack_env.wind`; drawn
+only when the config has wind). The target's path, the noise sequence and the wind
+therefore depend on the seed alone, never on the actions. A child's stream depends only on
+its spawn key ``(k,)``, so the first three are the same as when three were spawned.
 
 :func:`spawn_words` is numpy's SeedSequence hash written in int64 arithmetic so that the
 compiled back end can run it (seeding a reset costs ~30 us in numpy's Python-level
@@ -21,9 +23,13 @@ NOISE_BLOCK = 64
 """Frames of sensor-noise draws made at once from an env's noise stream."""
 
 
+STREAMS = ("geometry", "target", "noise", "wind")
+"""The per-episode streams, in spawn order (index k: spawn key ``(k,)``)."""
+
+
 def spawn_streams(seed):
-    """The geometry, target and noise generators of one episode seed (numpy's reference)."""
-    return tuple(np.random.Generator(np.random.PCG64(c)) for c in np.random.SeedSequence(seed).spawn(3))
+    """The :data:`STREAMS` generators of one episode seed (numpy's reference)."""
+    return tuple(np.random.Generator(np.random.PCG64(c)) for c in np.random.SeedSequence(seed).spawn(len(STREAMS)))
 
 
 _M32 = 0xFFFFFFFF
@@ -32,7 +38,7 @@ _M128 = (1 << 128) - 1
 
 
 def spawn_words(seed, out):
-    """``SeedSequence(seed).spawn(3)[k].generate_state(8, uint32)`` into ``out`` (3, 8) int64.
+    """``SeedSequence(seed).spawn(K)[k].generate_state(8, uint32)`` into ``out`` (K, 8) int64.
 
     numpy's SeedSequence hash (``numpy/random/bit_generator.pyx``: hashmix, mix, pool of
     4 words, spawn key ``(k,)``) on one 63-bit ``seed``, in int64 arithmetic masked to 32
@@ -59,7 +65,7 @@ def spawn_words(seed, out):
                 v = v ^ (v >> 16)
                 m = (0xCA01F9DD * pool[dst] - 0x4973F715 * v) & _M32
                 pool[dst] = m ^ (m >> 16)
-    for k in range(3):
+    for k in range(out.shape[0]):
         hk = h
         p = pool.copy()
         for dst in range(4):
@@ -79,7 +85,7 @@ def spawn_words(seed, out):
 
 
 def set_streams(gens, words):
-    """Seed three PCG64 generators from :func:`spawn_words` (``pcg64_set_seed``), in place."""
+    """Seed the PCG64 generators ``gens`` from :func:`spawn_words` (``pcg64_set_seed``), in place."""
     for g, w in zip(gens, words.tolist(), strict=True):
         initstate = (w[1] << 96) | (w[0] << 64) | (w[3] << 32) | w[2]
         initseq = (w[5] << 96) | (w[4] << 64) | (w[7] << 32) | w[6]

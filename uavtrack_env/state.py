@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import camera
+from . import camera, wind
 from .dynamics import CHI, GAMMA, PD, PE, PHI, PN, TD, TE, TN
 from .params import EnvConfig
 
@@ -81,6 +81,19 @@ FLOAT_COLUMNS = (
     Column("fix_e", "memory", "geolocated ground position of the latest observed detection, east [m]"),
     Column("band", "reward", "-w_band clip(1 - d / band_margin, 0, 1)^2, d the distance to the nearer band edge"),
     Column("detectable", "truth", "1 if the target is detectable: in the image and within detection_range (the score)"),
+    Column("wind_n", "input", "wind over the frame, north [m/s] (steady + gust; uavtrack_env.wind)"),
+    Column("wind_e", "input", "wind over the frame, east [m/s]"),
+    Column("wind_d", "input", "wind over the frame, down [m/s]"),
+    Column("ws_n", "memory", "the episode's steady wind, north [m/s]"),
+    Column("ws_e", "memory", "the episode's steady wind, east [m/s]"),
+    Column("ws_d", "memory", "the steady wind's down component (0) [m/s]"),
+    Column("wdir_c", "memory", "cos of the direction the steady wind blows towards (1 in calm air)"),
+    Column("wdir_s", "memory", "sin of that direction"),
+    Column("gust0", "memory", "Dryden filter state, u (uavtrack_env.wind.gust_step_e)"),
+    Column("gust1", "memory", "Dryden filter state, v z1"),
+    Column("gust2", "memory", "Dryden filter state, v z2"),
+    Column("gust3", "memory", "Dryden filter state, w z1"),
+    Column("gust4", "memory", "Dryden filter state, w z2"),
 )
 """Rows of ``BatchCore.fsT``."""
 
@@ -108,38 +121,43 @@ MOUNT_SIZE = 9
 """Entries of the camera mount rotation R_g^b (row-major) in ``P``."""
 
 PARAMS = (
-    ("alpha_phi", "aircraft.alpha_phi"),
-    ("g", "aircraft.g"),
-    ("gamma_max", "aircraft.gamma_max"),
-    ("phi_max", "aircraft.phi_max"),
-    ("gamma_dot_max", "aircraft.gamma_dot_max"),
-    ("tau_speed", "target.tau_speed"),
-    ("dt", "camera.dt"),
-    ("f", "camera.f"),
-    ("M", "camera.M"),
-    ("half_width", "camera.half_width"),
-    ("sigma_px", "sensor.sigma_px"),
-    ("p_miss", "sensor.p_miss"),
-    ("substeps", "task.rk4_substeps"),
-    ("altitude_floor", "task.altitude_floor"),
-    ("altitude_ceiling", "task.altitude_ceiling"),
-    ("detection_range", "sensor.detection_range"),
-    ("nav_obs", "sensor.nav_obs"),
-    ("min_range", "task.overflight_range"),
-    ("lost_frames", "task.lost_frames_limit"),
-    ("max_frames", "frame_steps"),
-    ("w_view", "task.w_view"),
-    ("w_center_frac", "task.w_center_frac"),
-    ("w_effort", "task.w_effort"),
-    ("penalty_crash", "task.penalty_crash"),
-    ("penalty_overflight", "task.penalty_overflight"),
-    ("penalty_lost", "task.penalty_lost"),
-    ("w_band", "task.w_band"),
-    ("band_margin", "task.band_margin"),
-    ("track_detectable", "task.track_detectable"),
-) + tuple((f"mount{k}", None) for k in range(MOUNT_SIZE))
+    (
+        ("alpha_phi", "aircraft.alpha_phi"),
+        ("g", "aircraft.g"),
+        ("gamma_max", "aircraft.gamma_max"),
+        ("phi_max", "aircraft.phi_max"),
+        ("gamma_dot_max", "aircraft.gamma_dot_max"),
+        ("tau_speed", "target.tau_speed"),
+        ("dt", "camera.dt"),
+        ("f", "camera.f"),
+        ("M", "camera.M"),
+        ("half_width", "camera.half_width"),
+        ("sigma_px", "sensor.sigma_px"),
+        ("p_miss", "sensor.p_miss"),
+        ("substeps", "task.rk4_substeps"),
+        ("altitude_floor", "task.altitude_floor"),
+        ("altitude_ceiling", "task.altitude_ceiling"),
+        ("detection_range", "sensor.detection_range"),
+        ("nav_obs", "sensor.nav_obs"),
+        ("min_range", "task.overflight_range"),
+        ("lost_frames", "task.lost_frames_limit"),
+        ("max_frames", "frame_steps"),
+        ("w_view", "task.w_view"),
+        ("w_center_frac", "task.w_center_frac"),
+        ("w_effort", "task.w_effort"),
+        ("penalty_crash", "task.penalty_crash"),
+        ("penalty_overflight", "task.penalty_overflight"),
+        ("penalty_lost", "task.penalty_lost"),
+        ("w_band", "task.w_band"),
+        ("band_margin", "task.band_margin"),
+        ("track_detectable", "task.track_detectable"),
+        ("wind", "wind.enabled"),
+    )
+    + tuple((f"mount{k}", None) for k in range(MOUNT_SIZE))
+    + tuple((n, None) for n in wind.COEFFICIENTS)
+)
 """Slots of ``P``: (name, attribute path in :class:`EnvConfig`); the mount entries come
-from :func:`uavtrack_env.camera.mount_e`."""
+from :func:`uavtrack_env.camera.mount_e`, the gust filters' from :func:`uavtrack_env.wind.coefficients`."""
 
 P = enum.IntEnum("P", [name.upper() for name, _ in PARAMS], start=0)
 """Slot of ``P`` by name (``P.DT``)."""
@@ -152,6 +170,10 @@ def parameter_vector(config: EnvConfig) -> np.ndarray:
         if path is not None:
             out[k] = float(operator.attrgetter(path)(config))
     out[P.MOUNT0 : P.MOUNT0 + MOUNT_SIZE] = camera.mount_e(config.camera.az, config.camera.el)
+    if config.wind.enabled:
+        out[P.GU_PHI : P.GU_PHI + len(wind.COEFFICIENTS)] = wind.coefficients(
+            config.wind, config.aircraft.V_g, config.camera.dt
+        )
     return out
 
 
@@ -171,7 +193,13 @@ class InfoKey:
 
 INFO_KEYS = (
     InfoKey("uav_ned", "s", (PN, PE, PD), float, "UAV position, NED [m]"),
-    InfoKey("uav_attitude", "s", (PHI, GAMMA, CHI), float, "(phi, gamma, chi) [rad]"),
+    InfoKey(
+        "uav_attitude",
+        "s",
+        (PHI, GAMMA, CHI),
+        float,
+        "(phi, gamma, chi) [rad]; with wind the body's (phi, gamma_a, psi)",
+    ),
     InfoKey("target_ned", "s", (TN, TE, TD), float, "target position, NED [m]"),
     InfoKey("range", "f", F.RANGE, float, "range r [m]"),
     InfoKey("rho", "f", F.RHO, float, "rho = V_g / r [1/s]"),
@@ -184,6 +212,8 @@ INFO_KEYS = (
     ),
     InfoKey("time", "time", None, float, "time since reset [s]"),
     InfoKey("detected", "obs", 2, bool, "the observation carries a fresh detection"),
+    InfoKey("wind_ned", "f", (F.WIND_N, F.WIND_E, F.WIND_D), float, "the wind at this frame, NED: steady + gust [m/s]"),
+    InfoKey("wind_steady_ned", "f", (F.WS_N, F.WS_E, F.WS_D), float, "the episode's steady wind, NED [m/s]"),
 )
 """The ground truth in every step's ``info``, reset included, plus ``reward_terms`` (zeros at reset) and
 ``end_reason`` (``""`` while the episode runs)."""

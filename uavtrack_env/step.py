@@ -10,7 +10,8 @@
 The functions here compose the elementwise kernels of :mod:`dynamics`, :mod:`geometry`,
 :mod:`camera` and :mod:`task` on the arrays described in :mod:`uavtrack_env.state`
 (component-first: ``s`` (12, N), ``fs`` (len(F), N), ``ints`` (len(I), N), ``obs``
-(OBS_DIM, N), ``buf`` (k+1, 5, N) the delay ring, ``noise`` (N, NOISE_BLOCK, 3), ``prm``
+(OBS_ROWS, N), ``buf`` (k+1, 5, N) the delay ring, ``noise`` (N, NOISE_BLOCK, 3) (8 with wind:
+the wind stream's five gust draws follow), ``prm``
 the parameter vector). ``r`` selects the envs: a slice or index array on the numpy back
 end (all envs at once, broadcasting), one env index on the compiled back end
 (:mod:`uavtrack_env._numba` compiles these very functions and loops over the envs);
@@ -22,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import camera, dynamics, geolocation, geometry, task
+from . import camera, dynamics, geolocation, geometry, task, wind
 from ._ops import clip, where
 from .dynamics import CHI, GAMMA, PD, PE, PHI, PN, VG
 from .seeding import NOISE_BLOCK
@@ -128,21 +129,53 @@ def sense_rows(r, ri, reset, s, fs, ints, buf, noise, obs, prm):
     fs[F.LAST_X, r] = last_x
     fs[F.LAST_Y, r] = last_y
     fs[F.SINCE, r] = since
+    # what the INS reports: the ground speed and course; in still air the state's V_g and chi
+    V_g, chi = x[VG], x[CHI]
+    if prm[P.WIND] > 0.5:  # ERRATA 15: the state holds V_a and psi; the ground velocity is the wind triangle
+        vn, ve, vd = wind.ground_velocity_e(x[CHI], x[GAMMA], x[VG], fs[F.WIND_N, r], fs[F.WIND_E, r], fs[F.WIND_D, r])
+        V_g = np.sqrt(vn * vn + ve * ve + vd * vd)
+        chi = np.arctan2(ve, vn)
     o = task.observation_e(
-        last_x, last_y, det_obs, since, x[PHI], x[GAMMA], x[VG], -x[PD],
-        x[CHI], fix_n - x[PN], fix_e - x[PE], prm[P.HALF_WIDTH],
+        last_x, last_y, det_obs, since, x[PHI], x[GAMMA], V_g, -x[PD],
+        chi, fix_n - x[PN], fix_e - x[PE], prm[P.HALF_WIDTH],
     )  # fmt: skip
     for j in range(task.OBS_DIM):
         obs[j, r] = o[j]
+    if prm[P.WIND] > 0.5:  # air data: airspeed and crab angle psi - chi, wrapped
+        j = task.wind_obs_row(prm[P.NAV_OBS])
+        crab = x[CHI] - chi
+        obs[j, r] = x[VG]
+        obs[j + 1, r] = np.arctan2(np.sin(crab), np.cos(crab))
     fs[F.RANGE, r] = rng
     fs[F.ETA, r] = eta
     fs[F.XI, r] = xi
-    fs[F.RHO, r] = geometry.rho_e(x[VG], rng)
+    fs[F.RHO, r] = geometry.rho_e(V_g, rng)
     fs[F.EPS_X, r] = ex
     fs[F.EPS_Y, r] = ey
     fs[F.VISIBLE, r] = 1.0 * visible
     fs[F.DETECTABLE, r] = 1.0 * detectable
     fs[F.CERR, r] = task.centre_error(ex, ey, prm[P.HALF_WIDTH])
+
+
+def wind_rows(r, fs, prm):
+    """The wind of envs ``r`` from their steady wind and gust states: ``F.WIND_*`` (ERRATA 16)."""
+    g = (fs[F.GUST0, r], fs[F.GUST1, r], fs[F.GUST2, r], fs[F.GUST3, r], fs[F.GUST4, r])
+    u_g, v_g, w_g = wind.gusts_e(g, prm, P.GU_PHI)
+    fs[F.WIND_N, r], fs[F.WIND_E, r], fs[F.WIND_D, r] = wind.total_e(
+        fs[F.WS_N, r], fs[F.WS_E, r], fs[F.WDIR_C, r], fs[F.WDIR_S, r], u_g, v_g, w_g
+    )
+
+
+def gust_rows(r, ri, fs, ints, noise, prm):
+    """Advance the gust filters of envs ``r`` one frame (ERRATA 17) with the wind draws of the frame's
+    row of the noise block, and set the wind of the next frame."""
+    cur = ints[I.CURSOR, r]
+    n = (noise[ri, cur, 3], noise[ri, cur, 4], noise[ri, cur, 5], noise[ri, cur, 6], noise[ri, cur, 7])
+    g = (fs[F.GUST0, r], fs[F.GUST1, r], fs[F.GUST2, r], fs[F.GUST3, r], fs[F.GUST4, r])
+    fs[F.GUST0, r], fs[F.GUST1, r], fs[F.GUST2, r], fs[F.GUST3, r], fs[F.GUST4, r] = wind.gust_step_e(
+        g, n, prm, P.GU_PHI
+    )
+    wind_rows(r, fs, prm)
 
 
 def step_rows(r, ri, U, s, fs, ints, buf, noise, obs, prm):
@@ -156,8 +189,11 @@ def step_rows(r, ri, U, s, fs, ints, buf, noise, obs, prm):
     x = dynamics.integrate_frame_e(
         state_of(s, r), u0, u1, fs[F.W0, r], fs[F.W1, r],
         prm[P.DT], int(prm[P.SUBSTEPS]), prm[P.ALPHA_PHI], prm[P.G], prm[P.GAMMA_MAX], prm[P.TAU_SPEED],
+        fs[F.WIND_N, r], fs[F.WIND_E, r], fs[F.WIND_D, r],
     )  # fmt: skip
     store_state(s, r, x)
+    if prm[P.WIND] > 0.5:
+        gust_rows(r, ri, fs, ints, noise, prm)
     frame = ints[I.FRAME, r] + 1
     ints[I.FRAME, r] = frame
     sense_rows(r, ri, False, s, fs, ints, buf, noise, obs, prm)

@@ -21,8 +21,15 @@ OBS_NAMES = (
 """Observation index -> name (see :class:`uavtrack_env.env.UAVTrackEnv`)."""
 NAV_OBS_NAMES = ("course", "fix_fwd_km", "fix_right_km")
 """The onboard navigation entries appended when ``SensorParams.nav_obs`` (persistent ids)."""
+WIND_OBS_NAMES = ("airspeed", "crab")
+"""The air-data entries appended on the wind ids (``WindParams.enabled``): the airspeed V_a [m/s]
+(pitot) and the crab angle ``psi - chi`` [rad] (magnetometer heading minus the INS course); with
+them ``V_g`` and ``course`` are the ground speed and the course over the ground (ERRATA 15)."""
 OBS_DIM = len(OBS_NAMES) + len(NAV_OBS_NAMES)
-"""Rows of the core's observation buffer (the front ends show the first :func:`obs_dim`)."""
+"""Entries of an observation with the navigation entries (the persistent ids without wind)."""
+OBS_ROWS = OBS_DIM + len(WIND_OBS_NAMES)
+"""Rows of the core's observation buffer: the air-data entries follow the entries shown before them
+(row :func:`wind_obs_row`), so that the front ends show the first ``len(obs_names(config))`` rows."""
 FIX_BOUND_KM = 20.0
 """The geolocation entries are kept in [-20, 20] km (a fix near the horizon can land far off)."""
 OBS_PIXEL_BOUND = 2.0
@@ -35,7 +42,15 @@ CRASHED, OVERFLIGHT, TARGET_LOST, TIME_LIMIT, CEILING = 1, 2, 3, 4, 5
 
 def obs_names(config) -> tuple:
     """The observation entries of an env with ``config`` (an :class:`~uavtrack_env.params.EnvConfig`)."""
-    return OBS_NAMES + (NAV_OBS_NAMES if config.sensor.nav_obs else ())
+    return (
+        OBS_NAMES + (NAV_OBS_NAMES if config.sensor.nav_obs else ()) + (WIND_OBS_NAMES if config.wind.enabled else ())
+    )
+
+
+def wind_obs_row(nav_obs):
+    """The buffer row of the first air-data entry: after the navigation entries when ``nav_obs``
+    (a flag as 0/1 or bool), else where they would be."""
+    return len(OBS_NAMES) + len(NAV_OBS_NAMES) if nav_obs > 0.5 else len(OBS_NAMES)
 
 
 def end_flags(code):
