@@ -104,7 +104,7 @@ def test_changelog_has_the_history_of_every_registered_id():
         (row,) = [line for line in text.splitlines() if line.startswith(f"| `{env_id}` |")]
         version = env_id.rsplit("-", 1)[1]
         assert f"| {version} |" in row
-        if "Persistent" in env_id:
+        if "Persistent" in env_id or "Wind" in env_id:
             assert "new in this release" in row
         else:
             assert 'reward_terms["band"]' in row

@@ -162,6 +162,8 @@ def test_out_of_bounds_actions_are_clipped():
 
 
 INFO_SHAPES = {
+    "wind_ned": (3,),
+    "wind_steady_ned": (3,),
     "uav_ned": (3,),
     "uav_attitude": (3,),
     "target_ned": (3,),
@@ -201,7 +203,10 @@ def test_info_keys_shapes_and_consistency(env_id):
         d = info["target_ned"] - info["uav_ned"]
         phi, gamma, chi = info["uav_attitude"]
         assert info["range"] == pytest.approx(np.linalg.norm(d), rel=1e-12)
-        assert info["rho"] == pytest.approx(15.0 / np.linalg.norm(d), rel=1e-12)
+        # rho = V_g / r with V_g the ground speed: the airspeed 15 along the body's (chi, gamma) plus the
+        # wind (the wind triangle, ERRATA 15; 15 m/s in still air)
+        v = 15.0 * np.array([math.cos(chi) * math.cos(gamma), math.sin(chi) * math.cos(gamma), -math.sin(gamma)])
+        assert info["rho"] == pytest.approx(np.linalg.norm(v + info["wind_ned"]) / np.linalg.norm(d), rel=1e-12)
         eta = np.angle(np.exp(1j * (math.atan2(d[1], d[0]) - chi)))
         assert np.angle(np.exp(1j * (info["eta"] - eta))) == pytest.approx(0.0, abs=1e-9)
         assert info["xi"] == pytest.approx(-math.atan2(d[2], math.hypot(d[0], d[1])), abs=1e-9)

@@ -8,6 +8,7 @@ import gymnasium as gym
 import pytest
 
 import uavtrack_env  # noqa: F401  (registers the ids)
+from uavtrack_env.overrides import UnknownParameterError, make_config
 from uavtrack_env.params import (
     AircraftParams,
     CameraParams,
@@ -17,7 +18,6 @@ from uavtrack_env.params import (
     TargetParams,
     TaskParams,
 )
-from uavtrack_env.overrides import UnknownParameterError, make_config
 from uavtrack_env.presets import preset_config
 from uavtrack_env.sb3 import make_sb3_vec_env
 

@@ -19,8 +19,8 @@ _spec.loader.exec_module(ref)
 REFERENCE = np.load(ref.PATH)
 
 
-V0_IDS = [e for e in uavtrack_env.ENV_IDS if e.endswith("-v0")]
-"""The ids the reference was written for (main 314fb09); later versions have their own tests."""
+V0_IDS = [e for e in uavtrack_env.ENV_IDS if f"{e}/actions" in REFERENCE]
+"""The ids the reference was written for (main 314fb09: the still-air v0 ids); later ones have their own tests."""
 
 
 @pytest.mark.parametrize("backend", ["numpy", "numba"])
@@ -35,6 +35,12 @@ def test_v0_rollouts_are_bitwise_the_reference(env_id, short, backend):
         want = REFERENCE[f"{key}/{k}"]
         assert v.dtype == want.dtype and v.shape == want.shape, (k, v.dtype, v.shape, want.dtype, want.shape)
         assert np.array_equal(v, want), f"{key} {k}: first difference at {np.flatnonzero(v != want)[:1]}"
+
+
+def test_the_reference_covers_every_still_air_v0_id():
+    assert V0_IDS == [
+        e for e in uavtrack_env.ENV_IDS if e.endswith("-v0") and not uavtrack_env.config_of(e).wind.enabled
+    ]
 
 
 def test_the_reference_covers_terminations_and_truncations():

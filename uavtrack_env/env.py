@@ -66,6 +66,17 @@ class UAVTrackEnv(CameraConstants, gym.Env):
     | 9   | latest fix, along the current course from the aircraft [km]    | -20 | 20  |
     | 10  | latest fix, across the course (right +) [km]                    | -20 | 20  |
 
+    In wind (``WindParams.enabled``: ``UAVTrack-Wind-v0``, ``UAVTrack-Persistent-Wind-v1``) entry 6
+    is the ground speed and the course is the course over the ground (ERRATA 15), and two air-data
+    entries follow the last entry above (rows 8-9 without the navigation entries, 11-12 with them):
+
+    | Num   | Observation                                                   | Min | Max |
+    |-------|---------------------------------------------------------------|-----|-----|
+    | 8/11  | airspeed V_a [m/s] (pitot; constant)                          | 0   | V_a |
+    | 9/12  | crab angle psi - chi [rad]: heading minus course, wrapped     | -pi | pi  |
+
+    Entry 6's bound is then ``V_a + steady_max`` plus 8 standard deviations of the gusts.
+
     The fix is the flat-earth geolocation (:mod:`uavtrack_env.geolocation`) of the latest
     observed detection, computed from its noisy pixel and the attitude, altitude and GPS
     position of the frame it was taken in (delayed with it), then expressed relative to the
@@ -132,7 +143,10 @@ class UAVTrackEnv(CameraConstants, gym.Env):
     ``uav_ned`` (3,), ``uav_attitude`` (phi, gamma, chi), ``target_ned`` (3,) (float64 arrays),
     ``range``, ``rho``, ``eta``, ``xi``, ``time`` [s] (``np.float64``), ``pixel_true``
     (eps_x, eps_y) [px] (float64 array), ``visible``, ``detectable`` (in the image and within
-    ``detection_range``: the persistent score), ``detected`` (``np.bool_``),
+    ``detection_range``: the persistent score), ``detected`` (``np.bool_``), ``wind_ned`` (the
+    wind at this frame, steady + gust, NED [m/s]; zeros in still air), ``wind_steady_ned`` (the
+    episode's steady wind alone) (float64 arrays; with wind ``uav_attitude`` is the body's
+    (phi, gamma_a, psi)),
     ``reward_terms`` (a dict of ``np.float64``; zeros at reset) and ``end_reason`` (``""``
     while the episode runs, at reset too).
 
@@ -142,6 +156,8 @@ class UAVTrackEnv(CameraConstants, gym.Env):
     * v1 (``UAVTrack-Persistent-v1``, ``UAVTrack-Persistent-Maneuver-v1``): the reward is the
       score, +1 per detectable frame (``track_detectable``; ``w_center_frac`` 0, ``w_band`` 0,
       ``w_effort`` 0.005, ``penalty_crash`` 100), ``docs/persistent_v1.md``.
+    * ``UAVTrack-Wind-v0``, ``UAVTrack-Persistent-Wind-v1``: the v0 pursuit and the v1 persistent
+      task in wind (``docs/wind.md``).
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
