@@ -30,6 +30,8 @@ POLICIES = {
     "supervised_gl_range": SupervisedGLRange,
     "supervised_gl_sliding_clock": preset("supervised_gl_sliding_clock"),  # + an onboard clock, the hand-set turn-back
     "supervised_gl_sliding_deviated": preset("supervised_gl_sliding_deviated"),  # + a hand-set deviated pursuit
+    "supervised_gl_sliding_wind": preset("supervised_gl_sliding_wind"),  # supervised_gl_sliding, wind-aware (ERRATA 18)
+    "supervised_gl_sliding_deviated_wind": preset("supervised_gl_sliding_deviated_wind"),  # the deviated, wind-aware
     "privileged_racetrack": RacetrackPlanner,  # PRIVILEGED (reads the truth): a ceiling, never a baseline
     "privileged_weave": WeavePlanner,  # PRIVILEGED: the racetrack weaving behind the target, the v1 ceiling row
 }

@@ -44,6 +44,28 @@ from uavtrack_env.params import EnvConfig
 
 OBS_PX_X, OBS_PX_Y, OBS_DETECTED, OBS_SINCE, OBS_PHI, OBS_GAMMA, OBS_VG, OBS_ALT = range(len(task.OBS_NAMES))
 """Observation indices (see :data:`uavtrack_env.task.OBS_NAMES`)."""
+OBS_LAYOUTS = {
+    len(task.OBS_NAMES): task.OBS_NAMES,
+    task.OBS_DIM: task.OBS_NAMES + task.NAV_OBS_NAMES,
+    len(task.OBS_NAMES) + len(task.WIND_OBS_NAMES): task.OBS_NAMES + task.WIND_OBS_NAMES,
+    task.OBS_ROWS: task.OBS_NAMES + task.NAV_OBS_NAMES + task.WIND_OBS_NAMES,
+}
+"""Observation width -> its entries: the pursuit ids (8), with the navigation entries (11), in wind
+(10, 13: the air data, airspeed and crab angle, are the last two)."""
+
+
+OBS_CRAB = -1
+"""Index of the crab angle psi - chi in an observation with the air data (:func:`has_air_data`)."""
+
+
+def has_navigation(obs) -> bool:
+    """Whether the batch ``obs`` (n, d) carries the navigation entries (the persistent ids)."""
+    return obs.shape[1] >= task.OBS_DIM
+
+
+def has_air_data(obs) -> bool:
+    """Whether the batch ``obs`` (n, d) carries the air data (the wind ids): airspeed and crab are the last two."""
+    return obs.shape[1] in (len(task.OBS_NAMES) + len(task.WIND_OBS_NAMES), task.OBS_ROWS)
 
 
 HISTORY_FRAMES = 100
@@ -56,7 +78,8 @@ RecurrentState = tuple[np.ndarray, ...] | None
 def batch_observations(observation) -> tuple[np.ndarray, bool]:
     """``observation`` (d,) or (n, d) as a float64 batch (n, d), and whether it was one row.
 
-    ``d`` is 8 (the pursuit ids) or 11 (with the navigation entries). Raises ValueError on
+    ``d`` is one of :data:`OBS_LAYOUTS` (8: the pursuit ids, 11: with the navigation entries, 10 and
+    13: the same in wind). Raises ValueError on
     another shape, entries that are not numbers (strings are refused, not parsed), or a NaN/inf
     entry or one beyond :data:`OBS_MAX_ABS` (naming the entries), before any policy state changes.
     The pixel entries are clipped to the env's own bound (``task.OBS_PIXEL_BOUND``), so an
@@ -69,15 +92,13 @@ def batch_observations(observation) -> tuple[np.ndarray, bool]:
     single = obs.ndim == 1
     if single:
         obs = obs[None, :]
-    dims = (len(task.OBS_NAMES), task.OBS_DIM)  # the classic ids, and with the navigation entries
-    if obs.ndim != 2 or obs.shape[1] not in dims:
-        raise ValueError(f"observation must have shape (d,) or (n, d) with d in {dims}, got {obs.shape}")
+    if obs.ndim != 2 or obs.shape[1] not in OBS_LAYOUTS:
+        raise ValueError(f"observation must have shape (d,) or (n, d) with d in {tuple(OBS_LAYOUTS)}, got {obs.shape}")
+    names = OBS_LAYOUTS[obs.shape[1]]
     if not np.all(np.isfinite(obs)):
-        names = task.OBS_NAMES + task.NAV_OBS_NAMES
         bad = sorted({names[j] for j in np.argwhere(~np.isfinite(obs))[:, 1]})
         raise ValueError(f"observation must be finite; NaN/inf in {bad}")
     if np.any(np.abs(obs) > OBS_MAX_ABS):
-        names = task.OBS_NAMES + task.NAV_OBS_NAMES
         bad = sorted({names[j] for j in np.argwhere(np.abs(obs) > OBS_MAX_ABS)[:, 1]})
         raise ValueError(f"observation entries {bad} exceed {OBS_MAX_ABS:g} in magnitude (no env observes that)")
     b = task.OBS_PIXEL_BOUND
@@ -148,7 +169,8 @@ class Constants:
     Camera ``f``, ``M`` [px], mount ``az``, ``el``, ``frame_dt`` [s], ``half_fov`` =
     ``atan(M / (2 f))``; aircraft ``V_g``, ``g``, ``phi_max``, ``gamma_max``, ``gamma_dot_max``;
     task ``floor``, ``ceiling`` (the safe band [m]), ``horizon`` (the time limit [s]); sensor
-    ``detection_range`` [m].
+    ``detection_range`` [m]. ``gust_margin`` [m] is the policy's own (not the env's): room the guard
+    keeps for vertical gusts (:class:`~baselines.supervisor.SupervisorParams`).
     """
 
     f: float
@@ -166,6 +188,7 @@ class Constants:
     ceiling: float
     detection_range: float
     horizon: float
+    gust_margin: float = 0.0
 
     @classmethod
     def from_config(cls, config: EnvConfig) -> Constants:
@@ -195,8 +218,8 @@ class Constants:
 
     @property
     def guard_margin(self) -> float:
-        """[m] One frame of the steepest climb or descent, ``V dt sin(gamma_max)``."""
-        return self.V_g * self.frame_dt * math.sin(self.gamma_max)
+        """[m] One frame of the steepest climb or descent, ``V dt sin(gamma_max)``, plus :attr:`gust_margin`."""
+        return self.V_g * self.frame_dt * math.sin(self.gamma_max) + self.gust_margin
 
     @property
     def action_low(self) -> np.ndarray:

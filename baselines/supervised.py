@@ -63,10 +63,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from uavtrack_env import task
-
 from .backstepping import BacksteppingPolicy
-from .policy import RecurrentState, batch_observations, episode_starts, resolve_config
+from .policy import RecurrentState, batch_observations, episode_starts, has_navigation, resolve_config
 from .sliding_mode import SlidingModePolicy
 from .supervisor import MODE_NAMES, TRACK, Supervisor, SupervisorParams
 
@@ -123,7 +121,7 @@ class SupervisedPolicy:
         n = obs.shape[0]
         starts = episode_starts(self.n, n, episode_start)
         self.n = n
-        if obs.shape[1] == task.OBS_DIM:
+        if has_navigation(obs):
             entering = self.supervisor.step(obs, starts)
             idle = self.supervisor.mode != TRACK  # the law is held at its restart outside TRACK (no blind EKF)
             cmd = self.supervisor.command(obs, self._law(obs, starts | entering | idle, entering))

@@ -86,9 +86,16 @@ class SupervisedGLSlidingClock(SupervisedGLSliding):
         return self.supervisor.frames
 
 
+GUST_MARGIN = 10.0
+"""[m] The wind-aware presets' extra guard margin against the sink of vertical gusts (ERRATA 18)."""
+WIND_AWARE = {"air_data": True, "gust_margin": GUST_MARGIN}
+"""The supervisor parameters that make a preset wind-aware (ERRATA 18)."""
+
 PRESETS = {
     "supervised_gl_sliding_clock": {},
     "supervised_gl_sliding_deviated": {"eta_ref": math.radians(DEVIATED_ETA_REF_DEG)},
+    "supervised_gl_sliding_wind": {"a": -math.inf, **WIND_AWARE},
+    "supervised_gl_sliding_deviated_wind": {"eta_ref": math.radians(DEVIATED_ETA_REF_DEG), **WIND_AWARE},
 }
 """The hand-set baselines of :class:`SupervisedGLSlidingClock`, by registered name: its defaults (the rule
 ``a = 0, b = 1``), and the same with GL_sliding as a deviated pursuit in TRACK, the target held the

@@ -25,7 +25,7 @@ is the mirror image.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -34,7 +34,7 @@ from uavtrack_env.geolocation import geolocation_sigma
 
 from .ekf import ASSUMED_SIGMA_PX
 from .geolocation import Q_DENSITY, TargetTracker, dead_reckon_step
-from .policy import OBS_ALT, OBS_DETECTED, OBS_GAMMA, OBS_PHI, Constants
+from .policy import OBS_ALT, OBS_CRAB, OBS_DETECTED, OBS_GAMMA, OBS_PHI, OBS_VG, Constants, has_air_data
 
 OBS_CHI, OBS_FIX_FWD, OBS_FIX_RIGHT = 8, 9, 10
 """Indices of the navigation entries of the persistent ids (:data:`uavtrack_env.task.NAV_OBS_NAMES`)."""
@@ -69,6 +69,11 @@ class SupervisorParams:
     (frames since the episode start), REPOSITION also ends once the time left is about one
     approach long, ``T - t < turn_back_a + turn_back_b * r_hat / V_g`` (``turn_back_a`` [s],
     ``r_hat`` the track's slant range at the previous frame, ``T`` the episode's time limit).
+    In wind (off by default: the laws as derived for still air; ``docs/errata.md``, ERRATA 18):
+    ``air_data`` dead-reckons on the observed ground speed instead of the constant airspeed and
+    steers the course with the wind triangle's roll, ``tan(phi) = V_g chi_dot / (g cos(psi - chi))``,
+    when the observation carries the air data (the wind ids); ``gust_margin`` [m] moves the
+    guard's band edges in by this much more, room for the sink of vertical gusts.
     """
 
     cruise_altitude: float = 60.0
@@ -90,6 +95,8 @@ class SupervisorParams:
     clock: bool = False
     turn_back_a: float = 0.0
     turn_back_b: float = 1.0
+    air_data: bool = False
+    gust_margin: float = 0.0
 
     def __post_init__(self):
         for name, v in self.__dict__.items():
@@ -168,17 +175,20 @@ def altitude_guard(gamma_dot, h, gamma, c: Constants, rate=0.9, gain=2.0):
     return np.maximum(np.minimum(gamma_dot, gd[1]), gd[0]), gamma_lo, gamma_hi  # the floor wins a conflict
 
 
-def roll_toward(bearing, phi, c: Constants, k_heading):
+def roll_toward(bearing, phi, c: Constants, k_heading, V=None, cos_crab=1.0):
     """Roll command [rad] turning the course toward a relative ``bearing`` [rad] (right +).
 
     ``phi_c = atan(V k_heading wrap(bearing) / g)`` (eq 6: course rate ``k_heading`` times the
     error), clipped to phi_max. Behind the aircraft (``|bearing| > 160 deg``) the turn keeps the
-    side it already banks to, so the command does not flip across the tail.
+    side it already banks to, so the command does not flip across the tail. In wind (ERRATA 18)
+    ``V`` is the ground speed and ``cos_crab`` = cos(psi - chi): the course rate of a coordinated
+    turn is ``chi_dot = g tan(phi) cos(psi - chi) / V_g`` (default: still air, ``V = V_g``, no crab).
     """
     b = wrap_angle(bearing)
     behind = (np.abs(b) > math.radians(160.0)) & (np.abs(phi) > math.radians(3.0))
     b = np.where(behind, np.sign(phi) * np.abs(b), b)
-    return np.clip(np.arctan(c.V_g * k_heading * b / c.g), -c.phi_max, c.phi_max)
+    V = c.V_g if V is None else V
+    return np.clip(np.arctan(V * k_heading * b / (c.g * cos_crab)), -c.phi_max, c.phi_max)
 
 
 def gamma_for_altitude(h_ref, h, c: Constants, k_altitude, climb):
@@ -196,11 +206,13 @@ class Navigator:
     ``pos + R(chi) (fwd, right)`` folded into the tracker with the covariance of
     :func:`uavtrack_env.geolocation.geolocation_sigma` (:data:`baselines.ekf.ASSUMED_SIGMA_PX`). A detection
     whose fix did not move (its ray missed the ground: the env kept the last fix) is not used.
-    The frame's origin is each episode's start position.
+    The frame's origin is each episode's start position. With ``air_data`` and an observation that
+    carries it (the wind ids) the step is flown at the observed ground speed (ERRATA 18), the course
+    being the course over the ground already.
     """
 
-    def __init__(self, c: Constants, q: float):
-        self.c, self.q = c, float(q)
+    def __init__(self, c: Constants, q: float, air_data: bool = False):
+        self.c, self.q, self.air_data = c, float(q), bool(air_data)
         self.n = None
 
     def _allocate(self, n):
@@ -218,7 +230,11 @@ class Navigator:
             self._allocate(n)
         c, tr = self.c, self.tracker
         gamma, chi, h = obs[:, OBS_GAMMA], obs[:, OBS_CHI], obs[:, OBS_ALT]
-        dn, de = dead_reckon_step(c.V_g, self.prev[:, 0], gamma, self.prev[:, 1], chi, c.frame_dt)
+        V = c.V_g
+        if self.air_data and has_air_data(obs):  # ERRATA 18: the horizontal ground speed, sqrt(V_g^2 - v_d^2)
+            vh = np.sqrt(np.maximum(obs[:, OBS_VG] ** 2 - (c.V_g * np.sin(gamma)) ** 2, 0.0))
+            V = vh / np.cos(gamma)  # dead_reckon_step flies V cos(gamma) horizontally
+        dn, de = dead_reckon_step(V, self.prev[:, 0], gamma, self.prev[:, 1], chi, c.frame_dt)
         self.pos[:, 0] += dn
         self.pos[:, 1] += de
         self.prev[:, 0], self.prev[:, 1] = gamma, chi
@@ -262,8 +278,8 @@ class Supervisor:
 
     def __init__(self, config, params: SupervisorParams | None = None):
         self.p = SupervisorParams() if params is None else params
-        self.c = Constants.from_config(config)
-        self.nav = Navigator(self.c, self.p.tracker_q)
+        self.c = replace(Constants.from_config(config), gust_margin=self.p.gust_margin)
+        self.nav = Navigator(self.c, self.p.tracker_q, self.p.air_data)
         self.n = None
 
     def _allocate(self, n):
@@ -398,7 +414,11 @@ class Supervisor:
         to_wp = np.arctan2(wp[:, 1], wp[:, 0]) - chi
         to_tgt = brg - chi
         bearing = np.where(mode == REACQUIRE, to_tgt, to_wp)
-        phi_c = np.where(has, roll_toward(bearing, phi, c, p.k_heading), 0.0)
+        if p.air_data and has_air_data(obs):  # the wind triangle's roll (ERRATA 18)
+            phi_c = roll_toward(bearing, phi, c, p.k_heading, obs[:, OBS_VG], np.cos(obs[:, OBS_CRAB]))
+        else:
+            phi_c = roll_toward(bearing, phi, c, p.k_heading)
+        phi_c = np.where(has, phi_c, 0.0)
         phi_c = np.where(mode == SEARCH, np.where(phi < 0, -c.phi_max, c.phi_max), phi_c)  # keep turning
         # vertical: climb (BREAK-OFF), hold cruise altitude (REPOSITION), hold it inside the view of
         # the predicted target (REACQUIRE)

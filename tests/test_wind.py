@@ -304,3 +304,77 @@ def test_the_wind_ids_run_on_both_back_ends_alike():
     for env_id in ("UAVTrack-Wind-v0", "UAVTrack-Persistent-Wind-v1"):
         np.testing.assert_allclose(trajectory(env_id, "numba"), trajectory(env_id, "numpy"), rtol=1e-9, atol=1e-9)
     assert uavtrack_env.preset_of("UAVTrack-Persistent-Wind-v1") == "persistent_wind_v1"
+
+
+# --------------------------------------------------------------------------- wind-aware supervised laws
+def _run(policy, env, steps, seed):
+    obs, info = env.reset(seed=seed)
+    out = []
+    for t in range(steps):
+        a, _ = policy.predict(obs, episode_start=np.array([t == 0]))
+        out.append(a)
+        obs, _, te, tr, info = env.step(a)
+        if te or tr:
+            break
+    return np.array(out), info
+
+
+def test_the_wind_aware_laws_are_registered_and_are_the_plain_ones_in_still_air():
+    """In still air (no air data in the observation) the wind-aware law differs from the plain one
+    by its gust margin alone: without the margin its actions are the plain law's, bitwise."""
+    from baselines import POLICIES
+    from baselines.supervised_clock import SupervisedGLSlidingClock
+
+    assert {"supervised_gl_sliding_wind", "supervised_gl_sliding_deviated_wind"} <= set(POLICIES)
+    env = UAVTrackEnv(preset="persistent_v1")
+    plain, _ = _run(POLICIES["supervised_gl_sliding"](env), env, 1500, 4)
+    aware, _ = _run(SupervisedGLSlidingClock(env, a=-math.inf, air_data=True), env, 1500, 4)
+    assert np.array_equal(plain, aware)
+    margin, _ = _run(POLICIES["supervised_gl_sliding_wind"](env), env, 1500, 4)
+    assert not np.array_equal(plain, margin)
+
+
+@pytest.mark.parametrize("air_data", [False, True])
+def test_dead_reckoning_on_the_observed_ground_speed_follows_the_aircraft(air_data):
+    """A steady 7 m/s wind from the side and ahead, 60 s of flight: with the air data the supervisor's
+    dead-reckoned displacement stays within 2 m of the true one; on the airspeed alone it is off by
+    about |V_g - V_a| t (tens of metres)."""
+    from baselines.supervised_clock import SupervisedGLSlidingClock
+
+    env = UAVTrackEnv(preset="persistent_wind_v1", wind=_steady(7.0, 30.0))
+    pol = SupervisedGLSlidingClock(env, a=-math.inf, air_data=air_data)
+    obs, info = env.reset(seed=2)
+    p0 = np.asarray(info["uav_ned"])[:2]
+    for t in range(1200):
+        a, _ = pol.predict(obs, episode_start=np.array([t == 0]))
+        obs, _, te, tr, info = env.step(a)
+        assert not (te or tr)
+    err = np.linalg.norm(pol.supervisor.nav.pos[0] - (np.asarray(info["uav_ned"])[:2] - p0))
+    assert (err < 2.0) if air_data else (err > 20.0), err
+
+
+def test_the_wind_triangle_roll_gives_the_commanded_course_rate():
+    """ERRATA 18: in a steady wind, the roll ``atan(V_g chi_dot / (g cos(psi - chi)))`` held for a frame
+    turns the ground track at ``chi_dot`` (measured from the simulated positions), where the still-air
+    roll ``atan(V_a chi_dot / g)`` does not."""
+    from baselines.policy import Constants
+    from baselines.supervisor import roll_toward
+
+    chi_dot = 0.1  # [rad/s], k_heading = 1 on a bearing of 0.1 rad
+    rates = {}
+    for aware in (True, False):
+        env = UAVTrackEnv(preset="persistent_wind_v1", wind=_steady(7.0, 100.0))
+        obs, info = env.reset(seed=8)
+        c = Constants.from_config(env.config)
+        names = obs_names(env.config)
+        V_g, crab = obs[names.index("V_g")], obs[names.index("crab")]
+        phi = roll_toward(0.1, 0.0, c, 1.0, V_g, math.cos(crab)) if aware else roll_toward(0.1, 0.0, c, 1.0)
+        env.core.sT[PHI, 0] = phi  # already banked: the course rate of that roll, not of the roll's lag
+        ps = [np.asarray(info["uav_ned"])[:2]]
+        for _ in range(2):
+            _, _, _, _, info = env.step(np.array([phi, 0.0]))
+            ps.append(np.asarray(info["uav_ned"])[:2])
+        v1, v2 = ps[1] - ps[0], ps[2] - ps[1]
+        rates[aware] = math.atan2(v1[0] * v2[1] - v1[1] * v2[0], v1 @ v2) / env.config.camera.dt
+    assert rates[True] == pytest.approx(chi_dot, rel=0.01)
+    assert abs(rates[False] / chi_dot - 1.0) > 0.05
