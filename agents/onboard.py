@@ -26,9 +26,9 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
-from baselines.policy import Constants
+from baselines.policy import OBS_LAYOUTS, Constants, has_navigation
 from baselines.supervisor import OBS_CHI, Navigator, SupervisorParams
-from uavtrack_env.task import NAV_OBS_NAMES, OBS_DIM
+from uavtrack_env.task import NAV_OBS_NAMES
 
 TRACKER_NAMES = ("track_fwd_km", "track_right_km", "track_v_fwd", "track_v_right", "track_sigma_km", "has_track")
 """The entries :class:`OnboardTracker` appends to each observation, in order."""
@@ -57,15 +57,17 @@ class OnboardTracker:
 
     def __init__(self, config):
         check_config(config)
-        self.nav = Navigator(Constants.from_config(config), SupervisorParams().tracker_q)
+        # with the air data (the wind ids) the navigator dead-reckons on the ground speed (ERRATA 18)
+        self.nav = Navigator(Constants.from_config(config), SupervisorParams().tracker_q, air_data=True)
         self.last = None  # (n, N_TRACKER) the features of the last frame
 
     def features(self, obs: np.ndarray, starts: np.ndarray) -> np.ndarray:
-        """Advance the filters by one frame on ``obs`` (n, 11) raw; ``starts`` (n,) bool rows whose episode
-        starts with this observation (all rows on the first call). Returns (n, :data:`N_TRACKER`) float64."""
+        """Advance the filters by one frame on ``obs`` (n, 11) raw (13 in wind); ``starts`` (n,) bool rows whose
+        episode starts with this observation (all rows on the first call). Returns (n, :data:`N_TRACKER`) float64."""
         obs = np.asarray(obs, dtype=np.float64)
-        if obs.ndim != 2 or obs.shape[1] != OBS_DIM:
-            raise ValueError(f"the onboard tracker takes observations of shape (n, {OBS_DIM}), got {obs.shape}")
+        if obs.ndim != 2 or obs.shape[1] not in OBS_LAYOUTS or not has_navigation(obs):
+            widths = tuple(d for d, names in OBS_LAYOUTS.items() if NAV_OBS_NAMES[0] in names)
+            raise ValueError(f"the onboard tracker takes observations of shape (n, d), d in {widths}, got {obs.shape}")
         n = len(obs)
         starts = np.asarray(starts, dtype=bool).reshape(n)
         if self.nav.n != n:

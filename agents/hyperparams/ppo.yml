@@ -110,3 +110,12 @@ UAVTrack-Persistent-v1: &persistent_v1
   policy_kwargs: "dict(net_arch=[128, 128], log_std_init=-1.0)"
 UAVTrack-Persistent-Maneuver-v1:
   <<: *persistent_v1
+# The wind ids (docs/wind.md): the same recipes as their still-air ids. The persistent one is trained on the
+# registered reward with the crash penalty raised to 500 for training (env_kwargs; the agent is scored on
+# the registered id), as the tracker recipe needed on Persistent-v1 (ppo_tracker.yml).
+UAVTrack-Wind-v0:
+  <<: *uavtrack
+UAVTrack-Persistent-Wind-v1:
+  <<: *persistent_v1
+  env_kwargs:
+    penalty_crash: 500.0

@@ -35,3 +35,9 @@ UAVTrack-Persistent-v1:
   n_timesteps: !!float 1e7
   env_kwargs:
     penalty_crash: 500.0
+# In wind (docs/wind.md) the tracker's navigator dead-reckons on the observed ground speed (ERRATA 18).
+UAVTrack-Persistent-Wind-v1:
+  <<: *tracker
+  n_timesteps: !!float 1e7
+  env_kwargs:
+    penalty_crash: 500.0
