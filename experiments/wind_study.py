@@ -5,10 +5,12 @@
         --pairs supervised_gl_sliding_wind=supervised_gl_sliding --out docs/wind_study
 
 reads each folder's ``episodes.csv`` (written by ``evaluate.py``: every policy on the same seeded
-episodes; the harness is the one rollout loop), finds each episode's steady wind by resetting the
-same seeds once more (the wind is drawn from the episode's own stream, so these are the winds every
-policy met; ``--env-kwargs`` as the folder was run with), bins the episodes by the steady wind's
-speed (:data:`WIND_BINS`) and writes, per turbulence label, policy and bin, the mean of the id's score
+episodes; the harness is the one rollout loop), finds each episode's steady wind on the registered id
+by resetting the same seeds once more (the wind is drawn from the episode's own stream, so these are
+the winds every policy met; a folder run with env kwargs that change only the gusts met the same
+steady wind, and a still-air folder is binned by the wind its episode has on the registered id, so
+that every label's bins hold the same episodes), bins the episodes by the steady wind's speed
+(:data:`WIND_BINS`) and writes, per turbulence label, policy and bin, the mean of the id's score
 (``frac_horizon_detectable``, persistent; ``time_in_view_s``, pursuit) with its 95 % bootstrap CI,
 the band exits (persistent) or the targets reached (pursuit), and for each ``--pairs`` entry the paired
 difference per bin with its sign-flip p. Writes ``<out>.md`` (the tables), ``<out>.csv`` (one row per
@@ -79,23 +81,22 @@ def study(folders, labels, env_id, pairs, n_boot=10_000):
         rows, env_kwargs, kind = read_folder(folder, env_id)
         score = SCORE[kind]
         seeds = sorted(next(iter(rows.values())))
-        wind = steady_wind(env_id, seeds, env_kwargs)
+        wind = steady_wind(env_id, seeds)  # the registered id's: the same bins for every label (module docstring)
         bins = {s: bin_of(wind[s]) for s in seeds}
         for policy, by_seed in rows.items():
             for b, (lo, hi) in enumerate(WIND_BINS):
                 sel = [s for s in seeds if bins[s] == b]
                 x = np.array([float(by_seed[s][score]) for s in sel])
                 mean, lo_ci, hi_ci = bootstrap_ci(x, n_boot=n_boot)
-                extra = (
-                    sum(float(by_seed[s]["left_band"]) > 0.5 for s in sel)
-                    if kind == "persistent"
-                    else sum(float(by_seed[s]["reached_target"]) > 0.5 for s in sel)
-                )
-                out.append(
-                    {"label": label, "policy": policy, "bin": f"{lo:g}-{hi:g}", "n": len(sel), "score": score,
-                     "mean": mean, "ci_lo": lo_ci, "ci_hi": hi_ci,
-                     ("band_exits" if kind == "persistent" else "reached"): extra}
-                )  # fmt: skip
+                row = {"label": label, "policy": policy, "bin": f"{lo:g}-{hi:g}", "n": len(sel), "score": score,
+                       "mean": mean, "ci_lo": lo_ci, "ci_hi": hi_ci}  # fmt: skip
+                if kind == "persistent":
+                    row["band_exits"] = sum(float(by_seed[s]["left_band"]) > 0.5 for s in sel)
+                else:
+                    row["reached"] = sum(float(by_seed[s]["reached_target"]) > 0.5 for s in sel)
+                    row["crash_away"] = sum(float(by_seed[s]["crash_away"]) > 0.5 for s in sel)
+                    row["rms_px"] = float(np.nanmean([float(by_seed[s]["rms_px"]) for s in sel]))
+                out.append(row)
         for a, b in pairs:
             if a not in rows or b not in rows:
                 continue
@@ -110,30 +111,32 @@ def study(folders, labels, env_id, pairs, n_boot=10_000):
     return out, paired_rows
 
 
+def _cell(c: dict, persistent: bool) -> str:
+    if persistent:
+        return f"{c['mean']:.3f} [{c['ci_lo']:.3f}, {c['ci_hi']:.3f}] ({c['band_exits']})"
+    return (
+        f"{c['mean']:.1f} [{c['ci_lo']:.1f}, {c['ci_hi']:.1f}] ({c['reached']}; {c['crash_away']}; {c['rms_px']:.0f})"
+    )
+
+
 def markdown(rows, paired_rows, env_id) -> str:
     """The study's tables as markdown."""
     lines = [f"## {env_id}", ""]
-    extra = "band_exits" if "band_exits" in rows[0] else "reached"
+    persistent = "band_exits" in rows[0]
+    what = "band exits" if persistent else "reached the target; crashed away from it; RMS px error in view"
     for label in dict.fromkeys(r["label"] for r in rows):
         sub = [r for r in rows if r["label"] == label]
         bins = list(dict.fromkeys(r["bin"] for r in sub))
         ns = {r["bin"]: r["n"] for r in sub}
         lines += [
-            f"**{label}**: `{sub[0]['score']}` per steady-wind bin [m/s], mean [95 % CI] ({extra.replace('_', ' ')})",
+            f"**{label}**: `{sub[0]['score']}` per steady-wind bin [m/s], mean [95 % CI] ({what})",
             "",
             "| policy | " + " | ".join(f"{b} (n = {ns[b]})" for b in bins) + " |",
             "|---|" + "---|" * len(bins),
         ]
         for policy in dict.fromkeys(r["policy"] for r in sub):
             cells = {r["bin"]: r for r in sub if r["policy"] == policy}
-            fmt = (
-                "{:.3f} [{:.3f}, {:.3f}] ({})" if sub[0]["score"].startswith("frac") else "{:.1f} [{:.1f}, {:.1f}] ({})"
-            )
-            lines.append(
-                f"| {policy} | "
-                + " | ".join(fmt.format(c["mean"], c["ci_lo"], c["ci_hi"], c[extra]) for c in (cells[b] for b in bins))
-                + " |"
-            )
+            lines.append(f"| {policy} | " + " | ".join(_cell(cells[b], persistent) for b in bins) + " |")
         lines.append("")
         psub = [r for r in paired_rows if r["label"] == label]
         if psub:
