@@ -17,7 +17,7 @@ from .geo_range import GeoRange
 from .policy import GuidancePolicy
 from .privileged import RacetrackPlanner
 from .privileged_weave import WeavePlanner
-from .sliding_mode import SlidingModePolicy, sliding_mode_command
+from .sliding_mode import SlidingModePolicy, gl_sliding_wind, sliding_mode_command
 from .supervised import SupervisedGLRange, SupervisedGLSliding
 from .supervised_clock import SupervisedGLSlidingClock, preset
 from .target_ekf import TargetEKF
@@ -25,6 +25,7 @@ from .target_ekf import TargetEKF
 POLICIES = {
     "gl_range": BacksteppingPolicy,
     "gl_sliding": SlidingModePolicy,
+    "gl_sliding_wind": gl_sliding_wind,  # GL_sliding, wind-aware (ERRATA 19)
     "gl_excite": ExcitationPolicy,
     "supervised_gl_sliding": SupervisedGLSliding,
     "supervised_gl_range": SupervisedGLRange,

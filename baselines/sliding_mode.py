@@ -6,12 +6,13 @@ import numpy as np
 
 from uavtrack_env.geometry import bearing_model_rates
 
-from .policy import OBS_GAMMA, GuidancePolicy, roll_for_course_rate, sat
+from .policy import OBS_ALT, OBS_CRAB, OBS_GAMMA, OBS_VG, GuidancePolicy, has_air_data, roll_for_course_rate, sat
 
 
 def sliding_mode_command(
-    eta, xi, gamma, V_g, g, rho_max=0.3, B_phi=0.1, B_gamma=0.1, delta_eta=0.1, delta_gamma=0.1, eta_ref=0.0, xi_ref=0.0
-):
+    eta, xi, gamma, V_g, g, rho_max=0.3, B_phi=0.1, B_gamma=0.1, delta_eta=0.1, delta_gamma=0.1,
+    eta_ref=0.0, xi_ref=0.0, crab=0.0, rho_scale=1.0, gamma_path=None,
+):  # fmt: skip
     """Eqs (21)-(22) with ERRATA 9, used as commands (ERRATA 5: ``phi_c := (21)``).
 
     .. math::
@@ -48,15 +49,21 @@ def sliding_mode_command(
         Boundary-layer widths of ``sat`` [rad].
     eta_ref, xi_ref : float
         Setpoints of the azimuth and of ``xi - gamma`` [rad] (0: the paper's law).
+    crab, rho_scale, gamma_path : array (...), optional
+        In wind (ERRATA 19; defaults: still air, the paper's law bitwise): the crab angle ``psi - chi``
+        [rad] (the bearing drift is along the ground velocity: ``sin(eta + crab)``), ``V_g / V_a`` (the
+        bound ``rho_max`` scales with the ground speed) and the flight path over the ground [rad] that
+        the elevation surface aims (``xi - gamma_path``; None: ``gamma``).
 
     Returns
     -------
     phi_c, gamma_dot : array (...)
         Unclipped roll command [rad] and flight-path-angle rate [rad/s].
     """
-    eta_drift, xi_rate = bearing_model_rates(rho_max, eta, xi, gamma, 0.0)  # rho_max c_g s_e / c_x, rho_max (...)
+    path = gamma if gamma_path is None else gamma_path
+    eta_drift, xi_rate = bearing_model_rates(rho_max * rho_scale, np.asarray(eta) + crab, xi, path, 0.0)
     s_eta = np.asarray(eta) - eta_ref  # the surfaces (eta_ref = xi_ref = 0: the paper's, bitwise)
-    s_gamma = np.asarray(xi) - gamma - xi_ref
+    s_gamma = np.asarray(xi) - path - xi_ref
     phi_c = roll_for_course_rate((np.abs(eta_drift) + B_phi) * sat(s_eta / delta_eta), V_g, g)  # (21)
     gamma_dot = (np.abs(xi_rate) + B_gamma) * sat(s_gamma / delta_gamma)  # (22), ERRATA 9
     return phi_c, gamma_dot
@@ -90,6 +97,11 @@ class SlidingModePolicy(GuidancePolicy):
     eta_ref, xi_ref : float
         Setpoints [rad] of ``eta`` and ``xi - gamma`` (default 0: the paper's law; a deviated
         pursuit otherwise, :func:`sliding_mode_command`), ``|.| < pi / 2``.
+    wind_aware : bool
+        On an observation with the air data (the wind ids; ERRATA 19): the bearing drift along the ground
+        velocity (the crab angle), the bound ``rho_max`` scaled by ``V_g / V_a``, and the elevation
+        surface on the flight path over the ground, ``asin(dh/dt / V_g)`` from the altitude's change
+        over the last frame. Default False (the paper's law; ``gl_sliding_wind`` sets it).
 
     Attributes
     ----------
@@ -100,9 +112,13 @@ class SlidingModePolicy(GuidancePolicy):
     _GAIN_NAMES = ("rho_max", "B_phi", "B_gamma", "delta_eta", "delta_gamma")
 
     def __init__(
-        self, env, rho_max=0.3, B_phi=0.1, B_gamma=0.1, delta_eta=0.1, delta_gamma=0.1, eta_ref=0.0, xi_ref=0.0
-    ):
+        self, env, rho_max=0.3, B_phi=0.1, B_gamma=0.1, delta_eta=0.1, delta_gamma=0.1, eta_ref=0.0, xi_ref=0.0,
+        wind_aware=False,
+    ):  # fmt: skip
         super().__init__(env)
+        self.wind_aware = bool(wind_aware)
+        self._h_prev = None  # (n,) the last frame's altitude (wind_aware: the flight path over the ground)
+        self.gamma_path = None  # (n,) wind_aware: the flight path over the ground the last call aimed [rad]
         for name, v in zip(self._GAIN_NAMES, (rho_max, B_phi, B_gamma, delta_eta, delta_gamma), strict=True):
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"SlidingModePolicy.{name} = {v!r} must be finite and > 0")
@@ -118,7 +134,24 @@ class SlidingModePolicy(GuidancePolicy):
         return {name: getattr(self, name) for name in self._GAIN_NAMES}
 
     def _command(self, obs, starts, eta, xi):
+        wind = {}
+        if self.wind_aware and has_air_data(obs):  # ERRATA 19
+            h, V_g, gamma = obs[:, OBS_ALT], obs[:, OBS_VG], obs[:, OBS_GAMMA]
+            if self._h_prev is None or len(self._h_prev) != len(h):
+                self._h_prev = np.full(len(h), np.nan)
+            prev = np.where(starts, np.nan, self._h_prev)
+            climb = (h - prev) / self.k.frame_dt  # NaN on a row's first frame: its path is gamma
+            path = np.arcsin(np.clip(climb / np.maximum(V_g, 1e-3), -1.0, 1.0))
+            self._h_prev = h.copy()
+            self.gamma_path = np.where(np.isnan(path), gamma, path)
+            wind = {"crab": obs[:, OBS_CRAB], "rho_scale": V_g / self.k.V_g, "gamma_path": self.gamma_path}
         phi_c, gamma_dot = sliding_mode_command(
-            eta, xi, obs[:, OBS_GAMMA], self.k.V_g, self.k.g, **self.gains, eta_ref=self.eta_ref, xi_ref=self.xi_ref
-        )
+            eta, xi, obs[:, OBS_GAMMA], self.k.V_g, self.k.g, **self.gains, eta_ref=self.eta_ref, xi_ref=self.xi_ref,
+            **wind,
+        )  # fmt: skip
         return np.stack([phi_c, gamma_dot], axis=-1)
+
+
+def gl_sliding_wind(env) -> SlidingModePolicy:
+    """``gl_sliding_wind`` (``baselines.POLICIES``): :class:`SlidingModePolicy` with ``wind_aware=True`` (ERRATA 19)."""
+    return SlidingModePolicy(env, wind_aware=True)

@@ -378,3 +378,36 @@ def test_the_wind_triangle_roll_gives_the_commanded_course_rate():
         rates[aware] = math.atan2(v1[0] * v2[1] - v1[1] * v2[0], v1 @ v2) / env.config.camera.dt
     assert rates[True] == pytest.approx(chi_dot, rel=0.01)
     assert abs(rates[False] / chi_dot - 1.0) > 0.05
+
+
+def test_the_wind_aware_gl_sliding_is_the_paper_law_in_still_air_and_aims_the_ground_path_in_wind():
+    """ERRATA 19. In still air (no air data) ``gl_sliding_wind`` acts as ``gl_sliding``, bitwise. In gusty
+    wind the flight path over the ground it aims, ``asin(dh/dt / V_g)`` from the observed altitude and
+    ground speed, is the true path of the frame just flown (from the simulated positions) to within
+    what gamma turns in one frame."""
+    from baselines import POLICIES
+
+    env = UAVTrackEnv(preset="random")
+    plain, _ = _run(POLICIES["gl_sliding"](env), env, 400, 6)
+    aware, _ = _run(POLICIES["gl_sliding_wind"](env), env, 400, 6)
+    assert np.array_equal(plain, aware)
+    env = UAVTrackEnv(preset="wind", wind={"sigma_w": 1.4})
+    pol = POLICIES["gl_sliding_wind"](env)
+    obs, info = env.reset(seed=6)
+    errs, slips = [], []
+    p_prev = None
+    for t in range(300):
+        a, _ = pol.predict(obs, episode_start=np.array([t == 0]))
+        p = np.asarray(info["uav_ned"])
+        if p_prev is not None:
+            v = (p - p_prev) / env.config.camera.dt
+            true_path = math.asin(-v[2] / np.linalg.norm(v))
+            errs.append(abs(pol.gamma_path[0] - true_path))
+            slips.append(abs(true_path - obs[5]))  # what the still-air law aims instead: gamma_a
+        p_prev = p
+        obs, _, te, tr, info = env.step(a)
+        if te or tr:
+            break
+    assert len(errs) > 50
+    assert max(errs) < 0.5 * 0.05 and np.median(errs) < 1e-3  # gamma_dot_max * dt bounds the in-frame turn
+    assert np.median(slips) > 10 * np.median(errs)
