@@ -1,12 +1,12 @@
 """Learned agents for uavtrack: PPO training, loading (PPO and SAC agents), and the benchmark harness.
 
-- :mod:`agents.training`: ``train(TrainOptions(...))``, the loop behind ``python train.py``.
-- :mod:`agents.loading`: ``load_agent(path)``, a saved agent as a policy with the
+- :mod:`agents.training.trainer`: ``train(TrainOptions(...))``, the loop behind ``python train.py``.
+- :mod:`agents.files.loading`: ``load_agent(path)``, a saved agent as a policy with the
   baselines' ``predict`` protocol (raw observations in, physical-unit actions out).
-- :mod:`agents.benchmark`: ``run_benchmark(BenchmarkOptions(...))``, behind ``python evaluate.py``.
+- :mod:`agents.harness.benchmark`: ``run_benchmark(BenchmarkOptions(...))``, behind ``python evaluate.py``.
 - :mod:`agents.commands`: the command-line programs (console scripts ``uavtrack-train``,
   ``uavtrack-evaluate``, ``uavtrack-paper``).
-- :mod:`agents.zoo`: export to rl-zoo3's layout; run rl-zoo3's modules with the ids registered.
+- :mod:`agents.files.zoo`: export to rl-zoo3's layout; run rl-zoo3's modules with the ids registered.
 - :mod:`agents.wrappers`: unit-action wrappers; VecNormalize statistics file name.
 - ``agents/hyperparams/*.yml``: per-env-id hyper-parameters (rl-zoo3 format).
 - ``agents/pretrained/<env-id>/``: committed agents with their model cards.
@@ -16,9 +16,9 @@ __all__ = ["LoadedAgent", "load_agent"]
 
 
 def __getattr__(name):
-    # lazy, so that importing agents.benchmark (e.g. in a worker running only baselines) skips torch
+    # lazy, so that importing agents.harness.benchmark (e.g. in a worker running only baselines) skips torch
     if name in __all__:
-        from . import loading
+        from .files import loading
 
         return getattr(loading, name)
     raise AttributeError(name)

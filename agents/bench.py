@@ -40,7 +40,7 @@ RECIPE_IDS = ("UAVTrack-Persistent-v1",)
 
 
 def _machine():
-    from .saving import package_versions  # stable-baselines3's get_system_info plus the other versions
+    from .files.saving import package_versions  # stable-baselines3's get_system_info plus the other versions
 
     info = {
         "processor": platform.processor() or platform.machine(),
@@ -213,8 +213,8 @@ def recipe_fps(env_id, rollouts, overrides=None, seed=0, repeats=2):
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from .hparams import apply_overrides, load_hyperparams, split_hyperparams
-    from .vecenvs import make_train_vec_env
+    from .files.hparams import apply_overrides, load_hyperparams, split_hyperparams
+    from .training.vecenvs import make_train_vec_env
 
     hp = load_hyperparams(env_id)
     if overrides:
@@ -251,8 +251,8 @@ def ppo_yaml_fps(env_id, rollouts, seed=0):
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from .hparams import load_hyperparams, split_hyperparams
-    from .vecenvs import make_train_vec_env
+    from .files.hparams import load_hyperparams, split_hyperparams
+    from .training.vecenvs import make_train_vec_env
 
     algo_kwargs, setup = split_hyperparams(load_hyperparams(env_id))
     n_envs = int(setup["n_envs"])

@@ -18,9 +18,9 @@ import shutil
 
 import yaml
 
-from .agentfiles import AGENT_FILE, MODEL_FILE
-from .benchmark import BenchmarkOptions, run_benchmark
-from .episodes import PRETRAINED_DIR, available_baselines
+from .files.agentfiles import AGENT_FILE, MODEL_FILE
+from .harness.benchmark import BenchmarkOptions, run_benchmark
+from .harness.episodes import PRETRAINED_DIR, available_baselines
 from .wrappers import VECNORMALIZE_FILE
 
 FILES = (MODEL_FILE, VECNORMALIZE_FILE, AGENT_FILE)
@@ -36,9 +36,9 @@ SAFETY_NOTE = (
 
 def publish(run_dir: str, which: str = "best", episodes: int = 100, dest_root: str = PRETRAINED_DIR, notes: str = ""):
     """Copy the agent ``run_dir/which`` to ``dest_root/<env_id>/`` and write its model card."""
-    from .loading import load_agent
-    from .runfolder import read_json
-    from .safeio import check_regular, child
+    from .files.loading import load_agent
+    from .files.safeio import check_regular, child
+    from .training.runfolder import read_json
 
     if not os.path.isdir(run_dir):
         raise FileNotFoundError(f"run folder {run_dir} does not exist")

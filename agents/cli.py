@@ -91,7 +91,7 @@ def parse_options(cls: type[T], description: str, argv: Sequence[str] | None = N
 def user_errors() -> tuple[type[BaseException], ...]:
     """The exceptions :func:`run_main` reports as bad input: the library raises these for bad
     options, parameters and files (ValueError, including JSON errors and the refusals of
-    :mod:`agents.loading` and :mod:`agents.training`; OSError for missing or unwritable paths;
+    :mod:`agents.files.loading` and :mod:`agents.training.trainer`; OSError for missing or unwritable paths;
     a bad zip; yaml and Gymnasium errors; a missing optional extra, :class:`agents.errors.MissingExtraError`)."""
     from .errors import MissingExtraError
 
@@ -131,7 +131,7 @@ def set_torch_threads(n: int | None = None) -> int:
     """Set this process's torch (intra-op) thread count; for entry points only. Returns it.
 
     ``train.py``, ``evaluate.py`` and ``python -m agents.card`` call it before anything else;
-    library functions (:func:`load_agent`, :func:`agents.training.train`, the benchmark) never
+    library functions (:func:`load_agent`, :func:`agents.training.trainer.train`, the benchmark) never
     change the count. ``n`` defaults to ``$UAVTRACK_TORCH_THREADS``, else 1: the networks are
     small MLPs, for which one thread per process is fastest on a few shared cores. Unless
     ``OMP_NUM_THREADS`` is set, it is set to ``n`` too, so that worker processes the program

@@ -6,8 +6,8 @@ console script         in the repository                 function
 ``uavtrack-train``     ``python train.py``               :func:`train_main`
 ``uavtrack-evaluate``  ``python evaluate.py``            :func:`evaluate_main`
 ``uavtrack-paper``     ``python -m baselines.paper``     :func:`paper_main`
-``uavtrack-sweep``     ``python -m agents.sweep``        :func:`agents.sweep.main` (the ``ray`` extra)
-``uavtrack-rllib``     ``python -m agents.rllib_train``  :func:`agents.rllib.main` (the ``ray`` extra)
+``uavtrack-sweep``     ``python -m agents.scale.sweep``        :func:`agents.scale.sweep.main` (the ``ray`` extra)
+``uavtrack-rllib``     ``python -m agents.scale.rllib_train``  :func:`agents.scale.rllib.main` (the ``ray`` extra)
 =====================  ================================  =============================================
 
 Every output goes under the working directory unless a flag says otherwise: training runs
@@ -34,9 +34,9 @@ PAPER_OUT = "figures"
 
 # --------------------------------------------------------------------------- train
 def train_main(argv: Sequence[str] | None = None, prog: str = "uavtrack-train") -> int:
-    """``uavtrack-train`` / ``python train.py``: options :class:`agents.training.TrainOptions`."""
+    """``uavtrack-train`` / ``python train.py``: options :class:`agents.training.trainer.TrainOptions`."""
     from .cli import parse_options, run_main, set_torch_threads
-    from .training import TrainOptions, train
+    from .training.trainer import TrainOptions, train
 
     opts = parse_options(TrainOptions, TRAIN_DOC, argv, prog)
 
@@ -72,8 +72,9 @@ def check_inputs(opts) -> None:
     import uavtrack_env  # noqa: F401  (registers the ids)
     from uavtrack_env import config_of
 
-    from .agentfiles import resolve_agent_files
-    from .episodes import (
+    from .files.agentfiles import resolve_agent_files
+    from .files.loading import load_agent
+    from .harness.episodes import (
         default_policies,
         is_import_spec,
         is_registered,
@@ -81,8 +82,7 @@ def check_inputs(opts) -> None:
         pretrained_agents,
         resolve_import_spec,
     )
-    from .loading import load_agent
-    from .rllib_policy import is_rllib_target, load_rllib_policy
+    from .scale.rllib_policy import is_rllib_target, load_rllib_policy
 
     opts.validate()
     loaded = set()
@@ -133,9 +133,9 @@ def _remove_new_empty_dirs(before: dict[str, bool], watched: list[str]) -> None:
 
 
 def evaluate_main(argv: Sequence[str] | None = None, prog: str = "uavtrack-evaluate") -> int:
-    """``uavtrack-evaluate`` / ``python evaluate.py``: options :class:`agents.benchmark.BenchmarkOptions`."""
-    from . import benchmark
+    """``uavtrack-evaluate`` / ``python evaluate.py``: options :class:`agents.harness.benchmark.BenchmarkOptions`."""
     from .cli import parse_options, run_main, set_torch_threads
+    from .harness import benchmark
 
     opts = parse_options(benchmark.BenchmarkOptions, EVALUATE_DOC, argv, prog)
 

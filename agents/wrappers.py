@@ -4,7 +4,7 @@ The learner sees a symmetric unit action box (the scale PPO's Gaussian policy an
 SAC's tanh squashing expect); the wrapper maps it affinely to the env's physical
 action box (phi^c [rad], gamma_dot [rad/s]). Observations are normalised by SB3's
 :class:`~stable_baselines3.common.vec_env.VecNormalize`; its running statistics are
-saved beside the model as data (``vecnormalize.json``, see :mod:`agents.loading`) and frozen
+saved beside the model as data (``vecnormalize.json``, see :mod:`agents.files.loading`) and frozen
 at evaluation.
 """
 

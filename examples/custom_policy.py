@@ -41,7 +41,7 @@ class ProportionalPolicy:
 
 
 def main(episodes: int = 10, out: str = "out/custom_policy") -> dict:
-    from agents.benchmark import BenchmarkOptions, run_benchmark
+    from agents.harness.benchmark import BenchmarkOptions, run_benchmark
 
     opts = BenchmarkOptions(
         # a factory object works in Python; on the command line name it as module:attribute

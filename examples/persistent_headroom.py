@@ -56,7 +56,7 @@ def trailing_gap(pixel_err: list[list[float]]) -> np.ndarray:
 
 def headroom(env_id: str, seeds: list[int], env_kwargs: dict | None = None) -> dict:
     """The five measurements of the module docstring on the episodes ``seeds`` of ``env_id``."""
-    from agents.episodes import run_episodes
+    from agents.harness.episodes import run_episodes
     from baselines.privileged import RacetrackPlanner
     from baselines.supervised import SupervisedGLSliding
     from baselines.supervisor import TRACK, SupervisorParams

@@ -36,7 +36,7 @@ class FrameTap(gym.Wrapper):
 def main(argv=None) -> dict:
     import uavtrack_env  # noqa: F401  (registers the ids)
     from agents import load_agent
-    from agents.episodes import pretrained_agents
+    from agents.harness.episodes import pretrained_agents
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--env-id", default="UAVTrack-v0")

@@ -33,7 +33,7 @@ def tiny_hp(tmp_path):
     in-process training runs take seconds."""
     import yaml
 
-    from agents.hparams import load_hyperparams
+    from agents.files.hparams import load_hyperparams
 
     table = {}
     for env_id in ("UAVTrack-v0", "UAVTrack-Maneuver-v0"):

@@ -14,8 +14,8 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 import uavtrack_env  # noqa: F401
 from agents.cli import TORCH_THREADS_ENV, set_torch_threads
-from agents.loading import LoadedAgent, load_agent
-from agents.saving import save_agent
+from agents.files.loading import LoadedAgent, load_agent
+from agents.files.saving import save_agent
 from agents.wrappers import UnitActionWrapper, physical_to_unit, unit_to_physical
 
 torch.set_num_threads(1)

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 import uavtrack_env  # noqa: F401
-from agents.benchmark import BenchmarkOptions, run_benchmark
-from agents.episodes import END_REASONS, available_baselines, parse_spec, run_episodes, vector_backend_available
-from agents.stats import bootstrap_ci, paired, sign_flip_pvalue, summarize
+from agents.harness.benchmark import BenchmarkOptions, run_benchmark
+from agents.harness.episodes import END_REASONS, available_baselines, parse_spec, run_episodes, vector_backend_available
+from agents.harness.stats import bootstrap_ci, paired, sign_flip_pvalue, summarize
 
 SHORT = {"time_limit_s": 6.0}  # 120 frames per episode at most
 BACKENDS = ["single"] + (["vector"] if vector_backend_available() else [])
@@ -194,7 +194,7 @@ def _runs(seen):
 
 
 def test_visibility_metrics_on_hand_made_sequences():
-    from agents.metrics import visibility_metrics
+    from agents.harness.metrics import visibility_metrics
 
     # 10 frames flown of a 20-frame horizon (ended early): gaps of 3, 1 and 10 (the rest of the horizon) frames
     m = visibility_metrics([1, 1, 0, 0, 0, 1, 1, 1, 0, 1], horizon_frames=20, dt=0.5)
@@ -225,7 +225,7 @@ def test_visibility_metrics_on_hand_made_sequences():
 
 
 def test_reached_target_rule_on_synthetic_ends():
-    from agents.metrics import REACH_FACTOR, Tally, reached_target
+    from agents.harness.metrics import REACH_FACTOR, Tally, reached_target
     from uavtrack_env.presets import persistent_config, random_config
 
     r = 20.0
@@ -292,9 +292,9 @@ def test_privileged_policy_gets_the_truth_before_every_predict(backend):
 
 
 def test_persistent_table_has_the_new_columns_and_the_ceiling_row(tmp_path):
-    from agents.benchmark import paired_comparisons
-    from agents.metrics import table_metrics
-    from agents.report import CEILING_TAG, LABELS, format_table
+    from agents.harness.benchmark import paired_comparisons
+    from agents.harness.metrics import table_metrics
+    from agents.harness.report import CEILING_TAG, LABELS, format_table
 
     opts = BenchmarkOptions(
         policies=["gl_sliding", "privileged_racetrack"],
@@ -337,7 +337,7 @@ def test_persistent_table_has_the_new_columns_and_the_ceiling_row(tmp_path):
 
 
 def test_pursuit_tables_count_reached_targets_apart_from_crashes():
-    from agents.report import ends_header
+    from agents.harness.report import ends_header
 
     opts = BenchmarkOptions(
         policies=["gl_sliding"],
@@ -367,8 +367,8 @@ def test_pursuit_tables_count_reached_targets_apart_from_crashes():
 
 def test_evaluate_checks_accept_every_registered_policy_by_name():
     """The CLI's input check knows baselines and privileged references by name (not as agent paths)."""
-    from agents.benchmark import BenchmarkOptions
     from agents.commands import check_inputs
+    from agents.harness.benchmark import BenchmarkOptions
 
     opts = BenchmarkOptions(
         policies=["privileged_racetrack", "supervised_gl_sliding", "gl_range"], env_ids=["UAVTrack-Persistent-v0"]

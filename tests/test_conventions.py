@@ -138,11 +138,12 @@ def test_each_readme_python_block_runs_on_its_own(monkeypatch):
 
 
 def test_readme_resume_paths_match_the_checkpoint_folders_training_writes():
-    """Checkpoint folders are step_<9-digit timesteps> (agents/callbacks.py, tests/test_safety.py's resume test)."""
+    """Checkpoint folders are step_<9-digit timesteps> (agents/training/callbacks.py, tests/test_safety.py's resume
+    test)."""
     for name in ("README.md", "train.py"):
         paths = re.findall(r"checkpoints/(step_\w+)", _read(name))
         assert paths and all(re.fullmatch(r"step_\d{9}", p) for p in paths), (name, paths)
-    assert 'format(step=f"{self.model.num_timesteps:09d}")' in _read("agents/callbacks.py")
+    assert 'format(step=f"{self.model.num_timesteps:09d}")' in _read("agents/training/callbacks.py")
 
 
 def test_ci_runs_the_readmes_install_and_test_commands_exactly():

@@ -1,4 +1,4 @@
-"""agents.curves: learning curves read back from TensorBoard logs, frames from the decision interval."""
+"""agents.training.curves: learning curves read back from TensorBoard logs, frames from the decision interval."""
 
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ def _run(folder, values, frames=10):
 
 
 def test_curves_read_back_with_frames_and_refuse_to_overwrite(tmp_path):
-    from agents.curves import main, read_curve
+    from agents.training.curves import main, read_curve
 
     a, b = tmp_path / "a", tmp_path / "b"
     _run(str(a), [0.1, 0.3, 0.5])

@@ -1,11 +1,11 @@
-"""The decision interval, the observation stack and recurrent agents (agents.decision, ppo_lstm)."""
+"""The decision interval, the observation stack and recurrent agents (agents.interface.decision, ppo_lstm)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from agents.decision import DecisionMemory, DecisionVecWrapper, check_decision
+from agents.interface.decision import DecisionMemory, DecisionVecWrapper, check_decision
 
 ENV = "UAVTrack-Persistent-v1"
 
@@ -90,7 +90,7 @@ def test_the_memory_decides_every_k_frames_and_restarts_at_episode_start():
 
 
 def _train(tmp_path, algo, decision, steps=512):
-    from agents.training import TrainOptions, train
+    from agents.training.trainer import TrainOptions, train
 
     hp = {"n_steps": 32, "batch_size": 64, "n_epochs": 1, "decision": decision}
     opts = TrainOptions(
@@ -123,7 +123,7 @@ def test_a_saved_agent_flies_as_it_trained_and_reloads_bitwise(tmp_path, algo, s
     rounding), held for k frames. With the onboard tracker, the training wrapper's tracker (fed every
     frame) and the loaded agent's (in its memory) must agree for the actions to."""
     pytest.importorskip("sb3_contrib") if algo == "ppo_lstm" else None
-    from agents.loading import load_agent
+    from agents.files.loading import load_agent
 
     summary = _train(tmp_path, algo, spec)
     final = summary["final"]
@@ -168,7 +168,7 @@ def test_a_recurrent_agent_resets_its_memory_at_episode_start(tmp_path):
     pytest.importorskip("sb3_contrib")
     import gymnasium as gym
 
-    from agents.loading import load_agent
+    from agents.files.loading import load_agent
 
     agent = load_agent(_train(tmp_path, "ppo_lstm", {"frames": 1, "stack": 1})["final"])
     env = gym.make(ENV, time_limit_s=20.0)

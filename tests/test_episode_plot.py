@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from PIL import Image
 
-from agents import episode_plot
+from agents.harness import episode_plot
 
 
 def test_plot_episode_writes_the_in_view_fraction(tmp_path, capsys):

@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 
 import uavtrack_env  # noqa: F401  (registers the ids)
-from agents.episodes import run_episodes
+from agents.harness.episodes import run_episodes
 from baselines import BacksteppingPolicy, TargetEKF
 from baselines.estimation import run_batch
 

@@ -53,7 +53,7 @@ def test_persistent_headroom_measures_against_the_harness(tmp_path):
     """Short episodes: the base row is the harness's supervised law, the oracle bounds every variant."""
     import numpy as np
 
-    from agents.episodes import run_episodes
+    from agents.harness.episodes import run_episodes
 
     mod = _example("persistent_headroom")
     env_id, seeds, kw = "UAVTrack-Persistent-v0", [3, 4, 5], {"time_limit_s": 40.0}

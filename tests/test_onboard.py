@@ -1,4 +1,4 @@
-"""The onboard tracker's entries (agents.onboard) against the env's ground truth, and its checks."""
+"""The onboard tracker's entries (agents.interface.onboard) against the env's ground truth, and its checks."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import uavtrack_env  # noqa: F401  (registers the ids)
-from agents.decision import DecisionVecWrapper, check_decision
-from agents.onboard import N_TRACKER, TRACKER_NAMES, OnboardTracker
+from agents.interface.decision import DecisionVecWrapper, check_decision
+from agents.interface.onboard import N_TRACKER, TRACKER_NAMES, OnboardTracker
 
 ENV = "UAVTrack-Persistent-v1"
 
@@ -96,7 +96,7 @@ def test_the_wrapper_appends_the_entries_to_every_stacked_observation():
 
 
 def test_a_linear_schedule_falls_to_zero_and_names_bad_text():
-    from agents.hparams import LinearSchedule, split_hyperparams
+    from agents.files.hparams import LinearSchedule, split_hyperparams
 
     hp, _ = split_hyperparams({"learning_rate": "lin_3e-4", "clip_range": 0.2})
     lr = hp["learning_rate"]

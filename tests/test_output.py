@@ -29,8 +29,8 @@ def test_train_prints_its_run_folder_first_and_a_line_per_evaluation(capsys, tmp
 
 
 def test_help_says_none_for_empty_list_defaults():
-    from agents.benchmark import BenchmarkOptions
     from agents.cli import build_parser
+    from agents.harness.benchmark import BenchmarkOptions
 
     text = build_parser(BenchmarkOptions, "x").format_help()
     assert "(default: [])" not in text and "(default: none)" in text
@@ -44,7 +44,7 @@ def test_the_printed_tables_fit_120_columns_and_the_other_formats_hold_the_same_
     import json
 
     from agents.commands import evaluate_main
-    from agents.report import format_table
+    from agents.harness.report import format_table
 
     out = tmp_path / "o"
     argv = ["--env-ids", "UAVTrack-Persistent-v1", "UAVTrack-v0", "--episodes", "2", "--no-plots", "--out", str(out)]
@@ -87,8 +87,8 @@ def test_the_figures_have_labels_that_do_not_overlap_a_legend_for_the_marks_and_
     marker; the trajectory plot draws 4 paths and one target, its legend inside the figure."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    from agents.benchmark import BenchmarkOptions, run_benchmark
-    from agents.report import MAX_TRAJECTORIES, box_figure, trajectory_figure
+    from agents.harness.benchmark import BenchmarkOptions, run_benchmark
+    from agents.harness.report import MAX_TRAJECTORIES, box_figure, trajectory_figure
 
     env_id = "UAVTrack-Persistent-v1"
     opts = BenchmarkOptions(env_ids=[env_id], episodes=2, out=str(tmp_path), progress_bar=False, n_boot=20, n_perm=20)

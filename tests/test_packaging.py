@@ -132,7 +132,7 @@ def test_paper_reproduction_writes_its_figures_under_the_cwd(tmp_path, monkeypat
 
 def test_python_m_agents_benchmark_says_what_to_run():
     """The harness module is a library (the commands import it); run as a module it names the command."""
-    cmd = [PY, "-m", "agents.benchmark", "--help"]
+    cmd = [PY, "-m", "agents.harness.benchmark", "--help"]
     res = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=120)
     assert res.returncode == 2 and "uavtrack-evaluate" in res.stdout and "python evaluate.py" in res.stdout
 

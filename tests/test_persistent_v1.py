@@ -79,7 +79,7 @@ def test_beyond_range_the_target_is_visible_but_not_detectable():
 @pytest.mark.parametrize("env_id", V1_IDS)
 def test_the_score_is_the_track_term_summed(env_id):
     """The harness's frac_horizon_detectable x T equals the summed track term of the same episodes."""
-    from agents.episodes import run_episodes
+    from agents.harness.episodes import run_episodes
 
     kw = {"time_limit_s": 30.0}
     rows, _ = run_episodes("supervised_gl_sliding", env_id, [7, 8], batch=2, env_kwargs=kw)
@@ -107,8 +107,8 @@ def test_the_return_ranks_scripted_trajectories_as_the_score():
     """Scripted policies with very different scores: the v1 return orders them as the score does (and is
     the detectable frames minus at most w_effort per frame, minus the crash penalty); the v0 return does not
     have to."""
-    from agents.episodes import run_episodes
-    from agents.stats import spearman
+    from agents.harness.episodes import run_episodes
+    from agents.harness.stats import spearman
 
     def const(a):
         return lambda env: _Const(a)
@@ -196,7 +196,7 @@ def test_v1_keeps_everything_but_the_reward_of_v0():
 
 # --------------------------------------------------------------------------- the seed protocol
 def test_the_seed_splits_are_disjoint_and_named():
-    from agents.splits import LEGACY_HELDOUT, SPLITS, split_of, split_seeds
+    from agents.harness.splits import LEGACY_HELDOUT, SPLITS, split_of, split_seeds
 
     ranges = sorted([*SPLITS.values(), LEGACY_HELDOUT])
     assert all(a[1] <= b[0] for a, b in zip(ranges, ranges[1:], strict=False))
@@ -209,8 +209,8 @@ def test_the_seed_splits_are_disjoint_and_named():
 
 
 def test_the_harness_refuses_to_select_on_test(tmp_path):
-    from agents.benchmark import BenchmarkOptions, run_benchmark
     from agents.commands import evaluate_main
+    from agents.harness.benchmark import BenchmarkOptions, run_benchmark
 
     kw = dict(policies=["gl_range", "gl_sliding"], env_ids=["UAVTrack-v0"], episodes=2, progress_bar=False)
     with pytest.raises(ValueError, match="choices are made on train or validation"):
@@ -230,7 +230,7 @@ def test_the_harness_refuses_to_select_on_test(tmp_path):
 
 
 def test_the_policy_search_refuses_seeds_outside_train(tmp_path):
-    from agents.policysearch import SearchOptions
+    from agents.search.policysearch import SearchOptions
 
     for base in (499_990, 500_000, 2_000_000):
         with pytest.raises(ValueError, match="train seeds"):
@@ -241,7 +241,7 @@ def test_the_policy_search_refuses_seeds_outside_train(tmp_path):
 def test_speed_bins_measure_the_targets_own_speed():
     """The constant-velocity target's episode-mean speed is its drawn speed (the state's v), and bins are
     closed below, the last one closed above too."""
-    from agents.speedbins import bin_of, episode_geometry
+    from agents.harness.speedbins import bin_of, episode_geometry
     from baselines.ceiling_bound import SPEED_BINS
 
     kw = {"time_limit_s": 5.0}

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import uavtrack_env  # noqa: F401
-from agents.episodes import (
+from agents.harness.episodes import (
     available_baselines,
     default_policies,
     is_privileged,
@@ -17,7 +17,7 @@ from agents.episodes import (
     privileged_references,
     run_episodes,
 )
-from agents.weave_search import detectable_episodes, racetrack, seed_range, weave
+from agents.search.weave_search import detectable_episodes, racetrack, seed_range, weave
 from baselines import POLICIES
 from baselines.ceiling_bound import bin_bounds, edge_bound, kinematic_bound, start_ranges, view_angle
 from baselines.privileged import DEPART, RacetrackParams, RacetrackPlanner

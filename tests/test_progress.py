@@ -6,7 +6,7 @@ import io
 
 import pytest
 
-from agents.progress import BenchmarkProgress
+from agents.harness.progress import BenchmarkProgress
 
 LIMITS = {"UAVTrack-v0": 2400, "UAVTrack-Persistent-v1": 6000}
 

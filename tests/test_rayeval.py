@@ -14,7 +14,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from agents.benchmark import BenchmarkOptions, run_benchmark
+from agents.harness.benchmark import BenchmarkOptions, run_benchmark
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 ENV_ID = "UAVTrack-Persistent-v0"
@@ -77,7 +77,7 @@ def test_chunks_run_on_two_ray_workers(ray_local, tmp_path):
 
     policy = PidPolicy(log)
     opts = _opts(tmp_path / "ray", episodes=4, batch=1, ray_address="local", ray_cpus=2)
-    from agents.rayeval import run_jobs_on_ray
+    from agents.harness.rayeval import run_jobs_on_ray
 
     results = run_jobs_on_ray([(ENV_ID, "pid", policy)], list(range(1_000_000, 1_000_004)), opts)
     rows, _ = results[(ENV_ID, "pid")]

@@ -1,4 +1,4 @@
-"""Residual agents (agents/residual.py): trained end to end by train.py, loaded, run by the harness.
+"""Residual agents (agents/interface/residual.py): trained end to end by train.py, loaded, run by the harness.
 
 The memory is the supervisor's target tracker inside the agent: an action depends on what was
 seen frames earlier, and SB3's ``episode_start`` restarts it.
@@ -9,10 +9,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agents.episodes import run_episodes
-from agents.loading import load_agent
-from agents.residual import Residual, check_spec
-from agents.training import TrainOptions, train
+from agents.files.loading import load_agent
+from agents.harness.episodes import run_episodes
+from agents.interface.residual import Residual, check_spec
+from agents.training.trainer import TrainOptions, train
 from uavtrack_env.presets import preset_config
 from uavtrack_env.vector_env import UAVTrackVectorEnv
 
@@ -145,7 +145,7 @@ def test_train_py_command_line_on_the_persistent_id_with_the_shipped_yaml(tmp_pa
 
 
 def test_the_clock_counts_frames_since_each_rows_episode_start():
-    from agents.residual import residual_space
+    from agents.interface.residual import residual_space
 
     env = UAVTrackVectorEnv(2, preset="persistent")
     obs, _ = env.reset(seed=5)
@@ -191,7 +191,7 @@ def test_a_clock_agent_trains_loads_and_acts_on_the_elapsed_time(tmp_path):
 
 
 def test_with_the_clock_the_time_limit_is_a_true_end_for_the_learner():
-    from agents.vecenvs import make_train_vec_env
+    from agents.training.vecenvs import make_train_vec_env
 
     for clock, expect in ((False, True), (True, False)):
         spec = {"base": "supervised_gl_sliding", "scale": 0.25, **({"clock": True} if clock else {})}

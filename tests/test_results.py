@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from agents.commands import evaluate_main
-from agents.episodes import PRETRAINED_DIR, is_import_spec, parse_spec
-from agents.results import results_columns
-from agents.stats import iqm, iqm_ci, performance_profile
+from agents.harness.episodes import PRETRAINED_DIR, is_import_spec, parse_spec
+from agents.harness.results import results_columns
+from agents.harness.stats import iqm, iqm_ci, performance_profile
 
 SHORT = '{"time_limit_s": 6.0}'
 FAST = ["--n-boot", "200", "--n-perm", "200", "--no-plots", "--no-progress-bar"]
@@ -90,7 +90,7 @@ def test_bad_module_factory_specs_are_one_line_errors(plugin, capsys):
         err = capsys.readouterr().err
         assert text in err and len(err.strip().splitlines()) == 1, err
     assert not os.path.exists("runs")
-    from agents.benchmark import BenchmarkOptions, run_benchmark
+    from agents.harness.benchmark import BenchmarkOptions, run_benchmark
 
     opts = BenchmarkOptions(policies=[f"x={plugin}:not_a_policy"], env_ids=["UAVTrack-v0"], episodes=1, out="o")
     with pytest.raises(ValueError, match="without a predict method"):
@@ -107,7 +107,7 @@ def test_import_specs_are_told_from_names_and_paths(tmp_path, monkeypatch):
 
 
 def test_summary_json_records_provenance(tmp_path):
-    from agents.benchmark import BenchmarkOptions, run_benchmark
+    from agents.harness.benchmark import BenchmarkOptions, run_benchmark
 
     agent = os.path.join(PRETRAINED_DIR, "UAVTrack-v0")
     opts = BenchmarkOptions(
@@ -136,7 +136,7 @@ def test_summary_json_records_provenance(tmp_path):
 
 
 def test_git_commit_only_from_a_checkout(tmp_path):
-    from agents.saving import git_commit
+    from agents.files.saving import git_commit
 
     assert git_commit(str(tmp_path)) is None  # e.g. site-packages of an installed wheel
     repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -146,7 +146,7 @@ def test_git_commit_only_from_a_checkout(tmp_path):
 def test_append_results_adds_comparable_rows(tmp_path, plugin, capsys):
     results = tmp_path / "results"
     argv = ["--policies", "gl_range", f"mine={plugin}:make", "--env-ids", "UAVTrack-v0", "--episodes", "2"]
-    argv += ["--seed-base", "1000000"]  # the v0 tables' seeds (agents.splits.LEGACY_HELDOUT)
+    argv += ["--seed-base", "1000000"]  # the v0 tables' seeds (agents.harness.splits.LEGACY_HELDOUT)
     argv += ["--append-results", str(results), "--results-note", "test row", *FAST]
     for _ in range(2):
         assert evaluate_main(argv) == 0, capsys.readouterr().err
@@ -201,8 +201,8 @@ def test_iqm_and_performance_profiles_against_hand_computed_values():
 
 
 def test_results_schema_documents_every_column_and_provenance_key(tmp_path):
-    from agents.metrics import METRICS
-    from agents.results import provenance
+    from agents.harness.metrics import METRICS
+    from agents.harness.results import provenance
 
     repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     with open(os.path.join(repo, "docs", "results_schema.md")) as f:

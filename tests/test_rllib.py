@@ -1,4 +1,4 @@
-"""The envs in RLlib (agents.rllib): registration, the yaml, training, the safe export, the harness.
+"""The envs in RLlib (agents.scale.rllib): registration, the yaml, training, the safe export, the harness.
 
 The tests that need Ray skip when the extra is not installed (CI installs it); the tests of the
 missing-extra message and of the yaml run without it.
@@ -17,8 +17,8 @@ import warnings
 import numpy as np
 import pytest
 
-from agents import rllib, rllib_policy
-from agents.agentfiles import UntrustedFileError
+from agents.files.agentfiles import UntrustedFileError
+from agents.scale import rllib, rllib_policy
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -70,11 +70,11 @@ def test_command_without_ray_says_how_to_install_it_in_one_line(tmp_path):
     res = _run_without_ray(
         f"""
         import runpy
-        import agents.rllib  # imports without Ray
-        import agents.rllib_policy
-        assert not agents.rllib_policy.is_rllib_target({str(tmp_path)!r})
+        import agents.scale.rllib  # imports without Ray
+        import agents.scale.rllib_policy
+        assert not agents.scale.rllib_policy.is_rllib_target({str(tmp_path)!r})
         sys.argv = ["x", "--env-id", "UAVTrack-v0", "--iterations", "1", "--out", {str(out)!r}]
-        runpy.run_module("agents.rllib_train", run_name="__main__")
+        runpy.run_module("agents.scale.rllib_train", run_name="__main__")
         """,
         str(tmp_path),
     )
@@ -155,7 +155,7 @@ def test_register_envs_follows_the_gymnasium_registry(ray_local):
 
 
 def test_trains_two_iterations_and_the_harness_evaluates_the_checkpoint(run_dir, tmp_path):
-    from agents.benchmark import BenchmarkOptions, run_benchmark
+    from agents.harness.benchmark import BenchmarkOptions, run_benchmark
 
     with open(os.path.join(run_dir, "run.json")) as f:
         record = json.load(f)
@@ -256,7 +256,7 @@ def test_adapter_matches_rllibs_env_runner_and_reloads_bitwise(ray_local, tiny_y
             loaded.predict(obs[:, :5])
     finally:
         algo.stop()
-        from agents.rllib import _remove_empty_logdir
+        from agents.scale.rllib import _remove_empty_logdir
 
         _remove_empty_logdir(algo.logdir)  # the ~/ray_results/<time> folder an Algorithm outside Tune makes
 
@@ -270,8 +270,8 @@ def test_run_policy_and_checkpoint_folders_load_the_same_export(run_dir):
 
 
 def test_bare_checkpoint_is_refused_without_trust(run_dir, tmp_path):
-    from agents.benchmark import BenchmarkOptions, run_benchmark
     from agents.commands import evaluate_main
+    from agents.harness.benchmark import BenchmarkOptions, run_benchmark
 
     bare = str(tmp_path / "bare")
     shutil.copytree(os.path.join(run_dir, "checkpoint"), bare)

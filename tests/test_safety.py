@@ -28,14 +28,14 @@ import torch
 import yaml
 
 import uavtrack_env  # noqa: F401  (registers the ids)
-from agents.agentfiles import UntrustedFileError
-from agents.hparams import load_hyperparams
-from agents.loading import load_agent
-from agents.normstats import convert_stats, load_vec_normalize, save_vec_normalize
-from agents.runfolder import LOCK_FILE, RunFolderError, RunLock
-from agents.saving import save_agent
-from agents.training import TrainOptions, train
-from agents.vecenvs import make_train_vec_env
+from agents.files.agentfiles import UntrustedFileError
+from agents.files.hparams import load_hyperparams
+from agents.files.loading import load_agent
+from agents.files.normstats import convert_stats, load_vec_normalize, save_vec_normalize
+from agents.files.saving import save_agent
+from agents.training.runfolder import LOCK_FILE, RunFolderError, RunLock
+from agents.training.trainer import TrainOptions, train
+from agents.training.vecenvs import make_train_vec_env
 from uavtrack_env import core
 from uavtrack_env.core import BatchCore
 from uavtrack_env.params import RK4_MAX_STEP_RATE, EnvConfig, ScenarioParams, TaskParams, make_config
@@ -377,9 +377,9 @@ def test_statistics_round_trip_exactly_and_legacy_pickles_convert(agent_copy):
     convert_stats(str(agent_copy))
     assert (agent_copy / "vecnormalize.pkl").exists()
     (agent_copy / "vecnormalize.json").unlink()
-    from agents.loading import main as loading_main
+    from agents.files.loading import main as loading_main
 
-    assert loading_main(["convert", str(agent_copy), "--remove-pickle"]) == 0  # python -m agents.loading convert
+    assert loading_main(["convert", str(agent_copy), "--remove-pickle"]) == 0  # python -m agents.files.loading convert
     assert not (agent_copy / "vecnormalize.pkl").exists()
     np.testing.assert_array_equal(load_agent(str(agent_copy)).predict(obs)[0], trusted)
 
@@ -458,7 +458,7 @@ def test_a_run_folder_is_locked_while_training(tmp_path, tiny_hp):
             train(_tiny(tiny_hp, timesteps=64, out=str(run)))
         assert os.listdir(run) == [LOCK_FILE]
         code = (
-            "import sys, fcntl, os; sys.path.insert(0, sys.argv[2]); from agents.runfolder import RunLock; "
+            "import sys, fcntl, os; sys.path.insert(0, sys.argv[2]); from agents.training.runfolder import RunLock; "
             "l = RunLock(sys.argv[1])\ntry:\n l.acquire()\nexcept Exception as e:\n print(e); sys.exit(3)"
         )
         res = subprocess.run([PY, "-c", code, str(run), REPO], capture_output=True, text=True, timeout=60)
@@ -507,13 +507,13 @@ def test_failed_invocations_leave_no_folder(tmp_path, tiny_hp, monkeypatch, caps
         assert not os.path.exists(tmp_path / "runs"), argv
 
     # a benchmark that fails once started removes the (still empty) output folder it made
-    import agents.benchmark
+    import agents.harness.benchmark
 
     def failing(opts):
         os.makedirs(os.path.join("runs", "benchmark", "20990101-000000"))
         raise ValueError("the harness failed")
 
-    monkeypatch.setattr(agents.benchmark, "run_benchmark", failing)
+    monkeypatch.setattr(agents.harness.benchmark, "run_benchmark", failing)
     assert ev.main(["--policies", "gl_range", "--env-ids", "UAVTrack-v0", "--episodes", "1"]) == 2
     assert "evaluate.py: error: the harness failed" in capsys.readouterr().err
     assert not os.path.exists(tmp_path / "runs")

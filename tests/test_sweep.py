@@ -1,4 +1,5 @@
-"""uavtrack-sweep (agents.sweep): a small two-trial sweep on a local Ray, the spec's validation, the missing extra."""
+"""uavtrack-sweep (agents.scale.sweep): a small two-trial sweep on a local Ray, the spec's validation, the missing
+extra."""
 
 from __future__ import annotations
 
@@ -10,8 +11,8 @@ import sys
 import pytest
 import yaml
 
-from agents.sweep import main
-from agents.sweepspec import check_spec, load_spec, settings, trial_name
+from agents.scale.sweep import main
+from agents.scale.sweepspec import check_spec, load_spec, settings, trial_name
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TRAIN = {
@@ -51,8 +52,8 @@ def local_ray():
 
 
 def test_two_trial_sweep_writes_train_py_run_folders_the_best_agent_and_a_summary(tmp_path, local_ray, capsys):
-    from agents.loading import load_agent
-    from agents.training import TrainOptions, train
+    from agents.files.loading import load_agent
+    from agents.training.trainer import TrainOptions, train
 
     config = tmp_path / "sweep.yml"
     config.write_text(yaml.safe_dump(SPEC))
@@ -177,7 +178,7 @@ def test_spec_json_reads_back_as_the_same_spec(tmp_path):
 def test_without_ray_the_command_says_how_to_install_it_in_one_line(tmp_path):
     code = (
         "import sys; sys.modules['ray'] = None\n"  # import ray raises ImportError, as without the extra
-        "from agents.sweep import main\n"
+        "from agents.scale.sweep import main\n"
         f"sys.exit(main(['--config', {_write(tmp_path)!r}, '--out', {str(tmp_path / 'o')!r}]))"
     )
     res = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=120)

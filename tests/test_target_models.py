@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import uavtrack_env  # noqa: F401 (registers the ids)
-from agents.metrics import is_persistent
+from agents.harness.metrics import is_persistent
 from uavtrack_env import config_of, targets
 from uavtrack_env.dynamics import TE, TH, TN, TV
 from uavtrack_env.params import LOST_FRAMES_NEVER, TargetParams, TaskParams

@@ -12,10 +12,10 @@ import pytest
 import torch
 import yaml
 
-from agents.hparams import HYPERPARAMS_DIR, load_hyperparams, parse_literal, split_hyperparams
-from agents.loading import load_agent
-from agents.saving import agent_metadata
-from agents.training import TrainOptions, train
+from agents.files.hparams import HYPERPARAMS_DIR, load_hyperparams, parse_literal, split_hyperparams
+from agents.files.loading import load_agent
+from agents.files.saving import agent_metadata
+from agents.training.trainer import TrainOptions, train
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PY = sys.executable

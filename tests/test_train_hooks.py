@@ -9,15 +9,15 @@ import sys
 
 import pytest
 
-from agents.hparams import hyperparam_names
-from agents.metrics import METRIC_TABLE, METRICS
-from agents.training import TrainOptions, train
+from agents.files.hparams import hyperparam_names
+from agents.harness.metrics import METRIC_TABLE, METRICS
+from agents.training.trainer import TrainOptions, train
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def test_hp_overrides_reach_the_model_and_run_json(tmp_path, tiny_hp, monkeypatch):
-    import agents.training as training
+    import agents.training.trainer as training
 
     seen = {}
     real = training._train_locked
@@ -81,7 +81,7 @@ def test_the_closing_benchmark_drops_best_when_it_is_final(tmp_path):
     """best/ saved at the final timestep is the final agent: the run's table would repeat every row."""
     import json
 
-    from agents.training import _same_point
+    from agents.training.trainer import _same_point
 
     for name, steps in (("final", 4096), ("best", 4096), ("earlier", 2048)):
         (tmp_path / name).mkdir()

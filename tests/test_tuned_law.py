@@ -1,5 +1,5 @@
-"""The tuned supervised law (agents/tuned_law.py, once ``turnback``), its policy search (agents/policysearch.py),
-and the hand-set baselines it is measured against (baselines/supervised_clock.py)."""
+"""The tuned supervised law (agents/files/tuned_law.py, once ``turnback``), its policy search
+(agents/search/policysearch.py), and the hand-set baselines it is measured against (baselines/supervised_clock.py)."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pytest
 
-from agents.episodes import run_episodes
-from agents.policysearch import SearchOptions, evaluate_theta, search
-from agents.tuned_law import PRETRAINED, SPACE, load_theta, policy_kwargs
+from agents.files.tuned_law import PRETRAINED, SPACE, load_theta, policy_kwargs
+from agents.harness.episodes import run_episodes
+from agents.search.policysearch import SearchOptions, evaluate_theta, search
 from baselines.supervised import SupervisedGLSliding
 from baselines.supervised_clock import SupervisedGLSlidingClock
 from baselines.supervisor import REACQUIRE, REPOSITION, TRACK
@@ -88,7 +88,7 @@ def test_the_search_finds_a_rule_no_worse_than_the_law_on_its_episodes(tmp_path)
 
 
 def test_a_search_record_is_what_load_theta_reads(tmp_path):
-    from agents.policysearch import record
+    from agents.search.policysearch import record
 
     result = {"env_id": ENV_ID, "theta": {"a": 3.0, "eta_ref_deg": 15.0}, "train_frac": 0.7,
               "options": {"env_id": ENV_ID, "out": "f.json", "episodes": 4}}  # fmt: skip
@@ -96,7 +96,7 @@ def test_a_search_record_is_what_load_theta_reads(tmp_path):
     path.write_text(json.dumps(record(result, ["--env-id", ENV_ID, "--out", "f.json"])))
     rec = load_theta(ENV_ID, str(path))
     assert rec["theta"] == result["theta"] and rec["search"] == {"episodes": 4}
-    assert rec["command"] == f"python -m agents.policysearch --env-id {ENV_ID} --out f.json"
+    assert rec["command"] == f"python -m agents.search.policysearch --env-id {ENV_ID} --out f.json"
     pol = SupervisedGLSlidingClock(UAVTrackVectorEnv(1, preset="persistent"), **policy_kwargs(rec["theta"]))
     assert pol.a == 3.0 and pol.law.eta_ref == pytest.approx(math.radians(15.0))
     with pytest.raises(ValueError, match="must be finite"):
@@ -104,11 +104,11 @@ def test_a_search_record_is_what_load_theta_reads(tmp_path):
 
 
 def test_the_search_cli_refuses_bad_input_in_one_line(tmp_path, capsys):
-    from agents.policysearch import main
+    from agents.search.policysearch import main
 
     assert main(["--env-id", ENV_ID, "--out", str(tmp_path / "x.json"), "--params", "a", "foo"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "foo" in err[0] and "python -m agents.policysearch: error:" in err[0]
+    assert len(err) == 1 and "foo" in err[0] and "python -m agents.search.policysearch: error:" in err[0]
     (tmp_path / "y.json").write_text("{}")
     assert main(["--env-id", ENV_ID, "--out", str(tmp_path / "y.json")]) == 2
     assert "exists" in capsys.readouterr().err and (tmp_path / "y.json").read_text() == "{}"
@@ -156,25 +156,27 @@ def test_the_pretrained_rules_load_and_run_in_the_harness():
     rec = load_theta(ENV_ID)
     assert set(rec["theta"]) <= set(SPACE) and rec["train_frac"] > rec["start_train_frac"] > rec["baseline_train_frac"]
     seeds = [1_000_000, 1_000_001]
-    rows, _ = run_episodes("agents.tuned_law:pretrained", ENV_ID, seeds, env_kwargs={"time_limit_s": 30.0})
+    rows, _ = run_episodes("agents.files.tuned_law:pretrained", ENV_ID, seeds, env_kwargs={"time_limit_s": 30.0})
     assert len(rows) == 2
     with pytest.raises(ValueError, match="no turn-back rule for UAVTrack-v0"):
         load_theta("UAVTrack-v0")
-    from agents.episodes import TUNED_LAW, default_policies, parse_spec, policy_role
+    from agents.harness.episodes import TUNED_LAW, default_policies, parse_spec, policy_role
 
-    assert f"{TUNED_LAW}=agents.tuned_law:pretrained" in default_policies(ENV_ID)  # python evaluate.py's rows
+    assert f"{TUNED_LAW}=agents.files.tuned_law:pretrained" in default_policies(ENV_ID)  # python evaluate.py's rows
     assert not any(p.startswith(f"{TUNED_LAW}=") for p in default_policies("UAVTrack-v0"))
-    assert policy_role("agents.tuned_law:pretrained") == "agent"  # paired against the baselines
-    assert parse_spec(TUNED_LAW) == (TUNED_LAW, "agents.tuned_law:pretrained")
+    assert policy_role("agents.files.tuned_law:pretrained") == "agent"  # paired against the baselines
+    assert parse_spec(TUNED_LAW) == (TUNED_LAW, "agents.files.tuned_law:pretrained")
     # the old names (results files and commands written before the rename) still work, with a note
     with pytest.warns(FutureWarning, match="now called 'supervised_gl_sliding_tuned'"):
-        assert parse_spec("turnback") == (TUNED_LAW, "agents.tuned_law:pretrained")
-    with pytest.warns(FutureWarning, match="now called 'agents.tuned_law:pretrained'"):
-        assert parse_spec("turnback=agents.turnback:pretrained") == ("turnback", "agents.tuned_law:pretrained")
+        assert parse_spec("turnback") == (TUNED_LAW, "agents.files.tuned_law:pretrained")
+    with pytest.warns(FutureWarning, match="now called 'agents.files.tuned_law:pretrained'"):
+        assert parse_spec("turnback=agents.turnback:pretrained") == ("turnback", "agents.files.tuned_law:pretrained")
+    with pytest.warns(FutureWarning, match="now called 'agents.files.tuned_law:pretrained'"):
+        assert parse_spec("t=agents.tuned_law:pretrained") == ("t", "agents.files.tuned_law:pretrained")
     with pytest.warns(FutureWarning):
         old, _ = run_episodes("agents.turnback:pretrained", ENV_ID, seeds, env_kwargs={"time_limit_s": 30.0})
     assert old == rows
-    from agents.episodes import is_baseline
+    from agents.harness.episodes import is_baseline
     from baselines import POLICIES
 
     env = UAVTrackVectorEnv(1, preset="persistent")

@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 
 import uavtrack_env
-from agents.episodes import PRETRAINED_DIR, make_policy, pretrained_agents, run_episodes
-from agents.loading import LoadedAgent, load_agent
+from agents.files.loading import LoadedAgent, load_agent
+from agents.harness.episodes import PRETRAINED_DIR, make_policy, pretrained_agents, run_episodes
 
 AGENT = os.path.join(PRETRAINED_DIR, "UAVTrack-v0")
 MARKER = "PWNED"
@@ -90,13 +90,13 @@ def test_item_1_an_env_id_with_a_module_path_is_refused_before_gym_make(tmp_path
 
 
 def test_item_1_the_allowed_ids_are_uavtrack_env_ids():
-    from agents.safeio import registered_env_ids
+    from agents.files.safeio import registered_env_ids
 
     assert registered_env_ids() == tuple(uavtrack_env.ENV_IDS)  # derived, not copied
 
 
 def test_item_2_zoo_export_stays_inside_the_zoo_folder(tmp_path):
-    from agents.zoo import export
+    from agents.files.zoo import export
 
     zoo, victim = tmp_path / "zoo", tmp_path / "victim"
     victim.mkdir()
@@ -119,7 +119,7 @@ def test_item_3_export_writes_literals_and_resaves_the_weights(tmp_path):
     import yaml
     from stable_baselines3 import PPO
 
-    from agents.zoo import export
+    from agents.files.zoo import export
 
     folder = _copy_agent(tmp_path / "agent")
     marker = tmp_path / MARKER
@@ -155,7 +155,7 @@ def test_item_3_export_writes_literals_and_resaves_the_weights(tmp_path):
 
 
 def test_item_4_a_yaml_alias_bomb_is_refused_at_once(tmp_path):
-    from agents.hparams import load_hyperparams
+    from agents.files.hparams import load_hyperparams
 
     lines = ["a0: &a0 [x, x, x, x, x, x, x, x, x]"]
     lines += [f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 9) + "]" for i in range(1, 9)]
@@ -285,7 +285,7 @@ def test_item_10_deep_json_devices_huge_shapes_and_absurd_statistics(tmp_path):
 
 
 def test_item_10_a_huge_shape_in_the_zips_data_is_refused_before_allocating(tmp_path):
-    from agents.weights import _plain_box
+    from agents.files.weights import _plain_box
 
     with pytest.raises(ValueError, match="must hold sizes"):
         _plain_box({"_shape": [1 << 20, 1 << 20], "low": "0", "high": "1"}, "model.zip")
@@ -314,7 +314,7 @@ def test_item_11_predict_refuses_strings_and_estimators_never_go_nan():
 
 
 def test_item_12_resume_keeps_one_history(tmp_path, tiny_hp):
-    from agents.training import TrainOptions, train
+    from agents.training.trainer import TrainOptions, train
 
     run = tmp_path / "run"
     kw = dict(
@@ -338,20 +338,20 @@ def test_item_12_resume_keeps_one_history(tmp_path, tiny_hp):
     assert not [f for f in os.listdir(run / "eval") if f != "evaluations.npz"]  # no temporary file left
     # a truncated file is named
     ev.write_bytes(ev.read_bytes()[:50])
-    from agents.runfolder import eval_history
+    from agents.training.runfolder import eval_history
 
     with pytest.raises(ValueError, match="evaluations.npz"):
         eval_history(str(run), 1)
 
 
 def test_item_13_evaluate_ctrl_c_is_one_line_and_130(tmp_path, monkeypatch, capsys):
-    import agents.benchmark
+    import agents.harness.benchmark
     from agents.commands import evaluate_main
 
     def interrupted(opts):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(agents.benchmark, "run_benchmark", interrupted)
+    monkeypatch.setattr(agents.harness.benchmark, "run_benchmark", interrupted)
     out = tmp_path / "out"
     argv = ["--policies", "gl_range", "--env-ids", "UAVTrack-v0", "--episodes", "1", "--out", str(out)]
     assert evaluate_main(argv, prog="evaluate.py") == 130
@@ -360,14 +360,16 @@ def test_item_13_evaluate_ctrl_c_is_one_line_and_130(tmp_path, monkeypatch, caps
 
 
 def test_item_13_small_cli_items(tmp_path, monkeypatch, capsys):
-    import agents.benchmark
-    from agents import card, episode_plot, zoo
+    import agents.harness.benchmark
+    from agents import card
     from agents.commands import evaluate_main
+    from agents.files import zoo
+    from agents.harness import episode_plot
 
     def never(opts):
         raise AssertionError("an episode ran")
 
-    monkeypatch.setattr(agents.benchmark, "run_benchmark", never)
+    monkeypatch.setattr(agents.harness.benchmark, "run_benchmark", never)
     base = ["--env-ids", "UAVTrack-v0", "--episodes", "1", "--out", str(tmp_path / "o")]
     assert evaluate_main(["--policies", "=gl_range", *base]) == 2
     assert evaluate_main(["--policies", "gl_range", "--n-boot", "0", *base]) == 2
@@ -434,8 +436,8 @@ def _snapshot(root):
 def _lib_paths(folder, tmp):
     """The library loading paths: each called on ``folder``."""
     from agents.card import publish
-    from agents.training import TrainOptions, train
-    from agents.zoo import export
+    from agents.files.zoo import export
+    from agents.training.trainer import TrainOptions, train
 
     def card():
         run = tmp / "cardrun"
@@ -472,8 +474,9 @@ def test_loader_matrix_library_paths(tmp_path, payload_module, kind):
 
 @pytest.mark.parametrize("kind", KINDS)
 def test_loader_matrix_command_lines(tmp_path, payload_module, kind, capsys, monkeypatch):
-    from agents import episode_plot, zoo
     from agents.commands import evaluate_main
+    from agents.files import zoo
+    from agents.harness import episode_plot
 
     monkeypatch.chdir(tmp_path)
     folder = _crafted(kind, tmp_path / "agents", payload_module)
@@ -493,8 +496,8 @@ def test_loader_matrix_command_lines(tmp_path, payload_module, kind, capsys, mon
 
 
 def test_loader_matrix_tuned_law_records_and_rllib_exports(tmp_path, payload_module):
-    from agents.rllib_policy import read_policy_json
-    from agents.tuned_law import load_theta
+    from agents.files.tuned_law import load_theta
+    from agents.scale.rllib_policy import read_policy_json
 
     for crafted in ("deep", "device"):
         path = tmp_path / f"{crafted}.json"
@@ -515,7 +518,7 @@ def test_loader_matrix_tuned_law_records_and_rllib_exports(tmp_path, payload_mod
         "huge_shape": json.dumps(
             {
                 "format": "uavtrack-rllib-policy-1",
-                "module_class": next(iter(__import__("agents.rllib_policy").rllib_policy.MODULE_CLASSES)),
+                "module_class": next(iter(__import__("agents.scale.rllib_policy").scale.rllib_policy.MODULE_CLASSES)),
                 "observation_space": box,
                 "action_space": box,
                 "model_config": {},
@@ -523,7 +526,7 @@ def test_loader_matrix_tuned_law_records_and_rllib_exports(tmp_path, payload_mod
             }
         ),
     }
-    from agents.rllib_policy import POLICY_FILE, POLICY_FORMAT, WEIGHTS_FILE
+    from agents.scale.rllib_policy import POLICY_FILE, POLICY_FORMAT, WEIGHTS_FILE
 
     os.rename(folder / "weights.pt", folder / WEIGHTS_FILE)
     for text in cases.values():

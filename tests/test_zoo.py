@@ -9,8 +9,8 @@ import sys
 import numpy as np
 import pytest
 
-from agents.agentfiles import UntrustedFileError
-from agents.loading import load_agent
+from agents.files.agentfiles import UntrustedFileError
+from agents.files.loading import load_agent
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 NEEDS_ZOO = 'needs the zoo extra: pip install -e ".[zoo]"'
@@ -51,8 +51,8 @@ def test_rl_zoo3_train_command_runs_and_its_agent_loads(tmp_path):
 
 
 # --------------------------------------------------------------------------- rl-zoo's layout
-from agents.episodes import PRETRAINED_DIR  # noqa: E402
-from agents.zoo import ZOO_DIR, export  # noqa: E402
+from agents.files.zoo import ZOO_DIR, export  # noqa: E402
+from agents.harness.episodes import PRETRAINED_DIR  # noqa: E402
 
 ZOO_IDS = ("UAVTrack-v0", "UAVTrack-Maneuver-v0")
 
@@ -124,7 +124,7 @@ def test_rl_zoo_enjoy_runs_the_committed_agent(tmp_path):
 def test_record_video_through_agents_zoo(tmp_path):
     pytest.importorskip("rl_zoo3", reason=NEEDS_ZOO)
     pytest.importorskip("moviepy", reason=NEEDS_ZOO)
-    cmd = [sys.executable, "-m", "agents.zoo", "record_video", "--algo", "ppo", "--env", "UAVTrack-Maneuver-v0"]
+    cmd = [sys.executable, "-m", "agents.files.zoo", "record_video", "--algo", "ppo", "--env", "UAVTrack-Maneuver-v0"]
     cmd += ["-f", ZOO_DIR, "-n", "20", "-o", str(tmp_path / "videos")]
     env = {**os.environ, "PYTHONPATH": REPO}
     res = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=240, env=env)
@@ -134,7 +134,7 @@ def test_record_video_through_agents_zoo(tmp_path):
 
 
 def test_rl_zoo_reads_our_yaml_through_the_module_form_of_conf_file(tmp_path):
-    """``--conf-file agents.zoo``: rl-zoo3's exp_manager imports the module and reads its ``hyperparams``
+    """``--conf-file agents.files.zoo``: rl-zoo3's exp_manager imports the module and reads its ``hyperparams``
     (the yaml's entries it can run; the ids whose entry has our own keys are not offered)."""
     import argparse
 
@@ -142,15 +142,17 @@ def test_rl_zoo_reads_our_yaml_through_the_module_form_of_conf_file(tmp_path):
     from rl_zoo3.exp_manager import ExperimentManager
 
     import uavtrack_env  # noqa: F401  (what --gym-packages does)
-    from agents.hparams import UAVTRACK_KEYS, load_hyperparams
+    from agents.files.hparams import UAVTRACK_KEYS, load_hyperparams
 
     def read(env_id):
-        exp = ExperimentManager(argparse.Namespace(), "ppo", env_id, str(tmp_path), config="agents.zoo")
+        exp = ExperimentManager(argparse.Namespace(), "ppo", env_id, str(tmp_path), config="agents.files.zoo")
         return exp.read_hyperparameters()[0]
 
     hp = read("UAVTrack-v0")
     assert hp == load_hyperparams("UAVTrack-v0") and hp["env_wrapper"] == ["agents.wrappers.UnitActionWrapper"]
     ours = load_hyperparams("UAVTrack-Persistent-v1")
     assert set(ours) & set(UAVTRACK_KEYS)  # a decision agent: train.py's
-    with pytest.raises(ValueError, match="Hyperparameters not found for ppo-UAVTrack-Persistent-v1 in agents.zoo"):
+    with pytest.raises(
+        ValueError, match="Hyperparameters not found for ppo-UAVTrack-Persistent-v1 in agents.files.zoo"
+    ):
         read("UAVTrack-Persistent-v1")

@@ -1,8 +1,8 @@
 # PPO hyper-parameters per env id, in rl-zoo3's format:
-#   python -m rl_zoo3.train --algo ppo --env UAVTrack-v0 --gym-packages uavtrack_env --conf-file agents.zoo
-# (agents.zoo.hyperparams: this file's entries without our residual/decision keys, from any folder; or
+#   python -m rl_zoo3.train --algo ppo --env UAVTrack-v0 --gym-packages uavtrack_env --conf-file agents.files.zoo
+# (agents.files.zoo.hyperparams: this file's entries without our residual/decision keys, from any folder; or
 # --conf-file agents/hyperparams/ppo.yml from a checkout). Without --conf-file rl-zoo3 uses its own defaults.
-# train.py reads the same file (agents/training.py: load_hyperparams).
+# train.py reads the same file (agents/training/trainer.py: load_hyperparams).
 # The learner acts in [-1, 1] (env_wrapper maps it to phi^c [rad], gamma_dot [rad/s]);
 # observations and rewards are normalised by VecNormalize (gamma taken from `gamma`).
 # An episode is up to 120 s = 2400 frames, so gamma = 0.995 (a 10 s horizon).
@@ -44,7 +44,7 @@ UAVTrack-Paper-v0:
   <<: *uavtrack
 
 # Persistent tracking (300 s episodes, 6000 frames): residual PPO on supervised_gl_sliding
-# (agents/residual.py): the learner's unit action, times `scale` half-ranges, is added to the
+# (agents/interface/residual.py): the learner's unit action, times `scale` half-ranges, is added to the
 # supervisor's command, and it sees the observation + that command + the supervisor's mode. The
 # supervisor carries the memory (its target tracker on the geolocation fixes) and the structure;
 # plain PPO from scratch with the same budget stayed below the supervisor (see ppo_plain.yml and
@@ -87,7 +87,7 @@ UAVTrack-Persistent-Maneuver-v0:
 # Persistent tracking v1 (docs/persistent_v1.md): the registered reward is the score (+1 per frame
 # detectable, -100 on leaving the band), so training uses it unchanged (no env_kwargs). Plain PPO, no
 # baseline inside: the policy acts every 10 frames (2 decisions per second; `decision` is uavtrack's key,
-# agents/decision.py) on a stack of its last 4 decision-time observations (2 s of memory), gamma 0.992 per
+# agents/interface/decision.py) on a stack of its last 4 decision-time observations (2 s of memory), gamma 0.992 per
 # decision (1 / (1 - gamma) = 125 decisions = 62.5 s, one approach / break-off / return cycle). 128 envs x
 # 128 decisions per rollout, large minibatches (the learner limits PPO on 2 cores). n_timesteps counts
 # decisions (10 frames each).

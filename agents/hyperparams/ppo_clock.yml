@@ -1,7 +1,7 @@
 # Ablation of the persistent ids' residual PPO (ppo.yml) with an onboard clock:
 #   python train.py --env-id UAVTrack-Persistent-v0 --hyperparams agents/hyperparams/ppo_clock.yml
 # The same settings as ppo.yml's persistent entries, plus
-# - `clock`: the network also sees t / T, the elapsed share of the 300 s episode (agents/residual.py), and
+# - `clock`: the network also sees t / T, the elapsed share of the 300 s episode (agents/interface/residual.py), and
 #   training treats the time limit as the task's end (no value bootstrapped past it): the score counts the
 #   horizon only, so the last cycle's timing matters (the supervisor ends 1.1 % of the horizon out of view
 #   on v0, 2.4 % on Maneuver: examples/persistent_headroom.py);

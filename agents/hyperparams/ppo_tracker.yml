@@ -2,7 +2,7 @@
 #   python train.py --env-id UAVTrack-Persistent-Maneuver-v1 --hyperparams agents/hyperparams/ppo_tracker.yml
 # The v1 recipe of ppo.yml (plain PPO, MLP 128x128, a decision every 10 frames, a stack of 4, gamma 0.992, 128 envs x
 # 128 decisions, batch 8192, 4 epochs, VecNormalize) with two changes:
-# - decision.tracker: each observation gets the six entries of agents/onboard.py (a constant-velocity Kalman filter on
+# - decision.tracker: each observation gets the six entries of agents/interface/onboard.py (a constant-velocity Kalman filter on
 #   the camera's geolocation fixes: the predicted target position and velocity along and across the course, the
 #   position's standard deviation, whether a track exists; no ground truth), fed every frame;
 # - learning_rate lin_3e-4: a linear decay to 0 over n_timesteps.

@@ -1,5 +1,5 @@
-# RLlib PPO settings per env id, read by `python -m agents.rllib_train` (agents/rllib.py:
-# load_rllib_hyperparams; values given as strings go through agents.hparams.parse_literal, no eval).
+# RLlib PPO settings per env id, read by `python -m agents.scale.rllib_train` (agents/scale/rllib.py:
+# load_rllib_hyperparams; values given as strings go through agents.files.hparams.parse_literal, no eval).
 # The new API stack (RLModule + Learner, torch). Keys (all optional but `iterations`):
 #   lr, gamma, lambda, clip_param, entropy_coeff, vf_loss_coeff, grad_clip  PPO's loss and optimiser
 #   train_batch_size     env steps per iteration (RLlib's train_batch_size_per_learner; one local learner)

@@ -1,4 +1,4 @@
-# A sweep spec for uavtrack-sweep (python -m agents.sweep --config agents/hyperparams/sweep_persistent.yml):
+# A sweep spec for uavtrack-sweep (python -m agents.scale.sweep --config agents/hyperparams/sweep_persistent.yml):
 # seeds x learning rates of the residual PPO on UAVTrack-Persistent-v0 (its entry in ppo.yml, with each
 # learning rate as a --hp override). 3 seeds x 2 rates = 6 trials of 2M timesteps (a third of the
 # pretrained agent's 6M budget): 12M timesteps in all. The yaml entry trains at ~11k env-steps/s with

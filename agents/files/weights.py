@@ -1,0 +1,210 @@
+"""The network of a saved agent, rebuilt without unpickling: weights only from the zip, the
+architecture from ``agent.json`` (or the zip's plain-JSON entries).
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+
+import numpy as np
+
+from .agentfiles import AGENT_FILE, ALGOS, NN_NAMES, POLICIES_OF, algo_class, box_from_json
+from .safeio import MAX_JSON_DEPTH, MAX_SPACE_SIZE, MAX_ZIP_ENTRY_BYTES, check_shape, json_depth
+
+
+def check_zip(model_zip: str) -> None:
+    """ValueError naming ``model_zip`` unless every entry is at most :data:`~agents.files.safeio.MAX_ZIP_ENTRY_BYTES`
+    once decompressed (a zip bomb is refused before anything is inflated)."""
+    try:
+        with zipfile.ZipFile(model_zip) as z:
+            infos = z.infolist()
+    except (zipfile.BadZipFile, OSError, ValueError) as e:
+        raise ValueError(f"corrupt model file {model_zip}: {type(e).__name__}: {e}") from None
+    if len(infos) > 64:
+        raise ValueError(f"corrupt model file {model_zip}: {len(infos)} entries; an SB3 zip has a handful")
+    for info in infos:
+        if info.file_size > MAX_ZIP_ENTRY_BYTES:
+            raise ValueError(
+                f"corrupt model file {model_zip}: entry {info.filename!r} inflates to {info.file_size:,} bytes "
+                f"(at most {MAX_ZIP_ENTRY_BYTES:,}); refused"
+            )
+
+
+def zip_data(model_zip: str) -> dict:
+    """The plain-JSON entries of an SB3 zip's ``data`` (cloudpickled entries are dropped, never decoded)."""
+    check_zip(model_zip)
+    try:
+        with zipfile.ZipFile(model_zip) as z:
+            if "data" not in z.namelist():
+                return {}
+            text = z.read("data")
+            if json_depth(text) > MAX_JSON_DEPTH:
+                raise ValueError(f"its data entry is nested deeper than {MAX_JSON_DEPTH} levels")
+            raw = json.loads(text.decode())
+    except (zipfile.BadZipFile, OSError, ValueError, UnicodeDecodeError, KeyError, RecursionError) as e:
+        raise ValueError(f"corrupt model file {model_zip}: {type(e).__name__}: {e}") from None
+    if not isinstance(raw, dict):
+        raise ValueError(f"corrupt model file {model_zip}: its data entry is not a JSON object")
+    return raw
+
+
+def _plain(v):
+    """``v`` unless it is (or holds) an SB3-serialised object."""
+    if isinstance(v, dict):
+        return None if ":serialized:" in v else v
+    return v
+
+
+def policy_kwargs_to_json(kwargs: dict | None) -> dict:
+    """``policy_kwargs`` as JSON data: torch activation classes as ``"nn.<Name>"`` (ValueError on others)."""
+    out = {}
+    for k, v in (kwargs or {}).items():
+        if isinstance(v, type):
+            if v.__module__.startswith("torch.nn") and v.__name__ in NN_NAMES:
+                out[k] = f"nn.{v.__name__}"
+                continue
+            raise ValueError(f"policy_kwargs[{k!r}] = {v!r}: only torch activations can be recorded in {AGENT_FILE}")
+        out[k] = v
+    try:
+        json.dumps(out)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"policy_kwargs {kwargs!r} cannot be recorded in {AGENT_FILE}: {e}") from None
+    return out
+
+
+def _policy_kwargs_from_json(kwargs, where: str) -> dict:
+    if kwargs is None:
+        return {}
+    if not isinstance(kwargs, dict):
+        raise ValueError(f"{where}: policy_kwargs is not a JSON object")
+    out = {}
+    for k, v in kwargs.items():
+        if isinstance(v, str) and v.startswith("nn."):
+            if v[3:] not in NN_NAMES:
+                raise ValueError(f"{where}: policy_kwargs[{k!r}] = {v!r} is not one of nn.{sorted(NN_NAMES)}")
+            from torch import nn
+
+            v = getattr(nn, v[3:])
+        out[k] = v
+    return out
+
+
+def _plain_box(entry, where: str):
+    """A Box from the readable fields SB3 writes beside a serialised space (``_shape``, ``low``/``high`` text)."""
+    from gymnasium import spaces
+
+    entry = entry if isinstance(entry, dict) else {}
+    try:
+        shape = check_shape(entry["_shape"], where)
+        dtype = np.dtype(entry.get("dtype", "float32"))
+        if dtype.kind != "f":
+            raise ValueError(f"dtype {dtype} is not a float type")
+
+        def parse(text):
+            if len(str(text)) > 64 * (MAX_SPACE_SIZE + 1):
+                raise ValueError(f"bounds text of {len(str(text)):,} characters for shape {shape}")
+            vals = np.array(str(text).replace("[", " ").replace("]", " ").split(), dtype=np.float64)
+            return np.broadcast_to(vals if vals.size > 1 else vals.reshape(()), shape)
+
+        low, high = parse(entry["low"]), parse(entry["high"])
+    except (KeyError, TypeError, ValueError) as e:
+        raise ValueError(f"{where}: no readable space ({type(e).__name__}: {e})") from None
+    return spaces.Box(low.astype(dtype), high.astype(dtype), shape=shape, dtype=dtype)
+
+
+def load_model_weights_only(model_zip: str, meta: dict, observation_space=None):
+    """The SB3 model in ``model_zip`` rebuilt without unpickling anything (see the module docstring).
+
+    The algorithm and architecture come from ``meta`` (agent.json: ``algo``, ``policy``,
+    ``policy_kwargs``, ``use_sde``, ``observation_space``), else from the zip's plain-JSON
+    entries; ``observation_space`` (the env's) is used when neither records one. Only
+    ``MlpPolicy`` networks are supported. Raises ValueError naming the file.
+    """
+    data = zip_data(model_zip)
+    algo = meta.get("algo") or ("sac" if "buffer_size" in data else "ppo" if "n_epochs" in data else None)
+    if algo not in ALGOS:
+        raise ValueError(f"corrupt model file {model_zip}: cannot tell its algorithm (give {AGENT_FILE} an algo)")
+    cls = algo_class(algo)
+    policy = meta.get("policy", POLICIES_OF[algo][0])
+    if policy not in POLICIES_OF[algo]:
+        raise ValueError(
+            f"{model_zip}: policy {policy!r}: only {POLICIES_OF[algo]} networks of {algo} load without trust=True"
+        )
+    if "policy_kwargs" in meta:
+        pk = _policy_kwargs_from_json(meta["policy_kwargs"], AGENT_FILE)
+    else:
+        pk = _plain(data.get("policy_kwargs", {}))
+        if pk is None:
+            raise ValueError(
+                f"{model_zip}: its policy_kwargs are stored only as a pickled object; record them in "
+                f"{AGENT_FILE} (policy_kwargs) or load with trust=True"
+            )
+        pk = _policy_kwargs_from_json(pk, model_zip)
+    pk = {k: v for k, v in pk.items() if k != "device"}
+    if "observation_space" in meta:
+        obs_space = box_from_json(meta["observation_space"], f"{AGENT_FILE} observation_space")
+    elif observation_space is not None:
+        obs_space = observation_space
+        entry = data.get("observation_space")
+        shape = entry.get("_shape") if isinstance(entry, dict) else None  # the readable field beside the pickle
+        if shape is not None and check_shape(shape, model_zip) != tuple(obs_space.shape):
+            raise ValueError(
+                f"{model_zip}: the model observes shape {tuple(shape)}, the env gives {tuple(obs_space.shape)}"
+            )
+    else:
+        obs_space = _plain_box(data.get("observation_space"), model_zip)
+    if meta.get("action_space") == "unit" and "action_low" in meta:
+        from gymnasium import spaces
+
+        act_space = spaces.Box(-1.0, 1.0, shape=(len(meta["action_low"]),), dtype=np.float32)
+    else:
+        act_space = _plain_box(data.get("action_space"), model_zip)
+    use_sde = meta.get("use_sde", data.get("use_sde", False))
+    if not isinstance(use_sde, bool):
+        raise ValueError(f"{model_zip}: use_sde = {use_sde!r} is not true/false")
+
+    extra = {"buffer_size": 1, "learning_starts": 0} if algo == "sac" else {}
+    try:
+        model = cls(policy=policy, env=None, device="cpu", _init_setup_model=False, **extra)
+        model.observation_space, model.action_space = obs_space, act_space
+        model.n_envs, model.policy_kwargs, model.use_sde = 1, pk, use_sde
+        model._setup_model()
+    except Exception as e:  # noqa: BLE001  (agent.json is untrusted data: any failure means it is corrupt)
+        raise ValueError(f"{model_zip}: cannot build the recorded network ({type(e).__name__}: {e})") from None
+    load_weights(model, model_zip)
+    steps = meta.get("num_timesteps", data.get("num_timesteps", 0))
+    model.num_timesteps = int(steps) if isinstance(steps, int) else 0
+    return model, algo
+
+
+def load_weights(model, model_zip: str) -> None:
+    """Put the weights (and optimiser states, SAC's entropy coefficient) of ``model_zip`` into ``model``.
+
+    Reads only the zip's ``.pth`` entries, with ``torch.load(weights_only=True)``; nothing
+    is unpickled. Raises ValueError naming the file when they do not fit ``model``'s network.
+    """
+    from stable_baselines3.common.save_util import load_from_zip_file, recursive_getattr
+
+    check_zip(model_zip)
+    try:
+        _, params, tensors = load_from_zip_file(model_zip, load_data=False, device="cpu")
+    except Exception as e:  # noqa: BLE001  (torch and zipfile raise many types on a bad archive)
+        raise ValueError(f"corrupt model file {model_zip}: {type(e).__name__}: {e}") from None
+    wanted, variables = model._get_torch_save_params()
+    if set(params) != set(wanted):  # (names are attribute paths: never look up unexpected ones)
+        raise ValueError(
+            f"{model_zip}: holds the state of {sorted(params)}, "
+            f"the {type(model).__name__} network needs {sorted(wanted)}"
+        )
+    try:
+        model.set_parameters(params, exact_match=True, device="cpu")
+    except (RuntimeError, ValueError, KeyError) as e:
+        raise ValueError(
+            f"{model_zip}: its weights do not fit the network recorded for it ({str(e).splitlines()[0]})"
+        ) from None
+    for name in variables:
+        if tensors and tensors.get(name) is not None:
+            recursive_getattr(model, name).data = tensors[name].data
+    if getattr(model, "use_sde", False):
+        model.policy.reset_noise()

@@ -1,0 +1,235 @@
+"""The decision interval and the observation stack of a learned agent: the same rule in training and evaluation.
+
+An agent with ``decision = {"frames": k, "stack": m}`` (agent.json; the yaml key ``decision``):
+
+- **acts every k frames**: its action is held for k frames (the env's frame rate is unchanged: the
+  physics, the camera and the score still run at 20 Hz); in training the k frames' rewards are summed
+  into one transition, so the discount ``gamma`` is per decision (``1 / (1 - gamma)`` decisions = ``k /
+  (frame_rate (1 - gamma))`` seconds of horizon);
+- **sees a stack of its last m decision-time observations**, newest first, ``(o_t, o_{t-k}, ...,
+  o_{t-(m-1)k})`` flattened to ``m * obs_dim`` entries; at an episode's first decision the stack is that
+  first observation repeated (no zeros: every entry is an observation the env could give).
+
+With ``"tracker": True`` each observation first gets the onboard tracker's entries appended
+(:mod:`agents.interface.onboard`: the predicted target from the camera's fixes, updated every frame, also while
+an action is held), and the stack holds those longer observations.
+
+``k = m = 1`` without the tracker is the plain agent (no wrapper, bitwise). Training: :class:`DecisionVecWrapper` on the
+unit-action VecEnv (below ``VecNormalize``, which then normalises the stacked observation entrywise).
+Evaluation: :class:`DecisionMemory`, carried by :meth:`agents.files.loading.LoadedAgent.predict` as its
+``state`` (SB3's predict protocol), so that every front end (the harness, rl-zoo's ``enjoy``, a user's
+loop) flies the agent exactly as it was trained.
+
+One approximation, in training only: a VecEnv steps all its envs together, so when an episode ends
+inside a held action (a band exit; the time limit falls on a decision when k divides the horizon's
+frames) SB3's same-step reset has already started the next episode, which flies the rest of the held
+action before its first decision; those frames' rewards are credited to no transition. Evaluation has
+no such frames (each episode's first decision is at its first frame).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+from stable_baselines3.common.vec_env import VecEnvWrapper
+
+from ..wrappers import find_wrapper
+
+MAX_FRAMES = 100
+"""Largest decision interval (5 s at 20 Hz)."""
+MAX_STACK = 32
+"""Largest observation stack."""
+DEFAULT = {"frames": 1, "stack": 1}
+"""The plain agent's spec; ``"tracker": True`` is the optional third key (recorded only when on)."""
+KEYS = (*DEFAULT, "tracker")
+
+
+def check_decision(spec, where: str = "decision") -> dict:
+    """``spec`` (a dict with ``frames``, ``stack`` and/or ``tracker``, or None) as a validated
+    ``{"frames", "stack"}`` (plus ``"tracker": True`` when on); ValueError naming ``where``, the field and
+    its range."""
+    if spec is None:
+        return dict(DEFAULT)
+    if not isinstance(spec, dict):
+        raise ValueError(f"{where} must be a dict {{'frames': k, 'stack': m, 'tracker': bool}}, got {spec!r}")
+    unknown = sorted(set(map(str, spec)) - set(KEYS))
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {unknown} (allowed: {list(KEYS)})")
+    out = dict(DEFAULT)
+    for key, hi in (("frames", MAX_FRAMES), ("stack", MAX_STACK)):
+        if key in spec:
+            v = spec[key]
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 1 <= int(v) <= hi:
+                raise ValueError(f"{where}.{key} = {v!r} must be an integer in [1, {hi}]")
+            out[key] = int(v)
+    if "tracker" in spec:
+        if not isinstance(spec["tracker"], (bool, np.bool_)):
+            raise ValueError(f"{where}.tracker = {spec['tracker']!r} must be true or false")
+        if spec["tracker"]:
+            out["tracker"] = True
+    return out
+
+
+def agent_space(box: spaces.Box, spec: dict) -> spaces.Box:
+    """The network's observation space for the raw observation ``box`` under the decision ``spec``: the
+    tracker's entries appended (if on), then stacked."""
+    if spec.get("tracker"):
+        from .onboard import tracker_space
+
+        box = tracker_space(box)
+    return stacked_space(box, spec["stack"])
+
+
+def raw_dim(spec: dict, network_dim: int, where: str) -> int:
+    """The raw observation's length behind a network input of ``network_dim`` entries (ValueError naming
+    ``where`` if the stack and the tracker cannot make it)."""
+    from .onboard import N_TRACKER
+
+    m, extra = spec["stack"], N_TRACKER if spec.get("tracker") else 0
+    if network_dim % m or network_dim // m <= extra:
+        raise ValueError(f"{where}: a stack of {m} observations cannot make the model's {network_dim} entries")
+    return network_dim // m - extra
+
+
+def stacked_space(box: spaces.Box, stack: int) -> spaces.Box:
+    """The observation space of a stack of ``stack`` observations of ``box`` (bounds tiled)."""
+    if stack == 1:
+        return box
+    return spaces.Box(np.tile(box.low, stack), np.tile(box.high, stack), dtype=box.dtype)
+
+
+def find_decision(venv) -> dict | None:
+    """The decision spec of the first :class:`DecisionVecWrapper` in an SB3 wrapper stack (None: none)."""
+    found = find_wrapper(venv, DecisionVecWrapper)
+    return None if found is None else dict(found.spec)
+
+
+class DecisionVecWrapper(VecEnvWrapper):
+    """Hold each action for ``frames`` frames (rewards summed) and stack ``stack`` decision-time observations.
+
+    Wraps an SB3 VecEnv with SB3's same-step reset (the module docstring's approximation applies to an
+    episode that ends inside a held action). The info of a transition is that of its last frame, or of
+    the frame its episode ended on (with ``terminal_observation`` stacked like the observations).
+    """
+
+    def __init__(self, venv, frames: int = 1, stack: int = 1, tracker: bool = False):
+        self.spec = check_decision({"frames": frames, "stack": stack, "tracker": tracker})
+        self.k, self.m = self.spec["frames"], self.spec["stack"]
+        super().__init__(venv, observation_space=agent_space(venv.observation_space, self.spec))
+        self._dim = int(self.observation_space.shape[0]) // self.m
+        self.sparse_infos = True  # False: every frame's infos built (the reference the fast path is tested against)
+        self.tracker = None
+        if tracker:
+            from baselines.policy import resolve_config
+
+            from .onboard import OnboardTracker
+
+            self.tracker = OnboardTracker(resolve_config(venv))
+        self._stack = None
+        self._actions = None
+
+    def _fresh(self, obs):
+        """Stacks of one observation repeated: ``(n, m * dim)``."""
+        return np.tile(obs, (1, self.m))
+
+    def _observe(self, obs, starts):
+        """The frame's raw ``obs`` with the tracker's entries (if on; ``starts`` the rows it restarts)."""
+        if self.tracker is None:
+            return obs
+        return np.concatenate([obs, self.tracker.features(obs, starts).astype(obs.dtype)], axis=1)
+
+    def reset(self):
+        obs = self._observe(self.venv.reset(), np.ones(self.num_envs, bool))
+        self._stack = self._fresh(obs)
+        return self._stack.copy()
+
+    def step_async(self, actions):
+        self._actions = actions
+
+    def step_wait(self):
+        n, d = self.num_envs, self._dim
+        total = np.zeros(n)
+        ended = np.zeros(n, bool)
+        out_infos: list = [None] * n
+        terminal = {}
+        base = self.venv.unwrapped  # the batched adapter can skip the infos of frames nobody reads
+        sparse = self.sparse_infos and getattr(base, "info_rows", None) == "all"
+        try:
+            for j in range(self.k):
+                if sparse:  # before the last frame only the ended rows' infos are read
+                    base.info_rows = "ended" if j < self.k - 1 else "all"
+                self.venv.step_async(self._actions)
+                last = None if self.tracker is None else self.tracker.last
+                obs, rew, dones, infos = self.venv.step_wait()
+                live = ~ended
+                total += np.where(live, rew, 0.0)
+                for i in np.flatnonzero(dones & live):
+                    out_infos[i] = infos[i]
+                    if "terminal_observation" in infos[i]:
+                        t = infos[i]["terminal_observation"]
+                        if last is not None:  # the episode's last frame with the tracker's entries one frame old
+                            t = np.concatenate([t, last[i].astype(t.dtype)])
+                        terminal[i] = t
+                obs = self._observe(obs, dones)
+                ended |= dones
+                if j == self.k - 1:
+                    for i in np.flatnonzero(~ended):
+                        out_infos[i] = infos[i]
+        finally:
+            if sparse:  # SB3's protocol again for anyone else stepping the adapter
+                base.info_rows = "all"
+        stack = self._stack
+        if self.m > 1:
+            stack = np.concatenate([obs, stack[:, : (self.m - 1) * d]], axis=1)  # newest first
+        else:
+            stack = obs.copy()
+        for i, t in terminal.items():
+            info = dict(out_infos[i])
+            info["terminal_observation"] = np.concatenate([t, self._stack[i, : (self.m - 1) * d]])
+            out_infos[i] = info
+        if ended.any():
+            stack[ended] = self._fresh(obs[ended])
+        self._stack = stack
+        return stack.copy(), total.astype(np.float32), ended, out_infos
+
+
+class DecisionMemory:
+    """The evaluation side of the rule: per row, the held action, the frames since the last decision and
+    the observation stack. A :class:`~agents.files.loading.LoadedAgent` returns it as its predict ``state``."""
+
+    def __init__(self, spec: dict, n: int, dim: int, config=None):
+        self.k, self.m = spec["frames"], spec["stack"]
+        self.n, self.dim = n, dim
+        self.count = np.zeros(n, np.int64)
+        self.tracker = None
+        width = dim
+        if spec.get("tracker"):
+            from .onboard import N_TRACKER, OnboardTracker
+
+            if config is None:
+                raise ValueError("decision.tracker: the memory needs the env's config")
+            self.tracker, width = OnboardTracker(config), dim + N_TRACKER
+        self.stack = np.zeros((n, self.m * width), np.float64)
+        self.held = None  # the actions being held (LoadedAgent's)
+        self.started = False
+        self.recurrent = None  # a recurrent network's hidden state, per row (LoadedAgent's)
+
+    def begin(self, obs: np.ndarray, episode_start) -> tuple[np.ndarray, np.ndarray]:
+        """Take the frame's raw observations ``(n, dim)``; return the rows that decide now and the rows
+        that start afresh (``episode_start``, or all on the first call), as bool masks; the deciding rows'
+        stacks then hold this observation first."""
+        start = np.ones(self.n, bool) if episode_start is None else np.asarray(episode_start, bool).reshape(self.n)
+        if not self.started:
+            start, self.started = np.ones(self.n, bool), True
+        decide = start | (self.count % self.k == 0)
+        push = decide & ~start
+        if self.tracker is not None:  # every frame, also on held ones
+            obs = np.concatenate([obs, self.tracker.features(obs, start)], axis=1)
+        if push.any():
+            d = obs.shape[1]
+            self.stack[push] = np.concatenate([obs[push], self.stack[push, : (self.m - 1) * d]], axis=1)
+        if start.any():
+            self.stack[start] = np.tile(obs[start], (1, self.m))
+            self.count[start] = 0
+        self.count += 1
+        return decide, start

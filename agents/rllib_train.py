@@ -1,8 +1,0 @@
-"""``python -m agents.rllib_train``: train RLlib PPO on a uavtrack env (:func:`agents.rllib.main`)."""
-
-from __future__ import annotations
-
-from .rllib import main
-
-if __name__ == "__main__":
-    raise SystemExit(main(prog="python -m agents.rllib_train"))

@@ -1,0 +1,1 @@
+"""Scale-out on Ray (the ``ray`` extra): Tune sweeps of the trainer, RLlib training and its agents' safe export."""

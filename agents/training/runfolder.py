@@ -1,0 +1,307 @@
+"""Run folders of :func:`agents.training.trainer.train`: locking, refusal of non-empty folders, atomic writes, Ctrl-C.
+
+- :class:`RunLock`: an exclusive ``fcntl.flock`` on ``<run>/.train.lock`` for a run's lifetime
+  (released on exit, by the kernel if the process dies; the file stays, removing it would race).
+- :func:`check_out`: a non-empty ``out`` is refused unless resumed into or overwritten.
+- :func:`replace_dir`, :func:`write_json`: a saved agent or run.json appears complete or not at all
+  (written beside the target, then ``os.replace``).
+- :class:`StopRequest`: the first SIGINT asks training to stop at the next env step (so a checkpoint
+  can be saved); a second raises KeyboardInterrupt.
+- :func:`eval_history`, :func:`segment_of`: what a resumed run continues (its evaluations, its record).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import shlex
+import shutil
+import signal
+import sys
+import threading
+
+import numpy as np
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: runs are not locked
+    fcntl = None
+
+LOCK_FILE = ".train.lock"
+"""The lock file in a run folder (held with ``fcntl.flock`` while a run trains into it)."""
+
+
+class RunFolderError(ValueError):
+    """A run folder that ``train`` refuses to write into (not empty, or in use)."""
+
+
+class RunLock:
+    """An exclusive, non-blocking ``flock`` on ``<run_dir>/.train.lock``, released by :meth:`release`
+    (or by the kernel when the process ends). The file stays: removing it would race."""
+
+    def __init__(self, run_dir: str):
+        self.path = os.path.join(run_dir, LOCK_FILE)
+        self.fd = None
+
+    def acquire(self) -> None:
+        """Take the lock, or raise :class:`RunFolderError` naming the folder and the holder's pid."""
+        if fcntl is None:
+            return
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            holder = os.read(fd, 64).decode(errors="replace").strip() or "?"
+            os.close(fd)
+            raise RunFolderError(
+                f"{os.path.dirname(self.path)} is in use by another train.py (pid {holder}); wait for it to "
+                "finish or choose another --out"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        self.fd = fd
+
+    def holder(self) -> str | None:
+        """The pid of another process holding the lock, else None (tests without taking it or writing)."""
+        if fcntl is None or not os.path.isfile(self.path):
+            return None
+        fd = os.open(self.path, os.O_RDONLY)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except OSError:
+            return os.read(fd, 64).decode(errors="replace").strip() or "?"
+        else:
+            fcntl.flock(fd, fcntl.LOCK_UN)
+            return None
+        finally:
+            os.close(fd)
+
+    def release(self) -> None:
+        if self.fd is not None:
+            fcntl.flock(self.fd, fcntl.LOCK_UN)
+            os.close(self.fd)
+            self.fd = None
+
+
+def contents(run_dir: str) -> list[str]:
+    """What ``run_dir`` holds besides the lock file ([] if it does not exist)."""
+    if not os.path.isdir(run_dir):
+        if os.path.exists(run_dir):
+            raise RunFolderError(f"--out {run_dir} exists and is not a folder")
+        return []
+    return sorted(f for f in os.listdir(run_dir) if f != LOCK_FILE)
+
+
+def check_out(run_dir: str, overwrite: bool, resume: str | None, into: bool, locked: bool = False) -> None:
+    """RunFolderError unless ``run_dir`` may be written: not locked by another run (unless we hold
+    the lock: ``locked``), and empty, resumed ``into``, or ``overwrite`` (which may not delete the
+    checkpoint ``resume`` being resumed)."""
+    held = contents(run_dir)
+    pid = None if locked else RunLock(run_dir).holder()
+    if pid is not None:
+        raise RunFolderError(
+            f"{run_dir} is in use by another train.py (pid {pid}); wait for it to finish or choose another --out"
+        )
+    if not held or into:
+        return
+    if overwrite:
+        if resume and inside(resume, run_dir):
+            raise RunFolderError(
+                f"--overwrite would delete the checkpoint {resume} being resumed; resume into the run "
+                "without --overwrite, or choose another --out"
+            )
+        return
+    shown = ", ".join(held[:5]) + (", ..." if len(held) > 5 else "")
+    raise RunFolderError(
+        f"--out {run_dir} is not empty ({shown}); pass --resume <checkpoint of that run> to continue it, "
+        "--overwrite to replace it, or choose another --out"
+    )
+
+
+def inside(path: str, folder: str) -> bool:
+    """Whether ``path`` lies in ``folder`` (after resolving links)."""
+    from ..files.safeio import inside as _inside
+
+    return _inside(path, folder)
+
+
+def run_of_checkpoint(path: str) -> str | None:
+    """The run folder an agent folder (``<run>/final``, ``<run>/checkpoints/step_<n>``, ...) belongs
+    to: the folder above it holding a ``run.json``, or None."""
+    folder = path if os.path.isdir(path) else os.path.dirname(os.path.abspath(path))
+    up = os.path.dirname(os.path.abspath(folder))
+    if os.path.basename(up) == "checkpoints":
+        up = os.path.dirname(up)
+    return up if os.path.isfile(os.path.join(up, "run.json")) else None
+
+
+def clear(run_dir: str) -> None:
+    """Delete everything in ``run_dir`` but the lock file."""
+    for name in contents(run_dir):
+        p = os.path.join(run_dir, name)
+        if os.path.isdir(p) and not os.path.islink(p):
+            shutil.rmtree(p)
+        else:
+            os.remove(p)
+
+
+def replace_dir(tmp: str, target: str) -> None:
+    """Put the complete folder ``tmp`` at ``target`` by renames (``os.replace``), replacing what was there.
+
+    An existing ``target`` is first renamed aside, then removed; at every moment each file
+    is either the old or the new, complete version.
+    """
+    if not os.path.exists(target):
+        os.replace(tmp, target)
+        return
+    old = tmp + ".old"
+    shutil.rmtree(old, ignore_errors=True)
+    os.replace(target, old)
+    os.replace(tmp, target)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def write_folder(folder: str, write) -> str:
+    """Create ``folder`` atomically: ``write(tmp)`` fills a temporary folder beside it, which then
+    replaces ``folder`` (:func:`replace_dir`), so a reader never sees it half-written. On an error the
+    temporary folder is removed and ``folder`` is left as it was. Returns ``folder``."""
+    parent, name = os.path.split(os.path.abspath(folder))
+    os.makedirs(parent, exist_ok=True)
+    tmp = os.path.join(parent, f".{name}.tmp-{os.getpid()}")
+    shutil.rmtree(tmp, ignore_errors=True)
+    os.makedirs(tmp)
+    try:
+        write(tmp)
+        replace_dir(tmp, os.path.join(parent, name))
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return folder
+
+
+def write_json(path: str, obj) -> None:
+    """Write ``obj`` (JSON-able) to ``path`` atomically (a temporary file beside it, then ``os.replace``)."""
+    tmp = f"{path}.tmp-{os.getpid()}"
+    with open(tmp, "w") as f:
+        json.dump(obj, f, indent=2)
+    os.replace(tmp, path)
+
+
+def read_json(path: str, what: str = "resume") -> dict:
+    """The JSON object in ``path`` (run.json, agent.json, a policy export ...): the one reader of the
+    package's JSON files, bounded (:func:`agents.files.safeio.read_json`: a regular file, at most
+    :data:`~agents.files.safeio.MAX_JSON_BYTES`, nested at most :data:`~agents.files.safeio.MAX_JSON_DEPTH` deep).
+    ValueError ``"<what>: cannot read <path>: ..."`` if unreadable or not an object."""
+    from ..files.safeio import read_json as bounded
+
+    return bounded(path, what)
+
+
+def segment_of(record: dict) -> dict:
+    """A run.json written before segments were recorded, as its one segment."""
+    keys = ("started", "finished", "resumed_from", "start_timesteps", "total_timesteps", "wall_time_s", "fps")
+    seg = {k: record[k] for k in keys if k in record}
+    seg["end_timesteps"] = record.get("final_timesteps")
+    seg["status"] = record.get("status", "finished" if "finished" in record else "unknown")
+    return seg
+
+
+EVAL_FILE = os.path.join("eval", "evaluations.npz")
+"""The periodic evaluations of a run (SB3's EvalCallback format), relative to the run folder."""
+
+
+def eval_history(run_dir: str, eval_episodes: int, upto: int | None = None) -> dict | None:
+    """The evaluations of ``run_dir/eval/evaluations.npz`` (read without pickle) and their best
+    mean, or None if there are none.
+
+    ``upto`` (the timesteps of the checkpoint being resumed): evaluations after it belong to a
+    segment that the resume discards (a run killed after its last checkpoint) and are dropped, so
+    the continued history has one evaluation per timestep; ``dropped`` counts them.
+
+    ValueError naming the file when it is unreadable (truncated, not a zip) or holds another number
+    of episodes per evaluation than ``eval_episodes`` (SB3 could not append to it).
+    """
+    import zipfile
+
+    path = os.path.join(run_dir, EVAL_FILE)
+    if not os.path.isfile(path):
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            hist = {k: z[k] for k in ("timesteps", "results", "ep_lengths")}
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
+        raise ValueError(f"resume: cannot read the run's evaluations {path}: {type(e).__name__}: {e}") from None
+    if hist["results"].ndim != 2 or len(hist["results"]) != len(hist["timesteps"]) != len(hist["ep_lengths"]):
+        raise ValueError(f"resume: {path} is not an EvalCallback log")
+    hist["dropped"] = 0
+    if upto is not None:
+        keep = hist["timesteps"] <= upto
+        hist = {k: v[keep] for k, v in hist.items() if k != "dropped"} | {"dropped": int((~keep).sum())}
+    if len(hist["timesteps"]) == 0:
+        return {**hist, "best_mean_reward": -np.inf} if hist["dropped"] else None
+    if eval_episodes > 0 and hist["results"].shape[1] != eval_episodes:
+        raise ValueError(
+            f"resume: {path} has {hist['results'].shape[1]} episodes per evaluation, --eval-episodes is "
+            f"{eval_episodes}: use the same number (or another --out)"
+        )
+    hist["best_mean_reward"] = float(np.max(hist["results"].mean(axis=1)))
+    return hist
+
+
+def write_eval_history(run_dir: str, hist: dict) -> None:
+    """Write ``hist`` (timesteps, results, ep_lengths) to the run's evaluation file atomically."""
+    path = os.path.join(run_dir, EVAL_FILE)
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    tmp = f"{path[:-4]}.tmp-{os.getpid()}.npz"
+    np.savez(tmp, **{k: np.asarray(hist[k]) for k in ("timesteps", "results", "ep_lengths")})
+    os.replace(tmp, path)
+
+
+def resume_command(opts, checkpoint: str, run_dir: str, script: str = "train.py") -> str:
+    """The ``python train.py ...`` line that continues the run of ``opts`` (a TrainOptions) from
+    ``checkpoint`` into ``run_dir``: every option that differs from its default, and the budget."""
+    args = ["python", script]
+    for f in dataclasses.fields(opts):
+        if f.name in ("resume", "out", "overwrite"):
+            continue
+        v = getattr(opts, f.name)
+        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+        if v == default and f.name not in ("env_id", "timesteps", "seed"):
+            continue
+        flag = "--" + f.name.replace("_", "-")
+        if isinstance(v, bool):
+            args.append(flag if v else "--no-" + f.name.replace("_", "-"))
+        elif v is not None:
+            args += [flag, json.dumps(v) if isinstance(v, dict) else str(v)]
+    args += ["--resume", checkpoint, "--out", run_dir]
+    return " ".join(shlex.quote(a) for a in args)
+
+
+class StopRequest:
+    """While entered (main thread only), SIGINT sets :attr:`requested` (training stops at the next
+    env step and saves a checkpoint); a second SIGINT raises KeyboardInterrupt at once."""
+
+    def __init__(self):
+        self.requested = False
+        self._old = None
+
+    def _handler(self, signum, frame):
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        print(
+            "\ntrain.py: interrupted; saving a checkpoint at the next step (Ctrl-C again to stop at once)",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            self._old = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def __exit__(self, *exc):
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+            self._old = None
