@@ -37,8 +37,7 @@ SAFETY_NOTE = (
 def publish(run_dir: str, which: str = "best", episodes: int = 100, dest_root: str = PRETRAINED_DIR, notes: str = ""):
     """Copy the agent ``run_dir/which`` to ``dest_root/<env_id>/`` and write its model card."""
     from .files.loading import load_agent
-    from .files.safeio import check_regular, child
-    from .training.runfolder import read_json
+    from .files.safeio import check_regular, child, read_json
 
     if not os.path.isdir(run_dir):
         raise FileNotFoundError(f"run folder {run_dir} does not exist")

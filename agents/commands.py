@@ -73,6 +73,7 @@ def check_inputs(opts) -> None:
     from uavtrack_env import config_of
 
     from .files.agentfiles import resolve_agent_files
+    from .files.loaders import loader_for
     from .files.loading import load_agent
     from .harness.episodes import (
         default_policies,
@@ -82,7 +83,6 @@ def check_inputs(opts) -> None:
         pretrained_agents,
         resolve_import_spec,
     )
-    from .scale.rllib_policy import is_rllib_target, load_rllib_policy
 
     opts.validate()
     loaded = set()
@@ -98,8 +98,8 @@ def check_inputs(opts) -> None:
                 continue
             if is_import_spec(target):
                 resolve_import_spec(target)  # ValueError naming the module or attribute
-            elif is_rllib_target(target):
-                load_rllib_policy(target)  # an RLlib run: its safe export (needs Ray), naming the path
+            elif loader := loader_for(target):
+                loader.load(target)  # e.g. an RLlib run: its safe export (needs Ray), naming the path
             else:
                 if not os.path.exists(target) and not os.path.exists(target + ".zip") and os.sep not in target:
                     import difflib

@@ -10,9 +10,8 @@ import os
 
 import numpy as np
 
-from ..training.runfolder import read_json
 from ..wrappers import VECNORMALIZE_FILE, VECNORMALIZE_PICKLE
-from .safeio import check_env_id, check_regular, check_shape
+from .safeio import check_env_id, check_regular, check_shape, read_json
 
 AGENT_FILE = "agent.json"
 MODEL_FILE = "model.zip"
@@ -200,3 +199,13 @@ def box_from_json(d, where: str):
     except (KeyError, TypeError, ValueError) as e:
         raise ValueError(f"{where}: not a Box description ({type(e).__name__}: {e})") from None
     return spaces.Box(low.astype(dtype), high.astype(dtype), shape=shape, dtype=dtype)
+
+
+def run_of_checkpoint(path: str) -> str | None:
+    """The run folder an agent folder (``<run>/final``, ``<run>/checkpoints/step_<n>``, ...) belongs
+    to: the folder above it holding a ``run.json``, or None."""
+    folder = path if os.path.isdir(path) else os.path.dirname(os.path.abspath(path))
+    up = os.path.dirname(os.path.abspath(folder))
+    if os.path.basename(up) == "checkpoints":
+        up = os.path.dirname(up)
+    return up if os.path.isfile(os.path.join(up, "run.json")) else None

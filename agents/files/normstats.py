@@ -14,9 +14,9 @@ import warnings
 
 import numpy as np
 
-from ..training.runfolder import read_json
 from ..wrappers import VECNORMALIZE_FILE, VECNORMALIZE_PICKLE
 from .agentfiles import STATS_FORMAT, box_from_json, box_json, is_number, pickle_refusal
+from .safeio import read_json
 
 MAX_ABS_MEAN = 1e9
 """Largest magnitude of a mean in ``vecnormalize.json`` (observations and returns are below 1e6)."""

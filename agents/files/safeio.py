@@ -1,4 +1,4 @@
-"""Bounded reading of untrusted files (agent folders, run folders, exports from others).
+"""Bounded reading of untrusted files (agent folders, run folders, exports from others), and atomic writes.
 
 Every file the loaders read from a folder someone else may have made goes through here:
 
@@ -13,6 +13,10 @@ Every file the loaders read from a folder someone else may have made goes throug
 - :func:`child`: a path built from file contents that must stay inside its folder.
 
 Each error is a ValueError (an OSError for a missing file) naming the file.
+
+What the package writes appears complete or not at all (written beside the target, then ``os.replace``):
+:func:`write_json` (run.json, agent.json, a summary), :func:`write_folder` (a saved agent, an export),
+:func:`replace_dir`.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import shutil
 import stat
 
 MAX_JSON_BYTES = 16 * 2**20
@@ -161,3 +166,45 @@ def child(folder: str, *parts: str, where: str = "path") -> str:
     if not inside(path, folder):
         raise ValueError(f"{where}: {path} leaves {folder}; refused")
     return path
+
+
+def replace_dir(tmp: str, target: str) -> None:
+    """Put the complete folder ``tmp`` at ``target`` by renames (``os.replace``), replacing what was there.
+
+    An existing ``target`` is first renamed aside, then removed; at every moment each file
+    is either the old or the new, complete version.
+    """
+    if not os.path.exists(target):
+        os.replace(tmp, target)
+        return
+    old = tmp + ".old"
+    shutil.rmtree(old, ignore_errors=True)
+    os.replace(target, old)
+    os.replace(tmp, target)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def write_folder(folder: str, write) -> str:
+    """Create ``folder`` atomically: ``write(tmp)`` fills a temporary folder beside it, which then
+    replaces ``folder`` (:func:`replace_dir`), so a reader never sees it half-written. On an error the
+    temporary folder is removed and ``folder`` is left as it was. Returns ``folder``."""
+    parent, name = os.path.split(os.path.abspath(folder))
+    os.makedirs(parent, exist_ok=True)
+    tmp = os.path.join(parent, f".{name}.tmp-{os.getpid()}")
+    shutil.rmtree(tmp, ignore_errors=True)
+    os.makedirs(tmp)
+    try:
+        write(tmp)
+        replace_dir(tmp, os.path.join(parent, name))
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return folder
+
+
+def write_json(path: str, obj) -> None:
+    """Write ``obj`` (JSON-able) to ``path`` atomically (a temporary file beside it, then ``os.replace``)."""
+    tmp = f"{path}.tmp-{os.getpid()}"
+    with open(tmp, "w") as f:
+        json.dump(obj, f, indent=2)
+    os.replace(tmp, path)

@@ -11,10 +11,10 @@ from typing import Any
 
 import numpy as np
 
-from ..training.runfolder import write_folder, write_json
 from ..wrappers import VECNORMALIZE_FILE
 from .agentfiles import AGENT_FILE, MODEL_FILE
 from .normstats import save_vec_normalize
+from .safeio import write_folder, write_json
 from .weights import policy_kwargs_to_json
 
 _REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -70,7 +70,7 @@ def save_agent(folder: str, model, env_id: str, algo: str, vec_normalize=None, e
     """Save ``model.zip``, ``vecnormalize.json`` (if any) and ``agent.json`` into ``folder``, atomically.
 
     The three files are written into a temporary folder beside ``folder``, which then
-    replaces it (:func:`agents.training.runfolder.write_folder`): a reader never sees a half-written agent.
+    replaces it (:func:`agents.files.safeio.write_folder`): a reader never sees a half-written agent.
     ``env_kwargs``: the training env's overrides of ``env_id`` (they set the saved action bounds).
     """
 

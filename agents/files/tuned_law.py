@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from baselines.supervised_clock import DEVIATED_ETA_REF_DEG, HAND_A, HAND_B, SupervisedGLSlidingClock
 from baselines.supervisor import SupervisorParams
 
-from ..training.runfolder import read_json
+from .safeio import read_json
 
 
 @dataclass(frozen=True)

@@ -42,8 +42,9 @@ ZOO_DIR = os.path.join(os.path.dirname(os.path.dirname(__file__)), "pretrained",
 def _hyperparams(folder: str, meta: dict) -> dict:
     """The agent's hyper-parameters: its run's ``run.json`` (beside it or in the run folder above; read
     bounded), else the shipped yaml's entry for its env id; with the training ``env_kwargs`` of ``agent.json``."""
-    from ..training.runfolder import read_json, run_of_checkpoint
+    from .agentfiles import run_of_checkpoint
     from .hparams import load_hyperparams
+    from .safeio import read_json
 
     hp = None
     for d in (folder, run_of_checkpoint(folder)):
@@ -204,9 +205,8 @@ def export(agent: str, zoo_folder: str, exp_id: int = 1, overwrite: bool = False
     """
     import yaml
 
-    from ..training.runfolder import write_folder
     from .loading import load_agent
-    from .safeio import check_env_id, child
+    from .safeio import check_env_id, child, write_folder
 
     model_zip, stats, meta = resolve_agent_files(agent)
     if not meta.get("env_id") or not meta.get("algo"):

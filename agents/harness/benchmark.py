@@ -27,6 +27,7 @@ import time
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+from ..files.loaders import loader_for
 from .episodes import (
     default_policies,
     env_config,
@@ -202,10 +203,10 @@ def _jobs(opts: BenchmarkOptions, env_ids: list[str]) -> list[tuple[str, str, st
                 resolve_import_spec(target)  # fail early, naming the module or attribute
             elif not is_registered(target):
                 from ..files.agentfiles import resolve_agent_files
-                from ..scale.rllib_policy import check_rllib_target, is_rllib_target
 
-                if is_rllib_target(target):
-                    check_rllib_target(target)  # an RLlib run: its safe export, naming the path
+                loader = loader_for(target)
+                if loader:
+                    loader.check(target)  # e.g. an RLlib run: its safe export, naming the path
                 else:
                     resolve_agent_files(target)  # fail early, naming the path
             jobs.append((env_id, label, target))
@@ -343,7 +344,7 @@ def run_benchmark(opts: BenchmarkOptions) -> dict[str, Any]:
     plots = make_plots(out, episodes, series, opts.traj_episode, kinds, roles) if opts.plots else []
     selected = select_best(summary, kinds) if opts.select else None
     if selected is not None:
-        from ..training.runfolder import write_json
+        from ..files.safeio import write_json
 
         write_json(os.path.join(out, "selected.json"), {"split": split_of(seeds[0]), "selected": selected})
     results_files = []

@@ -1,8 +1,8 @@
 """Policies on batches of seeded episodes: policy resolution, env batches, the episode loop.
 
 Policies are given as strings: a registered policy by name (any key of
-:data:`baselines.POLICIES`), a saved agent by path (an SB3 agent folder, or an RLlib run folder of
-:mod:`agents.scale.rllib`), or your own policy as
+:data:`baselines.POLICIES`), a saved agent by path (an SB3 agent folder, or a folder that a registered loader
+claims, :mod:`agents.files.loaders`: an RLlib run folder of :mod:`agents.scale.rllib`), or your own policy as
 ``package.module:factory`` (:func:`is_import_spec`), each optionally labelled ``label=...``
 (:func:`parse_spec`). A factory (a class works) is called with a gymnasium env of the
 episodes' id and env kwargs, ``factory(env)``, and returns the policy; the module is imported
@@ -42,7 +42,8 @@ import numpy as np
 
 from uavtrack_env import config_of, state, task
 
-from ..training.runfolder import read_json
+from ..files.loaders import loader_for
+from ..files.safeio import read_json
 from .metrics import Tally, is_persistent
 
 if TYPE_CHECKING:
@@ -220,8 +221,8 @@ def parse_spec(spec: str) -> tuple[str, str]:
 
 def make_policy(target: str | Policy | Callable[[Any], Policy], env, cache: dict | None = None) -> Policy:
     """A registered policy (by name, built from ``env``), a factory named ``package.module:factory``
-    (imported once per ``cache``, called ``factory(env)``), a saved agent (by path, cached; an RLlib
-    run, policy export or checkpoint folder loads through :func:`agents.scale.rllib_policy.load_rllib_policy`), or
+    (imported once per ``cache``, called ``factory(env)``), a saved agent (by path, cached; a folder that a
+    registered loader claims, :func:`agents.files.loaders.loader_for`, an RLlib run say, loads through it), or
     ``target`` itself if it already has a ``predict`` method (or is a callable ``env -> policy``).
 
     ``env``: what the policy is built from; :func:`run_episodes` passes a gymnasium env of the
@@ -251,11 +252,11 @@ def make_policy(target: str | Policy | Callable[[Any], Policy], env, cache: dict
     if is_registered(target):
         return policy_registry()[target](env)
     from ..files.loading import load_agent
-    from ..scale.rllib_policy import is_rllib_target, load_rllib_policy
 
     if cache is not None and target in cache:
         return cache[target]
-    agent = load_rllib_policy(target) if is_rllib_target(target) else load_agent(target)
+    loader = loader_for(target)
+    agent = loader.load(target) if loader else load_agent(target)
     if cache is not None:
         cache[target] = agent
     return agent

@@ -22,6 +22,7 @@ import sys
 import time
 from typing import Any
 
+from ..files.loaders import loader_for
 from .metrics import COUNT_METRICS, table_metrics
 
 SUMMARY_SCHEMA = "uavtrack-benchmark-summary-1"
@@ -39,8 +40,8 @@ def sha256(path: str) -> str:
 
 
 def _agent_origin(target: str) -> dict[str, Any]:
-    from ..files.agentfiles import resolve_agent_files
-    from ..training.runfolder import read_json, run_of_checkpoint
+    from ..files.agentfiles import resolve_agent_files, run_of_checkpoint
+    from ..files.safeio import read_json
 
     model_zip, stats, meta = resolve_agent_files(target, trust=True)  # names only: nothing is loaded here
     files = [model_zip] + ([stats] if stats else [])
@@ -77,9 +78,8 @@ def policy_origin(target) -> dict[str, Any]:
     if is_import_spec(target):
         return {"kind": "factory", "spec": target, "factory": qualname(resolve_import_spec(target))}
     if isinstance(target, str):
-        from ..scale.rllib_policy import is_rllib_target, rllib_origin
-
-        return rllib_origin(target) if is_rllib_target(target) else _agent_origin(target)
+        loader = loader_for(target)
+        return loader.origin(target) if loader else _agent_origin(target)
     return {"kind": "object", "class": qualname(target if isinstance(target, type) else type(target))}
 
 

@@ -359,9 +359,9 @@ def train_rllib(opts: RLlibTrainOptions) -> dict[str, Any]:
     MissingExtraError
         Ray is not installed.
     """
+    from ..files.safeio import replace_dir
     from ..files.saving import git_commit, package_versions, write_record
     from ..rayutil import init_ray
-    from ..training.runfolder import replace_dir
 
     require_module("ray.rllib", WHAT)
     opts.validate()

@@ -5,7 +5,8 @@ config and spaces, RLlib's action post-processing) and ``weights.pt`` (a plain t
 :func:`load_rllib_policy` -> :class:`RLlibPolicy`, SB3's ``predict`` protocol on raw observations with
 physical-unit actions, from a run folder of :func:`agents.scale.rllib.train_rllib`, its ``policy/`` or its
 ``checkpoint/``; :func:`is_rllib_target` and :func:`check_rllib_target` let the harness recognise and check
-such folders up front without Ray.
+such folders up front without Ray. The harness reaches them through the loader registry
+(:mod:`agents.files.loaders`; this module registers the ``rllib`` loader when imported).
 
 What is safe to load
 --------------------
@@ -28,8 +29,9 @@ from typing import Any
 import numpy as np
 
 from ..files.agentfiles import UntrustedFileError, box_json, check_observation
+from ..files.loaders import Loader, register_loader
+from ..files.safeio import read_json
 from ..rayutil import require_module
-from ..training.runfolder import read_json
 
 WHAT = "uavtrack-rllib"
 """How the missing-extra errors name this feature."""
@@ -85,7 +87,7 @@ def export_policy(
     :data:`MODULE_CLASSES`, ``inference_only``, the model config, the observation and action spaces) and the
     action post-processing of RLlib's env runner (``normalize_actions``, ``clip_actions``); ``weights.pt``
     is ``torch.save(module.state_dict())``, plain tensors. Both go into a temporary folder beside
-    ``folder`` which then replaces it (:func:`agents.training.runfolder.write_folder`).
+    ``folder`` which then replaces it (:func:`agents.files.safeio.write_folder`).
 
     Parameters
     ----------
@@ -109,8 +111,8 @@ def export_policy(
     """
     import torch
 
+    from ..files.safeio import write_folder
     from ..files.saving import jsonable
-    from ..training.runfolder import write_folder
 
     cls = f"{type(module).__module__}.{type(module).__qualname__}"
     if cls not in MODULE_CLASSES:
@@ -461,3 +463,8 @@ def rllib_origin(path: str) -> dict[str, Any]:
         out["run"]["seed"] = (run.get("options") or {}).get("seed")
         out["run"]["path"] = os.path.abspath(run_json)
     return out
+
+
+register_loader(
+    Loader(kind="rllib", claims=is_rllib_target, load=load_rllib_policy, check=check_rllib_target, origin=rllib_origin)
+)

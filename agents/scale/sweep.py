@@ -48,7 +48,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..training.runfolder import read_json
+from ..files.safeio import read_json
 from .sweepspec import TRIAL_METRIC_PREFIX, SweepSpec, load_spec, settings, trial_name
 
 SWEEP_DOC = "Run seeds x hyper-parameters x env ids of the project's training as Ray Tune trials; benchmark the best."
@@ -289,7 +289,7 @@ def seed_spread(rows: list[dict], spec: SweepSpec) -> list[dict]:
 
 def _copy_best(best: dict, out: str) -> dict[str, str]:
     """Copy each best trial's final agent into ``<out>/best/<env_id>`` (a temporary copy beside it, renamed)."""
-    from ..training.runfolder import replace_dir
+    from ..files.safeio import replace_dir
 
     copied = {}
     for env_id, row in best.items():

@@ -165,7 +165,7 @@ def record(result: dict, argv: list[str]) -> dict:
 
 def main(argv=None) -> int:
     from ..cli import parse_options, run_main
-    from ..training.runfolder import write_json
+    from ..files.safeio import write_json
 
     prog = "python -m agents.search.policysearch"
     argv = sys.argv[1:] if argv is None else list(argv)

@@ -1,10 +1,9 @@
-"""Run folders of :func:`agents.training.trainer.train`: locking, refusal of non-empty folders, atomic writes, Ctrl-C.
+"""Run folders of :func:`agents.training.trainer.train`: locking, refusal of non-empty folders, Ctrl-C.
 
 - :class:`RunLock`: an exclusive ``fcntl.flock`` on ``<run>/.train.lock`` for a run's lifetime
   (released on exit, by the kernel if the process dies; the file stays, removing it would race).
 - :func:`check_out`: a non-empty ``out`` is refused unless resumed into or overwritten.
-- :func:`replace_dir`, :func:`write_json`: a saved agent or run.json appears complete or not at all
-  (written beside the target, then ``os.replace``).
+- run.json and the evaluations appear complete or not at all (:mod:`agents.files.safeio`'s atomic writes).
 - :class:`StopRequest`: the first SIGINT asks training to stop at the next env step (so a checkpoint
   can be saved); a second raises KeyboardInterrupt.
 - :func:`eval_history`, :func:`segment_of`: what a resumed run continues (its evaluations, its record).
@@ -22,6 +21,8 @@ import sys
 import threading
 
 import numpy as np
+
+from ..files.safeio import inside
 
 try:
     import fcntl
@@ -119,23 +120,6 @@ def check_out(run_dir: str, overwrite: bool, resume: str | None, into: bool, loc
     )
 
 
-def inside(path: str, folder: str) -> bool:
-    """Whether ``path`` lies in ``folder`` (after resolving links)."""
-    from ..files.safeio import inside as _inside
-
-    return _inside(path, folder)
-
-
-def run_of_checkpoint(path: str) -> str | None:
-    """The run folder an agent folder (``<run>/final``, ``<run>/checkpoints/step_<n>``, ...) belongs
-    to: the folder above it holding a ``run.json``, or None."""
-    folder = path if os.path.isdir(path) else os.path.dirname(os.path.abspath(path))
-    up = os.path.dirname(os.path.abspath(folder))
-    if os.path.basename(up) == "checkpoints":
-        up = os.path.dirname(up)
-    return up if os.path.isfile(os.path.join(up, "run.json")) else None
-
-
 def clear(run_dir: str) -> None:
     """Delete everything in ``run_dir`` but the lock file."""
     for name in contents(run_dir):
@@ -144,58 +128,6 @@ def clear(run_dir: str) -> None:
             shutil.rmtree(p)
         else:
             os.remove(p)
-
-
-def replace_dir(tmp: str, target: str) -> None:
-    """Put the complete folder ``tmp`` at ``target`` by renames (``os.replace``), replacing what was there.
-
-    An existing ``target`` is first renamed aside, then removed; at every moment each file
-    is either the old or the new, complete version.
-    """
-    if not os.path.exists(target):
-        os.replace(tmp, target)
-        return
-    old = tmp + ".old"
-    shutil.rmtree(old, ignore_errors=True)
-    os.replace(target, old)
-    os.replace(tmp, target)
-    shutil.rmtree(old, ignore_errors=True)
-
-
-def write_folder(folder: str, write) -> str:
-    """Create ``folder`` atomically: ``write(tmp)`` fills a temporary folder beside it, which then
-    replaces ``folder`` (:func:`replace_dir`), so a reader never sees it half-written. On an error the
-    temporary folder is removed and ``folder`` is left as it was. Returns ``folder``."""
-    parent, name = os.path.split(os.path.abspath(folder))
-    os.makedirs(parent, exist_ok=True)
-    tmp = os.path.join(parent, f".{name}.tmp-{os.getpid()}")
-    shutil.rmtree(tmp, ignore_errors=True)
-    os.makedirs(tmp)
-    try:
-        write(tmp)
-        replace_dir(tmp, os.path.join(parent, name))
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return folder
-
-
-def write_json(path: str, obj) -> None:
-    """Write ``obj`` (JSON-able) to ``path`` atomically (a temporary file beside it, then ``os.replace``)."""
-    tmp = f"{path}.tmp-{os.getpid()}"
-    with open(tmp, "w") as f:
-        json.dump(obj, f, indent=2)
-    os.replace(tmp, path)
-
-
-def read_json(path: str, what: str = "resume") -> dict:
-    """The JSON object in ``path`` (run.json, agent.json, a policy export ...): the one reader of the
-    package's JSON files, bounded (:func:`agents.files.safeio.read_json`: a regular file, at most
-    :data:`~agents.files.safeio.MAX_JSON_BYTES`, nested at most :data:`~agents.files.safeio.MAX_JSON_DEPTH` deep).
-    ValueError ``"<what>: cannot read <path>: ..."`` if unreadable or not an object."""
-    from ..files.safeio import read_json as bounded
-
-    return bounded(path, what)
 
 
 def segment_of(record: dict) -> dict:

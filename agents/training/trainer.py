@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from ..files.agentfiles import AGENT_FILE, MODEL_FILE, resolve_agent_files
+from ..files.agentfiles import AGENT_FILE, MODEL_FILE, resolve_agent_files, run_of_checkpoint
 from ..files.hparams import (
     ALGOS,
     apply_overrides,
@@ -57,6 +57,7 @@ from ..files.hparams import (
     split_hyperparams,
 )
 from ..files.normstats import load_vec_normalize
+from ..files.safeio import read_json
 from ..files.saving import git_commit, jsonable, package_versions, save_agent, write_record
 from ..files.weights import load_weights
 from ..harness.episodes import HELDOUT_SEED_BASE, env_config
@@ -69,9 +70,7 @@ from .runfolder import (
     StopRequest,
     check_out,
     eval_history,
-    read_json,
     resume_command,
-    run_of_checkpoint,
     segment_of,
     write_eval_history,
 )
