@@ -32,7 +32,12 @@ import os
 import platform
 import time
 
+import gymnasium as gym
 import numpy as np
+
+import uavtrack_env  # noqa: F401  (registers the ids)
+from baselines import BacksteppingPolicy, SlidingModePolicy
+from uavtrack_env.core import backend
 
 ENV_ID = "UAVTrack-v0"
 RECIPE_IDS = ("UAVTrack-Persistent-v1",)
@@ -57,7 +62,6 @@ def _machine():
         info["loadavg_at_start"] = os.getloadavg()
     except OSError:
         pass
-    from uavtrack_env.core import backend
 
     info["uavtrack_backend"] = backend().name
     return info
@@ -75,9 +79,6 @@ def _best(fns, repeats):
 # ---------------------------------------------------------------------- single env
 def single_env_rate(env_id, steps, seed=0):
     """Steps/s of ``gymnasium.make(env_id)`` with pre-generated random actions."""
-    import gymnasium as gym
-
-    import uavtrack_env  # noqa: F401  (registers the ids)
 
     env = gym.make(env_id)
     env.action_space.seed(seed)
@@ -102,9 +103,6 @@ def single_env_rate(env_id, steps, seed=0):
 # ---------------------------------------------------------------------- vector env
 def vector_env_rate(env_id, n, steps, seed=0):
     """Env-steps/s of ``gymnasium.make_vec(env_id, n, vectorization_mode="vector_entry_point")``."""
-    import gymnasium as gym
-
-    import uavtrack_env  # noqa: F401
 
     env = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
     env.action_space.seed(seed)
@@ -270,10 +268,6 @@ def ppo_yaml_fps(env_id, rollouts, seed=0):
 # ---------------------------------------------------------------------- baselines
 def baseline_predict_cost(steps, n_batch=64, seed=0):
     """Seconds per env-step of each baseline's predict, single and batched."""
-    import gymnasium as gym
-
-    import uavtrack_env  # noqa: F401
-    from baselines import BacksteppingPolicy, SlidingModePolicy
 
     out = {}
     for cls in (BacksteppingPolicy, SlidingModePolicy):

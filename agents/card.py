@@ -18,7 +18,10 @@ import shutil
 
 import yaml
 
+from .cli import run_main, set_torch_threads
 from .files.agentfiles import AGENT_FILE, MODEL_FILE
+from .files.loading import load_agent
+from .files.safeio import check_regular, child, read_json
 from .harness.benchmark import BenchmarkOptions, run_benchmark
 from .harness.episodes import PRETRAINED_DIR, available_baselines
 from .wrappers import VECNORMALIZE_FILE
@@ -36,8 +39,6 @@ SAFETY_NOTE = (
 
 def publish(run_dir: str, which: str = "best", episodes: int = 100, dest_root: str = PRETRAINED_DIR, notes: str = ""):
     """Copy the agent ``run_dir/which`` to ``dest_root/<env_id>/`` and write its model card."""
-    from .files.loading import load_agent
-    from .files.safeio import check_regular, child, read_json
 
     if not os.path.isdir(run_dir):
         raise FileNotFoundError(f"run folder {run_dir} does not exist")
@@ -118,7 +119,6 @@ def main(argv=None):
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--notes", default="")
     args = p.parse_args(argv)
-    from .cli import run_main, set_torch_threads
 
     def run() -> int:
         set_torch_threads()

@@ -17,6 +17,8 @@ import typing
 import zipfile
 from collections.abc import Callable, Sequence
 
+from .errors import MissingExtraError
+
 T = typing.TypeVar("T")
 
 
@@ -93,7 +95,6 @@ def user_errors() -> tuple[type[BaseException], ...]:
     options, parameters and files (ValueError, including JSON errors and the refusals of
     :mod:`agents.files.loading` and :mod:`agents.training.trainer`; OSError for missing or unwritable paths;
     a bad zip; yaml and Gymnasium errors; a missing optional extra, :class:`agents.errors.MissingExtraError`)."""
-    from .errors import MissingExtraError
 
     errors: list[type[BaseException]] = [ValueError, OSError, zipfile.BadZipFile, MissingExtraError]
     try:

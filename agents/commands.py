@@ -21,9 +21,28 @@ stderr, :func:`agents.cli.run_main`), 130 for an interrupted training.
 
 from __future__ import annotations
 
+import difflib
 import os
 import sys
 from collections.abc import Sequence
+
+import gymnasium as gym
+
+import uavtrack_env  # noqa: F401  (registers the ids)
+from baselines import POLICIES, paper
+from uavtrack_env import config_of
+
+from .cli import parse_options, run_main, set_torch_threads
+from .files.loaders import loader_for
+from .harness import benchmark
+from .harness.episodes import (
+    default_policies,
+    is_import_spec,
+    is_registered,
+    parse_spec,
+    pretrained_agents,
+    resolve_import_spec,
+)
 
 TRAIN_DOC = "Train a learned agent (PPO) on a uavtrack env, then benchmark it against the baselines."
 EVALUATE_DOC = "Benchmark policies on identical seeded episodes: baselines by name, agents by path, module:factory."
@@ -35,7 +54,6 @@ PAPER_OUT = "figures"
 # --------------------------------------------------------------------------- train
 def train_main(argv: Sequence[str] | None = None, prog: str = "uavtrack-train") -> int:
     """``uavtrack-train`` / ``python train.py``: options :class:`agents.training.trainer.TrainOptions`."""
-    from .cli import parse_options, run_main, set_torch_threads
     from .training.trainer import TrainOptions, train
 
     opts = parse_options(TrainOptions, TRAIN_DOC, argv, prog)
@@ -67,22 +85,9 @@ def check_inputs(opts) -> None:
     """What ``run_benchmark`` would reject once started, checked before it creates any folder:
     the options, the env ids (uavtrack envs), the env kwargs on each id, and the policies (each
     agent loaded once, safely: nothing is unpickled; each ``module:factory`` imported)."""
-    import gymnasium as gym
-
-    import uavtrack_env  # noqa: F401  (registers the ids)
-    from uavtrack_env import config_of
 
     from .files.agentfiles import resolve_agent_files
-    from .files.loaders import loader_for
     from .files.loading import load_agent
-    from .harness.episodes import (
-        default_policies,
-        is_import_spec,
-        is_registered,
-        parse_spec,
-        pretrained_agents,
-        resolve_import_spec,
-    )
 
     opts.validate()
     loaded = set()
@@ -102,10 +107,6 @@ def check_inputs(opts) -> None:
                 loader.load(target)  # e.g. an RLlib run: its safe export (needs Ray), naming the path
             else:
                 if not os.path.exists(target) and not os.path.exists(target + ".zip") and os.sep not in target:
-                    import difflib
-
-                    from baselines import POLICIES
-
                     names = list(POLICIES)
                     near = difflib.get_close_matches(target, names, n=1)
                     hint = f"did you mean {near[0]!r}? " if near else ""
@@ -134,8 +135,6 @@ def _remove_new_empty_dirs(before: dict[str, bool], watched: list[str]) -> None:
 
 def evaluate_main(argv: Sequence[str] | None = None, prog: str = "uavtrack-evaluate") -> int:
     """``uavtrack-evaluate`` / ``python evaluate.py``: options :class:`agents.harness.benchmark.BenchmarkOptions`."""
-    from .cli import parse_options, run_main, set_torch_threads
-    from .harness import benchmark
 
     opts = parse_options(benchmark.BenchmarkOptions, EVALUATE_DOC, argv, prog)
 
@@ -176,7 +175,6 @@ def paper_main(argv: Sequence[str] | None = None, prog: str = "uavtrack-paper") 
 
     Every other flag is passed to ``baselines.paper`` unchanged (``--seed``, ``--no-figures`` ...).
     """
-    from .cli import run_main
 
     argv = list(sys.argv[1:] if argv is None else argv)
     if any(a in ("-h", "--help") for a in argv):
@@ -188,8 +186,6 @@ def paper_main(argv: Sequence[str] | None = None, prog: str = "uavtrack-paper") 
         argv = ["--out", PAPER_OUT, *argv]
 
     def run() -> int:
-        from baselines import paper
-
         paper.main(argv)  # returns the table's rows, not a status
         return 0
 

@@ -17,8 +17,10 @@ connects a client to a remote head. Ray's workers inherit :data:`agents.cli.TORC
 
 from __future__ import annotations
 
+import importlib
 import os
 
+from .cli import TORCH_THREADS_ENV
 from .errors import MissingExtraError
 
 __all__ = ["RAY_EXTRA", "RAY_PIN", "MissingExtraError", "init_ray", "require_module", "require_ray"]
@@ -42,7 +44,6 @@ def require_ray(what: str):
 
 def require_module(module: str, what: str):
     """``import module`` (e.g. ``ray.tune``, ``ray.rllib``) for ``what``, else :class:`MissingExtraError`."""
-    import importlib
 
     require_ray(what)
     try:
@@ -60,7 +61,6 @@ def init_ray(address: str | None = None, num_cpus: int | None = None, what: str 
     ``OMP_NUM_THREADS`` through the runtime environment, so every torch in the job runs on the
     thread count the entry point chose. ``ray.init`` is called only here, by entry points.
     """
-    from .cli import TORCH_THREADS_ENV
 
     ray = require_ray(what)
     if ray.is_initialized():

@@ -9,7 +9,10 @@ import math
 import os
 
 import numpy as np
+from gymnasium import spaces
+from stable_baselines3 import PPO, SAC
 
+from ..interface.decision import check_decision
 from ..wrappers import VECNORMALIZE_FILE, VECNORMALIZE_PICKLE
 from .safeio import check_env_id, check_regular, check_shape, read_json
 
@@ -29,7 +32,6 @@ def algo_class(name: str):
         from sb3_contrib import RecurrentPPO
 
         return RecurrentPPO
-    from stable_baselines3 import PPO, SAC
 
     if name not in ("ppo", "sac"):
         raise ValueError(f"algo = {name!r} must be one of {ALGOS}")
@@ -81,8 +83,6 @@ def _check_meta(meta, meta_path: str) -> dict:
         if not all(a < b for a, b in zip(lo, hi, strict=True)):
             raise bad(f"action_low {lo} must lie below action_high {hi}")
     if "decision" in meta:
-        from ..interface.decision import check_decision
-
         try:
             meta["decision"] = check_decision(meta["decision"], "decision")
         except ValueError as e:
@@ -187,8 +187,6 @@ def box_json(box) -> dict:
 
 
 def box_from_json(d, where: str):
-    from gymnasium import spaces
-
     try:
         shape = check_shape(d["shape"], where)
         dtype = np.dtype(d.get("dtype", "float32"))

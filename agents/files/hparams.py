@@ -9,12 +9,23 @@ literals, ``dict(...)`` and a few ``nn.`` activation names only.
 from __future__ import annotations
 
 import ast
+import inspect
+import math
 import os
 from typing import Any
 
 import yaml
+from stable_baselines3 import PPO, SAC
+from torch import nn
 
-from .agentfiles import NN_NAMES  # the nn.<name> values a yaml string may name, as agent.json may
+from ..interface.decision import check_decision
+from ..interface.residual import check_spec
+from .agentfiles import (
+    NN_NAMES,  # the nn.<name> values a yaml string may name, as agent.json may
+    POLICIES_OF,
+    algo_class,
+)
+from .safeio import read_bytes
 
 HYPERPARAMS_DIR = os.path.join(os.path.dirname(os.path.dirname(__file__)), "hyperparams")
 ALGOS = ("ppo", "ppo_lstm")
@@ -39,7 +50,6 @@ def load_table(algo: str = "ppo", path: str | None = None) -> tuple[dict, str]:
     path = hyperparams_path(algo, path)
     if not os.path.isfile(path):
         raise FileNotFoundError(f"no hyper-parameter file {path}")
-    from .safeio import read_bytes
 
     try:
         table = yaml.safe_load(read_bytes(path, MAX_YAML_BYTES, what="hyper-parameter file"))
@@ -127,8 +137,6 @@ def parse_literal(text: str, where: str = "hyper-parameter"):
                 raise bad("dict() with positional or ** arguments")
             return {k.arg: walk(k.value) for k in n.keywords}
         if isinstance(n, ast.Attribute) and isinstance(n.value, ast.Name) and n.value.id == "nn" and n.attr in NN_NAMES:
-            from torch import nn
-
             return getattr(nn, n.attr)
         if isinstance(n, ast.Call):
             raise bad(f"the call {ast.unparse(n.func)}(...)")
@@ -148,9 +156,6 @@ SETUP_KEYS = ("n_envs", "n_timesteps", "env_wrapper", "normalize", "policy", "en
 def hyperparam_names(algo: str = "ppo") -> list[str]:
     """The names a yaml entry or ``--hp`` may set for ``algo``: the algorithm's constructor
     arguments (those ``train`` does not set itself) and the setup keys (:data:`SETUP_KEYS`)."""
-    import inspect
-
-    from .agentfiles import algo_class
 
     cls = algo_class(algo)
     own = {"self", "policy", "env", "seed", "device", "verbose", "tensorboard_log", "_init_setup_model"}
@@ -197,12 +202,8 @@ def split_hyperparams(hp: dict[str, Any], source: str = "hyper-parameters") -> t
         norm = {}
     setup["normalize"] = norm
     if "residual" in setup:  # a residual agent on a baseline (agents.interface.residual): uavtrack's key, not rl-zoo's
-        from ..interface.residual import check_spec
-
         setup["residual"] = _checked_literal(setup["residual"], check_spec, source, "residual")
     if "decision" in setup:  # the decision interval and observation stack (agents.interface.decision): uavtrack's key
-        from ..interface.decision import check_decision
-
         setup["decision"] = _checked_literal(setup["decision"], check_decision, source, "decision")
     if isinstance(hp.get("policy_kwargs"), str):
         hp["policy_kwargs"] = parse_literal(hp["policy_kwargs"], f"{source}: policy_kwargs")
@@ -224,7 +225,6 @@ class LinearSchedule:
     @classmethod
     def parse(cls, text: str, where: str) -> LinearSchedule:
         """``"lin_3e-4"`` -> ``LinearSchedule(3e-4)``; ValueError naming ``where`` for anything else."""
-        import math
 
         try:
             value = float(text[4:]) if text.startswith("lin_") else math.nan
@@ -245,8 +245,6 @@ class LinearSchedule:
 
 
 def _is_num(v) -> bool:
-    import math
-
     return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
 
 
@@ -271,9 +269,6 @@ def check_values(algo_kwargs: dict, setup: dict, source: str, algo: str | None =
     finite number, an int one an integer, a bool one true/false, ``None`` a number or, for ``*_kwargs``,
     a dict; ``policy_kwargs`` a dict).
     """
-    import inspect
-
-    from stable_baselines3 import PPO, SAC
 
     check_size({**algo_kwargs, **setup}, source)
 
@@ -293,7 +288,6 @@ def check_values(algo_kwargs: dict, setup: dict, source: str, algo: str | None =
     for k in ("n_envs", "n_timesteps"):
         if k in setup and not _is_num(setup[k]):
             raise bad(k, setup[k], "a number")
-    from .agentfiles import POLICIES_OF, algo_class
 
     policies = POLICIES_OF[algo] if algo in POLICIES_OF else sorted({p for v in POLICIES_OF.values() for p in v})
     if setup.get("policy", policies[0]) not in policies:

@@ -31,12 +31,21 @@ choice (:func:`agents.cli.set_torch_threads`).
 
 from __future__ import annotations
 
+import argparse
 import warnings
 import zipfile
 
 import numpy as np
+import torch
+from gymnasium import spaces
+from stable_baselines3.common.distributions import DiagGaussianDistribution
+from stable_baselines3.common.policies import ActorCriticPolicy
+
+from uavtrack_env import config_of
+from uavtrack_env.frontend import action_space, observation_space
 
 from ..interface.decision import DecisionMemory, agent_space, check_decision, raw_dim
+from ..interface.residual import Residual, residual_space
 from ..wrappers import unit_to_physical
 from .agentfiles import (
     AGENT_FILE,
@@ -46,6 +55,7 @@ from .agentfiles import (
     resolve_agent_files,
 )
 from .normstats import convert_stats, load_vec_normalize
+from .safeio import check_env_id
 from .weights import load_model_weights_only
 
 
@@ -76,24 +86,15 @@ class LoadedAgent:
             # the agent takes the raw observation; it appends the tracker's entries and stacks them itself
             box = model.observation_space
             dim = raw_dim(self.decision, box.shape[0], path)
-            from gymnasium import spaces
 
             self.observation_space = spaces.Box(box.low[:dim], box.high[:dim], dtype=box.dtype)
         self.residual = None
         if meta.get("residual") is not None and self.stateful:
             raise ValueError(f"{path}: a residual agent with a decision interval, stack or memory is not supported")
         if self.decision.get("tracker") or meta.get("residual") is not None:  # both rebuild from the env's config
-            from uavtrack_env import config_of
-
-            from .safeio import check_env_id
-
             check_env_id(meta.get("env_id"), f"agent {path}")
             self.config = config_of(meta["env_id"], **dict(meta.get("env_kwargs") or {}))
         if meta.get("residual") is not None:  # a residual agent: rebuild its baseline (agents.interface.residual)
-            from uavtrack_env.frontend import observation_space
-
-            from ..interface.residual import Residual
-
             self.residual = Residual(self.config, meta["residual"])
             self.observation_space = observation_space(self.config)  # the raw observation the agent takes
 
@@ -114,15 +115,11 @@ class LoadedAgent:
         """
         if not deterministic or state is not None or obs.ndim != 2:
             return self.model.predict(obs, state, episode_start, deterministic)
-        import torch
-        from gymnasium import spaces
 
         policy = self.model.policy
         policy.set_training_mode(False)
         box = self.model.action_space
         out = np.empty((len(obs), *box.shape), dtype=np.float32)
-        from stable_baselines3.common.distributions import DiagGaussianDistribution
-        from stable_baselines3.common.policies import ActorCriticPolicy
 
         if isinstance(policy, ActorCriticPolicy) and isinstance(policy.action_dist, DiagGaussianDistribution):
 
@@ -224,11 +221,6 @@ class LoadedAgent:
 
 
 def _env_spaces(env_id: str, env_kwargs: dict, who: str):
-    from uavtrack_env import config_of
-    from uavtrack_env.frontend import action_space, observation_space
-
-    from .safeio import check_env_id
-
     check_env_id(env_id, who)
     try:
         config = config_of(env_id, **env_kwargs)
@@ -285,8 +277,6 @@ def load_agent(path: str, env_id: str | None = None, trust: bool = False) -> Loa
     if env_spaces is not None:
         obs_space, act_space = env_spaces
         if meta.get("residual") is not None:  # the network sees the observation + the baseline's command and mode
-            from ..interface.residual import residual_space
-
             obs_space = residual_space(obs_space, meta["residual"])
         obs_space = agent_space(obs_space, check_decision(meta.get("decision")))
         if tuple(model.observation_space.shape) != tuple(obs_space.shape):
@@ -326,7 +316,6 @@ def load_agent(path: str, env_id: str | None = None, trust: bool = False) -> Loa
 
 def main(argv=None) -> int:
     """``python -m agents.files.loading convert <folder>...``: pickled statistics -> vecnormalize.json."""
-    import argparse
 
     p = argparse.ArgumentParser(
         prog="python -m agents.files.loading",

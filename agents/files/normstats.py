@@ -6,6 +6,7 @@ Old ``vecnormalize.pkl`` files load only with ``trust=True`` (see :mod:`agents.f
 
 from __future__ import annotations
 
+import inspect
 import json
 import math
 import os
@@ -13,6 +14,8 @@ import pickle
 import warnings
 
 import numpy as np
+from stable_baselines3.common.running_mean_std import RunningMeanStd
+from stable_baselines3.common.vec_env import VecNormalize
 
 from ..wrappers import VECNORMALIZE_FILE, VECNORMALIZE_PICKLE
 from .agentfiles import STATS_FORMAT, box_from_json, box_json, is_number, pickle_refusal
@@ -112,8 +115,6 @@ def load_vec_normalize(path: str, venv=None, trust: bool = False):
     ``venv``: the vector env to wrap (None: a detached wrapper, enough for ``normalize_obs``;
     ``set_venv`` attaches one later, as after ``VecNormalize.load``). ``training`` is False.
     """
-    from stable_baselines3.common.running_mean_std import RunningMeanStd
-    from stable_baselines3.common.vec_env import VecNormalize
 
     if path.endswith(".pkl") or not path.endswith(".json"):
         if not trust:
@@ -166,8 +167,6 @@ def load_vec_normalize(path: str, venv=None, trust: bool = False):
         vn.action_space = venv.action_space
         vn.set_venv(venv)
     else:  # what set_venv derives, so that the detached wrapper also saves (VecNormalize.save) as SB3's does
-        import inspect
-
         vn.class_attributes = dict(inspect.getmembers(VecNormalize))
         vn.returns = np.zeros(1)
     return vn

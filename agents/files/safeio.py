@@ -27,6 +27,8 @@ import re
 import shutil
 import stat
 
+import uavtrack_env
+
 MAX_JSON_BYTES = 16 * 2**20
 """Largest JSON file the loaders read (agent.json, vecnormalize.json, run.json, policy exports,
 tuned_law.json: the largest the project writes is ~100 kB)."""
@@ -142,7 +144,6 @@ def read_json(
 
 def registered_env_ids() -> tuple[str, ...]:
     """The uavtrack env ids (:data:`uavtrack_env.ENV_IDS`, the one list)."""
-    import uavtrack_env
 
     return tuple(uavtrack_env.ENV_IDS)
 

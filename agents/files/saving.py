@@ -10,7 +10,13 @@ from importlib import metadata
 from typing import Any
 
 import numpy as np
+from stable_baselines3.common.utils import get_system_info
 
+from uavtrack_env import config_of
+from uavtrack_env.frontend import action_space
+
+from ..interface.decision import find_decision
+from ..interface.residual import find_spec
 from ..wrappers import VECNORMALIZE_FILE
 from .agentfiles import AGENT_FILE, MODEL_FILE
 from .normstats import save_vec_normalize
@@ -26,8 +32,6 @@ def agent_metadata(model, env_id: str, algo: str, vec_normalize, env_kwargs: dic
     The action bounds are those of ``env_id`` built with ``env_kwargs``, the env the model
     was trained on (a non-default ``phi_max_deg`` changes them).
     """
-    from uavtrack_env import config_of
-    from uavtrack_env.frontend import action_space
 
     box = action_space(config_of(env_id, **(env_kwargs or {})))
     meta = {
@@ -40,8 +44,6 @@ def agent_metadata(model, env_id: str, algo: str, vec_normalize, env_kwargs: dic
         "vecnormalize": vec_normalize is not None,
         "env_kwargs": jsonable(dict(env_kwargs or {})),
     }
-    from ..interface.decision import find_decision
-    from ..interface.residual import find_spec
 
     venv = vec_normalize if vec_normalize is not None else getattr(model, "get_env", lambda: None)()
     spec = find_spec(venv)
@@ -125,7 +127,6 @@ _SYSTEM_KEYS = {
 def package_versions() -> dict[str, str]:
     """Python, OS and package versions: stable-baselines3's ``get_system_info`` (OS, Python, SB3, PyTorch,
     GPU, numpy, cloudpickle, Gymnasium) plus the installed versions of the distributions it does not list."""
-    from stable_baselines3.common.utils import get_system_info
 
     info, _ = get_system_info(print_info=False)
     out = {_SYSTEM_KEYS.get(k, k): str(v) for k, v in info.items()}

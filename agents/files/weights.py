@@ -8,6 +8,9 @@ import json
 import zipfile
 
 import numpy as np
+from gymnasium import spaces
+from stable_baselines3.common.save_util import load_from_zip_file, recursive_getattr
+from torch import nn
 
 from .agentfiles import AGENT_FILE, ALGOS, NN_NAMES, POLICIES_OF, algo_class, box_from_json
 from .safeio import MAX_JSON_DEPTH, MAX_SPACE_SIZE, MAX_ZIP_ENTRY_BYTES, check_shape, json_depth
@@ -83,7 +86,6 @@ def _policy_kwargs_from_json(kwargs, where: str) -> dict:
         if isinstance(v, str) and v.startswith("nn."):
             if v[3:] not in NN_NAMES:
                 raise ValueError(f"{where}: policy_kwargs[{k!r}] = {v!r} is not one of nn.{sorted(NN_NAMES)}")
-            from torch import nn
 
             v = getattr(nn, v[3:])
         out[k] = v
@@ -92,7 +94,6 @@ def _policy_kwargs_from_json(kwargs, where: str) -> dict:
 
 def _plain_box(entry, where: str):
     """A Box from the readable fields SB3 writes beside a serialised space (``_shape``, ``low``/``high`` text)."""
-    from gymnasium import spaces
 
     entry = entry if isinstance(entry, dict) else {}
     try:
@@ -155,8 +156,6 @@ def load_model_weights_only(model_zip: str, meta: dict, observation_space=None):
     else:
         obs_space = _plain_box(data.get("observation_space"), model_zip)
     if meta.get("action_space") == "unit" and "action_low" in meta:
-        from gymnasium import spaces
-
         act_space = spaces.Box(-1.0, 1.0, shape=(len(meta["action_low"]),), dtype=np.float32)
     else:
         act_space = _plain_box(data.get("action_space"), model_zip)
@@ -184,7 +183,6 @@ def load_weights(model, model_zip: str) -> None:
     Reads only the zip's ``.pth`` entries, with ``torch.load(weights_only=True)``; nothing
     is unpickled. Raises ValueError naming the file when they do not fit ``model``'s network.
     """
-    from stable_baselines3.common.save_util import load_from_zip_file, recursive_getattr
 
     check_zip(model_zip)
     try:

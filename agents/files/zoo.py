@@ -28,12 +28,25 @@ env the unit action box the model was trained on. Video needs moviepy (the ``zoo
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import os
+import runpy
 import sys
+import tempfile
+import zipfile
 
-from .agentfiles import resolve_agent_files
+import yaml
+from torch import nn
+
+import uavtrack_env  # noqa: F401  (registers the ids, what --gym-packages would do)
+
+from ..cli import run_main
+from .agentfiles import NN_NAMES, resolve_agent_files, run_of_checkpoint
+from .hparams import UAVTRACK_KEYS, hyperparam_names, load_hyperparams, load_table, split_hyperparams
+from .loading import load_agent
+from .safeio import check_env_id, child, read_json, write_folder
 
 ZOO_DIR = os.path.join(os.path.dirname(os.path.dirname(__file__)), "pretrained", "zoo")
 """The committed agents in rl-zoo3's layout (``python -m agents.files.zoo export`` of ``agents/pretrained/<id>``)."""
@@ -42,9 +55,6 @@ ZOO_DIR = os.path.join(os.path.dirname(os.path.dirname(__file__)), "pretrained",
 def _hyperparams(folder: str, meta: dict) -> dict:
     """The agent's hyper-parameters: its run's ``run.json`` (beside it or in the run folder above; read
     bounded), else the shipped yaml's entry for its env id; with the training ``env_kwargs`` of ``agent.json``."""
-    from .agentfiles import run_of_checkpoint
-    from .hparams import load_hyperparams
-    from .safeio import read_json
 
     hp = None
     for d in (folder, run_of_checkpoint(folder)):
@@ -92,10 +102,6 @@ def zoo_config(hp: dict, meta: dict, where: str) -> dict:
     ints, ``nn.<activation>``), ``policy`` must be ``MlpPolicy``, every other value a number, bool or
     None, and every name one of :func:`agents.files.hparams.hyperparam_names`. ValueError naming ``where``.
     """
-    from torch import nn
-
-    from .agentfiles import NN_NAMES
-    from .hparams import hyperparam_names, split_hyperparams
 
     hp = {k: v for k, v in hp.items() if k != "_source"}
     algo = meta.get("algo") or "ppo"
@@ -161,8 +167,6 @@ they are serialised by SB3 from the objects :func:`export` rebuilt, never copied
 def resave_model(model, dest: str) -> str:
     """Write ``model`` (rebuilt weights-only) as an SB3 zip at ``dest``, deterministically (fixed entry
     times, no system info): ``data`` holds its plain entries and only :data:`_PLAIN_DATA_KEEP` serialised."""
-    import tempfile
-    import zipfile
 
     with tempfile.TemporaryDirectory() as tmp:
         src = os.path.join(tmp, "model.zip")
@@ -203,10 +207,6 @@ def export(agent: str, zoo_folder: str, exp_id: int = 1, overwrite: bool = False
     ValueError
         The agent has no ``agent.json`` naming its env id and algorithm, or a file of it is not valid.
     """
-    import yaml
-
-    from .loading import load_agent
-    from .safeio import check_env_id, child, write_folder
 
     model_zip, stats, meta = resolve_agent_files(agent)
     if not meta.get("env_id") or not meta.get("algo"):
@@ -255,8 +255,6 @@ def __getattr__(name: str):
     rl-zoo3 says "Hyperparameters not found" for those ids rather than failing inside PPO. Read when
     asked for, not at import."""
     if name == "hyperparams":
-        from .hparams import UAVTRACK_KEYS, load_table
-
         table, _ = load_table("ppo")
         return {k: dict(v) for k, v in table.items() if isinstance(v, dict) and not set(v) & set(UAVTRACK_KEYS)}
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
@@ -268,9 +266,6 @@ ZOO_MODULES = ("train", "enjoy", "record_video")
 
 def run_zoo_module(name: str, args: list[str]) -> int:
     """Run ``python -m rl_zoo3.<name> <args>`` in this process after registering the uavtrack ids."""
-    import runpy
-
-    import uavtrack_env  # noqa: F401  (registers the ids, what --gym-packages would do)
 
     if name not in ZOO_MODULES:
         raise ValueError(f"{name!r} is not one of {ZOO_MODULES}")
@@ -289,10 +284,6 @@ def run_zoo_module(name: str, args: list[str]) -> int:
 
 
 def main(argv=None) -> int:
-    import argparse
-
-    from ..cli import run_main
-
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] in ZOO_MODULES:
         return run_zoo_module(argv[0], argv[1:])

@@ -28,6 +28,8 @@ from dataclasses import dataclass, field, fields
 from typing import Any
 
 from ..files.loaders import loader_for
+from ..files.safeio import write_json
+from ..rayutil import require_ray
 from .episodes import (
     default_policies,
     env_config,
@@ -40,8 +42,9 @@ from .episodes import (
     run_episodes,
 )
 from .metrics import SCORE, env_kind, paired_metrics
+from .progress import BenchmarkProgress
 from .report import TABLE_FORMATS, format_table, make_plots, write_results
-from .results import append_results, provenance
+from .results import append_results, check_comparable, provenance
 from .splits import SPLITS, check_selection, split_of, split_seeds
 from .stats import paired, reward_alignment, summarize
 
@@ -173,16 +176,12 @@ class BenchmarkOptions:
         if self.ray_address is not None and not self.ray_address.strip():
             raise ValueError("ray_address is empty: give local, auto, <head>:6379 or ray://<head>:10001")
         if self.ray_address is not None:
-            from ..rayutil import require_ray
-
             require_ray("--ray-address")  # MissingExtraError: one line with the install command
         if self.ray_cpus is not None and (self.ray_cpus < 1 or self.ray_address != "local"):
             raise ValueError(f"ray_cpus = {self.ray_cpus}: must be >= 1, and only with ray_address local")
         if not 0 <= self.traj_episode < self.episodes:
             raise ValueError(f"traj_episode = {self.traj_episode} must be in [0, episodes = {self.episodes})")
         if self.append_results is not None:
-            from .results import check_comparable
-
             check_comparable(self.env_kwargs, seeds[0])
 
 
@@ -220,8 +219,6 @@ def _run_jobs(jobs, seeds: list[int], opts: BenchmarkOptions) -> dict[tuple[str,
     whose ETA weighs each job by its expected frames; through a pipe one line per finished job."""
     progress = None
     if opts.progress_bar:
-        from .progress import BenchmarkProgress
-
         limits = {e: env_config(e, opts.env_kwargs).frame_steps for e in dict.fromkeys(e for e, _, _ in jobs)}
         progress = BenchmarkProgress([(e, lab) for e, lab, _ in jobs], len(seeds), limits)
     index = {(e, lab): i for i, (e, lab, _) in enumerate(jobs)}
@@ -344,8 +341,6 @@ def run_benchmark(opts: BenchmarkOptions) -> dict[str, Any]:
     plots = make_plots(out, episodes, series, opts.traj_episode, kinds, roles) if opts.plots else []
     selected = select_best(summary, kinds) if opts.select else None
     if selected is not None:
-        from ..files.safeio import write_json
-
         write_json(os.path.join(out, "selected.json"), {"split": split_of(seeds[0]), "selected": selected})
     results_files = []
     if opts.append_results is not None:

@@ -15,6 +15,10 @@ import os
 
 import numpy as np
 
+from uavtrack_env import config_of
+
+from ..cli import run_main
+from ..files.safeio import check_env_id
 from .episodes import parse_spec, run_episodes
 
 
@@ -65,17 +69,13 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=1_000_000, help="episode seed (held-out episodes start at 1,000,000)")
     p.add_argument("--out", required=True, help="PNG path")
     a = p.parse_args(argv)
-    from ..cli import run_main
 
     def run() -> int:
-        from ..files.safeio import check_env_id
-
         check_env_id(a.env_id, "--env-id")
         label, target = parse_spec(a.policy)
         rows, series = run_episodes(target, a.env_id, [a.seed], batch=1, traj_episodes=(0,))
         traj = series["traj"][0]
         visible = ~np.isnan(np.asarray(series["pixel_err"][0], dtype=float))
-        from uavtrack_env import config_of
 
         dt = config_of(a.env_id).camera.dt
         uav, tgt = traj["uav"][1:], traj["target"][1:]  # the traj starts at the reset frame, the series after step 1

@@ -32,18 +32,24 @@ Per-episode metrics: :mod:`agents.harness.metrics` (:data:`METRICS`, declared on
 
 from __future__ import annotations
 
+import importlib
 import os
 import re
 import sys
+import warnings
 from collections.abc import Callable, Iterable
 from typing import TYPE_CHECKING, Any
 
+import gymnasium as gym
 import numpy as np
 
+import uavtrack_env  # noqa: F401
+from baselines import POLICIES
 from uavtrack_env import config_of, state, task
 
 from ..files.loaders import loader_for
 from ..files.safeio import read_json
+from ..files.tuned_law import pretrained_env_ids
 from .metrics import Tally, is_persistent
 
 if TYPE_CHECKING:
@@ -57,8 +63,6 @@ PRETRAINED_DIR = os.path.join(os.path.dirname(os.path.dirname(__file__)), "pretr
 
 # --------------------------------------------------------------------------- policies
 def policy_registry() -> dict:
-    from baselines import POLICIES
-
     return POLICIES
 
 
@@ -130,7 +134,6 @@ def default_policies(env_id: str, env_kwargs: dict | None = None) -> list[str]:
     """The committed agent of ``env_id`` (labelled ``ppo_pretrained``), if any, the tuned supervised law
     of ``env_id`` (:data:`TUNED_LAW`, :mod:`agents.files.tuned_law`), if any, every baseline and, on the
     persistent ids (:func:`agents.harness.metrics.is_persistent`), the privileged references."""
-    from ..files.tuned_law import pretrained_env_ids
 
     agents = pretrained_agents()
     specs = [f"ppo_pretrained={agents[env_id]}"] if env_id in agents else []
@@ -165,7 +168,6 @@ def resolve_import_spec(spec: str) -> Callable[[Any], Policy]:
     ValueError
         The module cannot be imported, has no such attribute, or the attribute is not callable.
     """
-    import importlib
 
     spec = _renamed(spec)  # an old factory name (RENAMED) still resolves
 
@@ -190,7 +192,6 @@ def _renamed(name: str) -> str:
     """``name``, or today's name for an old one (:data:`RENAMED`, with a FutureWarning saying so)."""
     if name not in RENAMED:
         return name
-    import warnings
 
     warnings.warn(f"policy {name!r} is now called {RENAMED[name]!r} (the old name still works)", FutureWarning, 3)
     return RENAMED[name]
@@ -291,10 +292,6 @@ class _SingleBatch:
     steps_every_row = False  # only the running episodes' envs are stepped
 
     def __init__(self, env_id: str, n: int, env_kwargs: dict):
-        import gymnasium as gym
-
-        import uavtrack_env  # noqa: F401
-
         self.envs = [gym.make(env_id, **env_kwargs) for _ in range(n)]
         self.n = n
         self.unwrapped = self.envs[0].unwrapped
@@ -329,10 +326,6 @@ class _VectorBatch:
     steps_every_row = True  # finished rows are stepped too (autoreset), until the batch's last episode ends
 
     def __init__(self, env_id: str, n: int, env_kwargs: dict):
-        import gymnasium as gym
-
-        import uavtrack_env  # noqa: F401
-
         self.env = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **env_kwargs)
         self.n = n
         self.unwrapped = self.env
@@ -439,9 +432,6 @@ def _build_policy(target, env_id: str, env_kwargs: dict, cache: dict | None):
         return make_policy(target, None, cache)  # an agent path: needs no env
     if hasattr(target, "predict") and not isinstance(target, type):
         return target
-    import gymnasium as gym
-
-    import uavtrack_env  # noqa: F401
 
     env = gym.make(env_id, **env_kwargs)
     try:

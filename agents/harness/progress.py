@@ -24,6 +24,8 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 
+from tqdm.auto import tqdm
+
 
 def _clock(seconds: float) -> str:
     s = int(round(seconds))
@@ -60,8 +62,6 @@ class BenchmarkProgress:
         self.started: list[float | None] = [None] * len(self.jobs)  # set by start() (in-process jobs)
         self.bar = None
         if self.tty:
-            from tqdm.auto import tqdm
-
             # smoothing 0: the rate is the average since the start, so the bar's ETA is eta_s()
             self.bar = tqdm(
                 total=self.expected_total(), desc="frames", unit="fr", unit_scale=True, smoothing=0, file=self.stream

@@ -19,12 +19,13 @@ from __future__ import annotations
 
 import os
 
+from ..cli import set_torch_threads
 from ..rayutil import init_ray
+from .episodes import is_import_spec, is_registered, run_episodes
 
 
 def _absolute(target):
     """Agent folders as absolute paths (Ray workers need not share the driver's working directory)."""
-    from .episodes import is_import_spec, is_registered
 
     if isinstance(target, str) and not (is_registered(target) or is_import_spec(target)) and os.path.exists(target):
         return os.path.abspath(target)
@@ -33,8 +34,6 @@ def _absolute(target):
 
 def _chunk_task(target, env_id, seeds, first, batch, env_kwargs, backend, traj_episodes):
     """One Ray task: a chunk of episodes. A worker is an entry point: it sets its torch threads."""
-    from ..cli import set_torch_threads
-    from .episodes import run_episodes
 
     set_torch_threads()
     kw = dict(batch=batch, env_kwargs=env_kwargs, backend=backend, traj_episodes=traj_episodes, first=first)

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import csv
+import inspect
+import io
 import json
 import os
+import textwrap
 import warnings
 
 import numpy as np
@@ -179,8 +182,6 @@ def _blocks(head: list[str], rows: list[list[str]], width: int = WIDTH) -> list[
 
 
 def _legend(items: list[str], width: int = WIDTH) -> list[str]:
-    import textwrap
-
     return textwrap.wrap("; ".join(items), width)
 
 
@@ -227,7 +228,6 @@ def _compact(summary: dict, paired_results: dict, kinds: dict | None, roles: dic
 def _csv(summary: dict, paired_results: dict, kinds: dict | None, roles: dict | None) -> str:
     """Rows ``table, env_id, policy, role, metric, n, value, lo, hi, p``: ``table`` mean (value the mean),
     iqm, count (value the episodes counted), ends (value the episodes with that end reason) or paired."""
-    import io
 
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
@@ -280,7 +280,6 @@ MAX_TRAJECTORIES = 4
 
 def _boxplot_horizontal(ax) -> dict:
     """The keyword of a horizontal boxplot (``orientation`` from matplotlib 3.10, ``vert`` before)."""
-    import inspect
 
     horizontal = "orientation" in inspect.signature(ax.boxplot).parameters
     return {"orientation": "horizontal"} if horizontal else {"vert": False}

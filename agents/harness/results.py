@@ -22,8 +22,15 @@ import sys
 import time
 from typing import Any
 
+import gymnasium as gym
+
+from uavtrack_env import config_of
+
 from ..files.loaders import loader_for
+from ..files.safeio import read_json
+from .episodes import END_REASONS, PRETRAINED_DIR, is_import_spec, is_registered, policy_registry, resolve_import_spec
 from .metrics import COUNT_METRICS, table_metrics
+from .splits import LEGACY_HELDOUT, SPLITS
 
 SUMMARY_SCHEMA = "uavtrack-benchmark-summary-1"
 """``summary.json``'s ``provenance.schema`` (docs/results_schema.md)."""
@@ -41,7 +48,6 @@ def sha256(path: str) -> str:
 
 def _agent_origin(target: str) -> dict[str, Any]:
     from ..files.agentfiles import resolve_agent_files, run_of_checkpoint
-    from ..files.safeio import read_json
 
     model_zip, stats, meta = resolve_agent_files(target, trust=True)  # names only: nothing is loaded here
     files = [model_zip] + ([stats] if stats else [])
@@ -68,7 +74,6 @@ def _agent_origin(target: str) -> dict[str, Any]:
 
 def policy_origin(target) -> dict[str, Any]:
     """Where a policy came from (see the module docstring), as JSON data."""
-    from .episodes import is_import_spec, is_registered, policy_registry, resolve_import_spec
 
     def qualname(obj) -> str:
         return f"{getattr(obj, '__module__', '?')}.{getattr(obj, '__qualname__', type(obj).__qualname__)}"
@@ -85,9 +90,6 @@ def policy_origin(target) -> dict[str, Any]:
 
 def env_origin(env_id: str, env_kwargs: dict) -> dict[str, Any]:
     """An env id's registered spec (entry point, max_episode_steps, kwargs), the overrides and the full config."""
-    import gymnasium as gym
-
-    from uavtrack_env import config_of
 
     from ..files.saving import jsonable
 
@@ -127,7 +129,6 @@ def provenance(jobs, env_ids, env_kwargs: dict) -> dict[str, Any]:
 # --------------------------------------------------------------------------- results/<env_id>.csv
 def results_columns(kind: str) -> list[str]:
     """The columns of a results file of an env id of ``kind`` (``"pursuit"`` or ``"persistent"``)."""
-    from .episodes import END_REASONS
 
     cols = ["schema", "date_utc", "env_id", "policy", "role", "source", "episodes", "seed_base"]
     for m in table_metrics(kind):
@@ -142,7 +143,6 @@ def check_comparable(env_kwargs: dict, seed_base: int) -> None:
     """ValueError unless the run is comparable with the results files' rows: the registered env, and the
     episodes from the first test seed (:data:`agents.harness.splits.SPLITS`) or, for the v0 tables, the first
     seed of :data:`agents.harness.splits.LEGACY_HELDOUT`."""
-    from .splits import LEGACY_HELDOUT, SPLITS
 
     if env_kwargs:
         raise ValueError(f"--append-results: rows are measured on the registered envs; drop --env-kwargs {env_kwargs}")
@@ -160,8 +160,6 @@ def _source(origin: dict) -> str:
     if origin["kind"] == "factory":
         return origin["spec"]
     if origin["kind"] == "agent":  # the packaged agents by their place in the package, others relative to cwd
-        from .episodes import PRETRAINED_DIR
-
         path = origin["path"]
         if os.path.commonpath([os.path.realpath(path), os.path.realpath(PRETRAINED_DIR)]) == os.path.realpath(
             PRETRAINED_DIR

@@ -21,8 +21,12 @@ from collections import defaultdict
 
 import numpy as np
 
-from baselines.ceiling_bound import SPEED_BINS  # the bins of the bound and of its tables, written once
+from baselines.ceiling_bound import (
+    SPEED_BINS,  # the bins of the bound and of its tables, written once
+    episode_bound,
+)
 
+from .episodes import make_batch
 from .metrics import SCORE
 from .stats import bootstrap_ci
 
@@ -31,7 +35,6 @@ def episode_geometry(env_id: str, seeds: list[int], env_kwargs: dict | None = No
     """``{seed: (mean target speed [m/s], initial 3-D range [m])}`` of each episode, from one level flight
     (zero commands) over the horizon. RuntimeError if such a flight ends early (then the speed would not
     cover the horizon)."""
-    from .episodes import make_batch
 
     envs = make_batch(env_id, len(seeds), dict(env_kwargs or {}), "vector")
     try:
@@ -80,7 +83,6 @@ def read_episodes(folder: str, env_id: str) -> dict[str, dict[int, float]]:
 
 def bin_table(scores: dict[str, dict[int, float]], geometry: dict[int, tuple[float, float]], n_boot: int = 2000):
     """Markdown: a row per policy, a column per bin (mean [95 % CI], n), then the bound rows."""
-    from baselines.ceiling_bound import episode_bound
 
     seeds = sorted(geometry)
     bins = {s: bin_of(geometry[s][0]) for s in seeds}

@@ -33,7 +33,10 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
+from baselines.policy import resolve_config
+
 from ..wrappers import find_wrapper
+from .onboard import N_TRACKER, OnboardTracker, tracker_space
 
 MAX_FRAMES = 100
 """Largest decision interval (5 s at 20 Hz)."""
@@ -74,8 +77,6 @@ def agent_space(box: spaces.Box, spec: dict) -> spaces.Box:
     """The network's observation space for the raw observation ``box`` under the decision ``spec``: the
     tracker's entries appended (if on), then stacked."""
     if spec.get("tracker"):
-        from .onboard import tracker_space
-
         box = tracker_space(box)
     return stacked_space(box, spec["stack"])
 
@@ -83,7 +84,6 @@ def agent_space(box: spaces.Box, spec: dict) -> spaces.Box:
 def raw_dim(spec: dict, network_dim: int, where: str) -> int:
     """The raw observation's length behind a network input of ``network_dim`` entries (ValueError naming
     ``where`` if the stack and the tracker cannot make it)."""
-    from .onboard import N_TRACKER
 
     m, extra = spec["stack"], N_TRACKER if spec.get("tracker") else 0
     if network_dim % m or network_dim // m <= extra:
@@ -120,10 +120,6 @@ class DecisionVecWrapper(VecEnvWrapper):
         self.sparse_infos = True  # False: every frame's infos built (the reference the fast path is tested against)
         self.tracker = None
         if tracker:
-            from baselines.policy import resolve_config
-
-            from .onboard import OnboardTracker
-
             self.tracker = OnboardTracker(resolve_config(venv))
         self._stack = None
         self._actions = None
@@ -204,8 +200,6 @@ class DecisionMemory:
         self.tracker = None
         width = dim
         if spec.get("tracker"):
-            from .onboard import N_TRACKER, OnboardTracker
-
             if config is None:
                 raise ValueError("decision.tracker: the memory needs the env's config")
             self.tracker, width = OnboardTracker(config), dim + N_TRACKER

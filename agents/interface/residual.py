@@ -25,7 +25,9 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
-from baselines.policy import episode_starts
+from baselines import POLICIES
+from baselines.policy import episode_starts, resolve_config
+from uavtrack_env.frontend import action_space
 
 from ..wrappers import find_wrapper
 
@@ -40,7 +42,6 @@ def check_spec(spec) -> dict:
     episode, ``t / T`` (frames since the episode start over the id's frame limit): an onboard clock,
     not ground truth; the spec carries it only when on (agents saved without it are unchanged). With the
     clock, training treats the time limit as the task's end (SB3 bootstraps no value past it)."""
-    from baselines import POLICIES
 
     if not isinstance(spec, dict) or not {"base", "scale"} <= set(spec) <= {"base", "scale", "clock"}:
         raise ValueError(f"residual = {spec!r} must be a dict with keys 'base' and 'scale' (and optionally 'clock')")
@@ -61,11 +62,7 @@ class Residual:
     """Batched: the baseline ``spec["base"]`` built on ``env`` and the residual combination."""
 
     def __init__(self, env, spec: dict):
-        from baselines import POLICIES
-
         self.spec = check_spec(spec)
-        from baselines.policy import resolve_config
-        from uavtrack_env.frontend import action_space
 
         self.base = POLICIES[self.spec["base"]](env)
         config = resolve_config(env)

@@ -20,15 +20,24 @@ needs it raises :class:`~agents.rayutil.MissingExtraError` (one line: how to ins
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
 import shutil
 import time
 from dataclasses import dataclass, field
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
-from ..rayutil import require_module
+import uavtrack_env  # noqa: F401  (registers the ids)
+
+from ..cli import parse_options, run_main, set_torch_threads
+from ..files.hparams import load_hyperparams, parse_literal
+from ..files.safeio import replace_dir
+from ..files.saving import git_commit, package_versions, write_record
+from ..rayutil import init_ray, require_module
+from ..training.runfolder import clear, contents
 from .rllib_policy import (
     CHECKPOINT_DIR,
     POLICY_DIR,
@@ -75,9 +84,6 @@ def uavtrack_env_ids() -> list[str]:
     -------
     list of str
     """
-    import gymnasium as gym
-
-    import uavtrack_env  # noqa: F401  (registers the ids)
 
     return sorted(k for k, spec in gym.registry.items() if str(spec.entry_point).startswith("uavtrack_env"))
 
@@ -105,9 +111,6 @@ def make_env(env_id: str, env_config: dict | None = None):
     -------
     gymnasium.Env or gymnasium.vector.VectorEnv
     """
-    import gymnasium as gym
-
-    import uavtrack_env  # noqa: F401  (a Ray worker process imports the package here)
 
     kwargs = dict(env_config or {})
     num_envs = kwargs.pop("num_envs", None)
@@ -129,7 +132,6 @@ def register_envs() -> list[str]:
     MissingExtraError
         Ray is not installed.
     """
-    import functools
 
     registry = require_module("ray.tune.registry", WHAT)
     ids = uavtrack_env_ids()
@@ -160,7 +162,6 @@ def load_rllib_hyperparams(env_id: str, path: str | None = None) -> dict[str, An
         No such file, not YAML, no entry for ``env_id``, an unknown key or a bad value (naming the file
         and the key, and the allowed keys or values).
     """
-    from ..files.hparams import load_hyperparams, parse_literal
 
     path = path or HYPERPARAMS_FILE
     hp = load_hyperparams(env_id, path=path)
@@ -310,8 +311,6 @@ def _metric(d: dict, key: str):
 
 
 def _prepare_out(opts: RLlibTrainOptions) -> str:
-    from ..training.runfolder import clear, contents
-
     out = opts.out or os.path.join("runs", "rllib", f"{opts.env_id}-s{opts.seed}-{time.strftime('%Y%m%d-%H%M%S')}")
     held = contents(out)
     if held and not opts.overwrite:
@@ -359,9 +358,6 @@ def train_rllib(opts: RLlibTrainOptions) -> dict[str, Any]:
     MissingExtraError
         Ray is not installed.
     """
-    from ..files.safeio import replace_dir
-    from ..files.saving import git_commit, package_versions, write_record
-    from ..rayutil import init_ray
 
     require_module("ray.rllib", WHAT)
     opts.validate()
@@ -461,7 +457,6 @@ def main(argv=None, prog: str = WHAT) -> int:
     int
         0, or 2 for bad input or a missing Ray (one line on stderr).
     """
-    from ..cli import parse_options, run_main, set_torch_threads
 
     opts = parse_options(RLlibTrainOptions, DOC, argv, prog)
 

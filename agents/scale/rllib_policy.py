@@ -21,16 +21,21 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import importlib
 import json
 import os
+import pickle
 import warnings
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
+import torch
 
 from ..files.agentfiles import UntrustedFileError, box_json, check_observation
 from ..files.loaders import Loader, register_loader
-from ..files.safeio import read_json
+from ..files.safeio import MAX_ZIP_ENTRY_BYTES, check_env_id, check_regular, check_shape, read_json, write_folder
+from ..files.saving import jsonable
 from ..rayutil import require_module
 
 WHAT = "uavtrack-rllib"
@@ -56,10 +61,6 @@ MODULE_CLASSES = {
 
 
 def _space_from_json(d: dict, where: str):
-    import gymnasium as gym
-
-    from ..files.safeio import check_shape
-
     try:
         shape = check_shape(d["shape"], where)  # bounded before anything of that shape is allocated
         dtype = np.dtype(d["dtype"])
@@ -109,10 +110,6 @@ def export_policy(
     str
         ``folder``.
     """
-    import torch
-
-    from ..files.safeio import write_folder
-    from ..files.saving import jsonable
 
     cls = f"{type(module).__module__}.{type(module).__qualname__}"
     if cls not in MODULE_CLASSES:
@@ -227,7 +224,6 @@ class RLlibPolicy:
         ValueError
             A wrong shape or a non-finite observation.
         """
-        import torch
         from ray.rllib.core.columns import Columns
         from ray.rllib.utils.spaces.space_utils import clip_action, unsquash_action
 
@@ -275,7 +271,6 @@ def read_policy_json(folder: str) -> dict:
     for p in (path, os.path.join(folder, WEIGHTS_FILE)):
         if not os.path.lexists(p):
             raise FileNotFoundError(f"RLlib policy {folder}: no {os.path.basename(p)}")
-    from ..files.safeio import check_env_id, check_regular
 
     for p in (path, os.path.join(folder, WEIGHTS_FILE)):  # regular files inside the folder (no device, no link out)
         check_regular(p, folder, "RLlib policy file")
@@ -299,10 +294,6 @@ def read_policy_json(folder: str) -> dict:
 
 
 def _load_export(folder: str) -> RLlibPolicy:
-    import importlib
-
-    import torch
-
     require_module("ray.rllib", f"the RLlib policy {folder}")
     from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
@@ -319,7 +310,6 @@ def _load_export(folder: str) -> RLlibPolicy:
     )
     module = spec.build()
     weights = os.path.join(folder, WEIGHTS_FILE)
-    from ..files.safeio import MAX_ZIP_ENTRY_BYTES
 
     if os.path.getsize(weights) > MAX_ZIP_ENTRY_BYTES:
         raise ValueError(f"{where}: {weights} is larger than {MAX_ZIP_ENTRY_BYTES:,} bytes; refused")
@@ -338,7 +328,6 @@ def _load_export(folder: str) -> RLlibPolicy:
 
 def _checkpoint_action_settings(ckpt: str) -> tuple[bool, bool]:
     """(normalize_actions, clip_actions) of the Algorithm config pickled in a checkpoint (trusted only)."""
-    import pickle
 
     path = os.path.join(ckpt, "class_and_ctor_args.pkl")
     try:

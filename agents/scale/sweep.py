@@ -48,7 +48,14 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..files.safeio import read_json
+import numpy as np
+
+from ..cli import parse_options, run_main, set_torch_threads
+from ..files.safeio import read_json, replace_dir
+from ..harness.benchmark import BenchmarkOptions, run_benchmark
+from ..harness.episodes import default_policies
+from ..rayutil import init_ray, require_module
+from ..training.runfolder import RunFolderError, RunLock, clear, contents
 from .sweepspec import TRIAL_METRIC_PREFIX, SweepSpec, load_spec, settings, trial_name
 
 SWEEP_DOC = "Run seeds x hyper-parameters x env ids of the project's training as Ray Tune trials; benchmark the best."
@@ -109,7 +116,6 @@ def _restart_point(run_dir: str) -> tuple[str | None, bool]:
     The latest agent saved during training (``interrupted/`` or ``checkpoints/step_<n>``) is resumed
     into the run; a folder without one (killed before its first checkpoint) is started again.
     """
-    from ..training.runfolder import contents
 
     if not contents(run_dir):
         return None, False
@@ -131,8 +137,6 @@ def run_trial(config: dict, spec: dict, trials_dir: str) -> None:
     Tune (``ray.tune.report``); the last report carries the final agent's metrics, its benchmark
     means (``benchmark/<metric>``), ``run_dir`` and ``final``. A trial is an entry point: it sets
     its process's torch threads (:func:`agents.cli.set_torch_threads`)."""
-    from ..cli import set_torch_threads
-    from ..rayutil import require_module
     from ..training.trainer import TrainOptions, train
 
     tune = require_module("ray.tune", "uavtrack-sweep")
@@ -163,7 +167,6 @@ def run_trial(config: dict, spec: dict, trials_dir: str) -> None:
 def _prepare_out(opts: SweepOptions, spec: SweepSpec, out: str, locked: bool = False) -> None:
     """Check the sweep folder ``out``: a non-empty one only with --overwrite (cleared once ``locked``) or
     --resume (its spec.json must equal the spec)."""
-    from ..training.runfolder import RunFolderError, clear, contents
 
     held = contents(out)
     if opts.resume:
@@ -185,7 +188,6 @@ def _prepare_out(opts: SweepOptions, spec: SweepSpec, out: str, locked: bool = F
 
 def _tuner(opts: SweepOptions, spec: SweepSpec, out: str):
     """A ``tune.Tuner`` over the grid (or the restored one with ``--resume``)."""
-    from ..rayutil import require_module
 
     tune = require_module("ray.tune", "uavtrack-sweep")
     trainable = tune.with_parameters(run_trial, spec=spec.as_dict(), trials_dir=os.path.join(out, "trials"))
@@ -265,7 +267,6 @@ def best_trials(rows: list[dict], spec: SweepSpec) -> dict[str, dict | None]:
 
 def seed_spread(rows: list[dict], spec: SweepSpec) -> list[dict]:
     """Per env id and setting: mean and standard deviation (ddof 1) of the metric over the finished seeds."""
-    import numpy as np
 
     out = []
     for (env_id, tag), group in itertools.groupby(
@@ -289,7 +290,6 @@ def seed_spread(rows: list[dict], spec: SweepSpec) -> list[dict]:
 
 def _copy_best(best: dict, out: str) -> dict[str, str]:
     """Copy each best trial's final agent into ``<out>/best/<env_id>`` (a temporary copy beside it, renamed)."""
-    from ..files.safeio import replace_dir
 
     copied = {}
     for env_id, row in best.items():
@@ -313,8 +313,6 @@ def _copy_best(best: dict, out: str) -> dict[str, str]:
 
 def _benchmark(copied: dict[str, str], spec: SweepSpec, opts: SweepOptions, out: str) -> dict[str, dict]:
     """The best agent of each env id against that id's default policies, on held-out episodes."""
-    from ..harness.benchmark import BenchmarkOptions, run_benchmark
-    from ..harness.episodes import default_policies
 
     results = {}
     env_kwargs = dict(spec.train.get("env_kwargs") or {})
@@ -391,8 +389,6 @@ def run_sweep(opts: SweepOptions, spec: SweepSpec) -> dict[str, Any]:
     non-empty ``--out`` without ``--overwrite`` / ``--resume``.
     """
     from ..files.saving import write_record
-    from ..rayutil import init_ray, require_module
-    from ..training.runfolder import RunLock
 
     ray = require_module("ray", "uavtrack-sweep")
     require_module("ray.tune", "uavtrack-sweep")
@@ -451,7 +447,6 @@ def main(argv: Sequence[str] | None = None, prog: str = "uavtrack-sweep") -> int
     0 when every env id has a finished trial; 1 (one line on stderr) when all trials of an env id
     failed (the sweep folder still records them); 2 for bad input or a missing Ray extra.
     """
-    from ..cli import parse_options, run_main, set_torch_threads
 
     opts = parse_options(SweepOptions, SWEEP_DOC, argv, prog)
 
@@ -459,7 +454,6 @@ def main(argv: Sequence[str] | None = None, prog: str = "uavtrack-sweep") -> int
         opts.validate()
         config = opts.config or os.path.join(opts.out, "spec.json")
         spec = load_spec(config)  # validated before Ray starts or any folder is made
-        from ..rayutil import require_module
 
         require_module("ray.tune", prog)
         set_torch_threads()

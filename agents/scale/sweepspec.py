@@ -27,6 +27,11 @@ import re
 from dataclasses import dataclass, field
 from typing import Any
 
+import yaml
+
+from ..harness.episodes import env_config
+from ..harness.metrics import BY_NAME, METRICS, env_kind
+
 TRIAL_METRIC_PREFIX = "benchmark/"
 """Prefix of the trial's final-benchmark means in its last Tune report (``benchmark/frac_horizon_detectable``)."""
 SWEEP_SETS = ("env_id", "seed", "timesteps", "hp", "out", "resume", "overwrite", "progress_bar")
@@ -113,7 +118,6 @@ def _nonempty_list(path: str, key: str, value) -> list:
 def load_spec(path: str) -> SweepSpec:
     """Read and validate a sweep spec (yaml, or a sweep's ``spec.json``); ValueError naming ``path``, the key
     and the allowed values; FileNotFoundError if there is no such file."""
-    import yaml
 
     if not os.path.isfile(path):
         raise FileNotFoundError(f"no sweep spec {path}")
@@ -132,8 +136,6 @@ def load_spec(path: str) -> SweepSpec:
 def check_spec(raw: dict, path: str = "<spec>") -> SweepSpec:
     """A :class:`SweepSpec` from a mapping, every key checked (see :func:`load_spec`)."""
     from ..files.hparams import apply_overrides, hyperparams_path, load_hyperparams
-    from ..harness.episodes import env_config
-    from ..harness.metrics import BY_NAME, METRICS, env_kind
     from ..training.trainer import TrainOptions, check_train_env_id
 
     unknown = sorted(set(map(str, raw)) - set(KEYS))

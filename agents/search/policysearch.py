@@ -29,6 +29,8 @@ import numpy as np
 
 from baselines.supervised_clock import SupervisedGLSlidingClock
 
+from ..cli import parse_options, run_main
+from ..files.safeio import write_json
 from ..files.tuned_law import SPACE, policy_kwargs
 from ..harness.episodes import env_config, run_episodes
 from ..harness.metrics import SCORE, is_persistent
@@ -164,9 +166,6 @@ def record(result: dict, argv: list[str]) -> dict:
 
 
 def main(argv=None) -> int:
-    from ..cli import parse_options, run_main
-    from ..files.safeio import write_json
-
     prog = "python -m agents.search.policysearch"
     argv = sys.argv[1:] if argv is None else list(argv)
     opts = parse_options(SearchOptions, "CEM policy search for the supervised law's parameters.", argv, prog)

@@ -31,6 +31,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from baselines.ceiling_bound import SPEED_BINS, episode_bound
+from baselines.privileged import RacetrackPlanner
+from baselines.privileged_weave import WeaveParams, WeavePlanner
+
+from ..harness.episodes import run_episodes
+from ..harness.speedbins import bin_of, episode_geometry
 from ..harness.splits import SELECTABLE, check_selection, split_seeds
 
 IDS = ("UAVTrack-Persistent-v0", "UAVTrack-Persistent-Maneuver-v0")
@@ -85,7 +91,6 @@ def detectable_episodes(factory, env_id: str, seeds, batch: int = 100, geometry:
     the image at any range), ``left_band`` (bool) and, with ``geometry``, ``speed`` (episode-mean target
     speed [m/s]) and ``range0`` (initial 3-D range [m]) from :func:`agents.harness.speedbins.episode_geometry`.
     """
-    from ..harness.episodes import run_episodes
 
     seeds = check_seeds(seeds)
     rows, _ = run_episodes(factory, env_id, seeds, batch=batch)
@@ -95,8 +100,6 @@ def detectable_episodes(factory, env_id: str, seeds, batch: int = 100, geometry:
         "left_band": np.array([r["left_band"] > 0.5 for r in rows]),
     }
     if geometry:
-        from ..harness.speedbins import episode_geometry
-
         geo = episode_geometry(env_id, seeds)
         out["speed"] = np.array([geo[s][0] for s in seeds])
         out["range0"] = np.array([geo[s][1] for s in seeds])
@@ -105,14 +108,11 @@ def detectable_episodes(factory, env_id: str, seeds, batch: int = 100, geometry:
 
 def weave(**params):
     """A factory ``env -> WeavePlanner(env, **params)``."""
-    from baselines.privileged_weave import WeavePlanner
 
     return lambda env: WeavePlanner(env, **params)
 
 
 def racetrack(env):
-    from baselines.privileged import RacetrackPlanner
-
     return RacetrackPlanner(env)
 
 
@@ -131,9 +131,6 @@ def paired(a: np.ndarray, b: np.ndarray) -> dict:
 
 def speed_bins(speed, values) -> list[dict]:
     """Per speed bin (:func:`agents.harness.speedbins.bin_of`): count, mean of ``values``."""
-    from baselines.ceiling_bound import SPEED_BINS
-
-    from ..harness.speedbins import bin_of
 
     bins = np.array([bin_of(float(v)) for v in speed], dtype=object)
     rows = []
@@ -205,7 +202,6 @@ _RACETRACK: dict = {}
 def evaluate(params: dict, split: str = "validation", episodes: int = 100) -> dict:
     """``WeavePlanner(**params)`` against ``privileged_racetrack`` on the first ``episodes`` seeds of ``split``
     of both ids: paired difference, crashes, per-speed-bin means (beside :func:`baselines.ceiling_bound.bin_bounds`)."""
-    from baselines.ceiling_bound import episode_bound
 
     seeds = seed_range(split, episodes)
     out = {"split": split, "seeds": [seeds[0], seeds[-1]], "params": params}
@@ -289,7 +285,6 @@ def main(argv=None) -> int:
             with open(a.out, "w") as f:
                 json.dump(results, f, indent=1)
         return 0
-    from baselines.privileged_weave import WeaveParams
 
     ev = evaluate({}, a.split, a.episodes)
     ev["params"] = {k: getattr(WeaveParams(), k) for k in SPACE}

@@ -15,11 +15,14 @@ import math
 import os
 
 import numpy as np
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
+from stable_baselines3.common.vec_env import VecNormalize
+
+from uavtrack_env.frontend import action_space
 
 from ..files.loading import LoadedAgent
 from ..files.saving import save_agent
-from ..harness.episodes import run_episodes
+from ..harness.episodes import env_config, run_episodes
 from ..harness.metrics import METRIC_TABLE
 from ..interface.decision import find_decision
 from ..interface.residual import find_spec
@@ -32,7 +35,6 @@ EVAL_SEED_BASE = 500_000
 
 def _training_vec_normalize(venv):
     """The VecNormalize in an SB3 wrapper stack (or None)."""
-    from stable_baselines3.common.vec_env import VecNormalize
 
     return find_wrapper(venv, VecNormalize)
 
@@ -124,8 +126,6 @@ def make_callbacks(
     """The run's callbacks. ``history``: the evaluations to continue (:func:`_eval_history`);
     ``stop``: a :class:`~agents.training.runfolder.StopRequest` whose request ends training at the next env step;
     ``report``: called with each task-metric evaluation (:class:`TaskMetricsCallback`)."""
-    from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
-    from stable_baselines3.common.vec_env import VecNormalize
 
     class SaveAgentCallback(BaseCallback):
         """Save model + statistics + agent.json into ``folder`` (``{step}`` is formatted).
@@ -204,10 +204,6 @@ def make_callbacks(
             evaluate.best_mean_reward = float(history["best_mean_reward"])
         cbs.append(evaluate)
     if opts.task_episodes > 0 and opts.eval_freq > 0:
-        from uavtrack_env.frontend import action_space
-
-        from ..harness.episodes import env_config
-
         box = action_space(env_config(env_id, train_kwargs))
         seeds = [EVAL_SEED_BASE + 100 * opts.seed + i for i in range(opts.task_episodes)]
         cbs.append(

@@ -19,6 +19,7 @@ import glob
 import json
 import os
 import sys
+from datetime import datetime
 
 import numpy as np
 
@@ -51,8 +52,6 @@ def read_curve(run: str, metric: str = SCORE["persistent"]) -> dict:
             record = json.load(f)
         hp = record.get("hyperparams") or {}
         if isinstance(record.get("started"), str):  # the run's start: minutes count from it
-            from datetime import datetime
-
             t0 = datetime.strptime(record["started"], "%Y-%m-%dT%H:%M:%S%z").timestamp()
         dec = hp.get("decision")
         if isinstance(dec, str):

@@ -19,6 +19,7 @@ import shutil
 import signal
 import sys
 import threading
+import zipfile
 
 import numpy as np
 
@@ -154,7 +155,6 @@ def eval_history(run_dir: str, eval_episodes: int, upto: int | None = None) -> d
     ValueError naming the file when it is unreadable (truncated, not a zip) or holds another number
     of episodes per evaluation than ``eval_episodes`` (SB3 could not append to it).
     """
-    import zipfile
 
     path = os.path.join(run_dir, EVAL_FILE)
     if not os.path.isfile(path):

@@ -46,9 +46,13 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
+from stable_baselines3.common.vec_env import VecNormalize
 
-from ..files.agentfiles import AGENT_FILE, MODEL_FILE, resolve_agent_files, run_of_checkpoint
+import uavtrack_env  # noqa: F401  (registers the ids)
+
+from ..files.agentfiles import AGENT_FILE, MODEL_FILE, algo_class, resolve_agent_files, run_of_checkpoint
 from ..files.hparams import (
     ALGOS,
     apply_overrides,
@@ -56,11 +60,13 @@ from ..files.hparams import (
     load_hyperparams,
     split_hyperparams,
 )
+from ..files.loading import load_agent
 from ..files.normstats import load_vec_normalize
 from ..files.safeio import read_json
 from ..files.saving import git_commit, jsonable, package_versions, save_agent, write_record
-from ..files.weights import load_weights
-from ..harness.episodes import HELDOUT_SEED_BASE, env_config
+from ..files.weights import load_weights, zip_data
+from ..harness import benchmark
+from ..harness.episodes import HELDOUT_SEED_BASE, available_baselines, env_config
 from ..harness.metrics import METRICS
 from ..wrappers import VECNORMALIZE_FILE
 from .callbacks import TaskMetricsCallback, make_callbacks
@@ -164,9 +170,6 @@ class TrainOptions:
 
 def check_train_env_id(env_id: str) -> None:
     """ValueError unless ``env_id`` is a registered uavtrack env."""
-    import gymnasium as gym
-
-    import uavtrack_env  # noqa: F401  (registers the ids)
 
     ours = sorted(k for k, spec in gym.registry.items() if str(spec.entry_point).startswith("uavtrack_env"))
     if env_id.removeprefix("uavtrack_env:") not in ours:
@@ -181,7 +184,6 @@ def default_run_dir(opts: TrainOptions) -> str:
 def _resume_point(opts: TrainOptions, total: int) -> dict:
     """The checkpoint to resume from, checked against the options (ValueError / FileNotFoundError)."""
     model_zip, stats, meta = resolve_agent_files(opts.resume)
-    from ..files.loading import load_agent
 
     load_agent(opts.resume)  # the whole checkpoint validated as data (env id, weights only, spaces, statistics)
     if meta.get("env_id") not in (None, opts.env_id):
@@ -193,8 +195,6 @@ def _resume_point(opts: TrainOptions, total: int) -> dict:
         raise ValueError(f"resume: {opts.resume} was trained with {meta['algo']}, not --algo {opts.algo}")
     start = meta.get("num_timesteps")
     if start is None:
-        from ..files.weights import zip_data
-
         start = zip_data(model_zip).get("num_timesteps", 0)
     start = int(start) if isinstance(start, int) else 0
     if start >= total:
@@ -229,9 +229,6 @@ def train(opts: TrainOptions, report: Callable[[dict[str, Any]], None] | None = 
     learning saves ``<run>/interrupted`` and returns a summary with ``interrupted=True``
     and the ``resume_command``. Leaves the torch thread count as the caller set it.
     """
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    from ..files.agentfiles import algo_class
 
     opts.validate()
     algo_cls = algo_class(opts.algo)
@@ -462,9 +459,6 @@ def _same_point(a: str, b: str) -> bool:
 
 
 def _final_benchmark(opts: TrainOptions, run_dir: str, final_dir: str):
-    from ..harness import benchmark
-    from ..harness.episodes import available_baselines
-
     agents = {final_label(opts.algo): final_dir}
     best = os.path.join(run_dir, "best")
     if os.path.exists(os.path.join(best, MODEL_FILE)) and not _same_point(best, final_dir):

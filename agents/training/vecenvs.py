@@ -2,8 +2,18 @@
 
 from __future__ import annotations
 
+import multiprocessing
 import signal
 
+import gymnasium as gym
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+import uavtrack_env  # noqa: F401  (registers the ids)
+from uavtrack_env.sb3 import make_sb3_vec_env
+
+from ..interface.decision import DEFAULT, DecisionVecWrapper, check_decision
+from ..interface.residual import ResidualVecWrapper
 from ..wrappers import UnitActionVecWrapper, UnitActionWrapper
 
 
@@ -32,12 +42,6 @@ def make_train_vec_env(
     ``"dummy"``/``"subproc"`` SB3's wrappers of single envs (the subproc workers import
     :mod:`uavtrack_env` themselves and ignore SIGINT: Ctrl-C is the main process's to handle).
     """
-    from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
-
-    import uavtrack_env  # noqa: F401  (registers the ids)
-
-    from ..interface.decision import DEFAULT, DecisionVecWrapper, check_decision
 
     decision = check_decision(decision)
     if decision != DEFAULT:
@@ -49,12 +53,8 @@ def make_train_vec_env(
     if residual is not None and kind != "fast":
         raise ValueError(f"vec_env = {kind!r}: a residual agent trains on the batched env only (--vec-env fast)")
     if kind == "fast":
-        from uavtrack_env.sb3 import make_sb3_vec_env
-
         venv = make_sb3_vec_env(env_id, n_envs, seed, monitor=True, **env_kwargs)
         if residual is not None:
-            from ..interface.residual import ResidualVecWrapper
-
             return ResidualVecWrapper(venv, residual)
         return UnitActionVecWrapper(venv)
     if kind == "subproc":
@@ -78,16 +78,12 @@ def make_train_vec_env(
 
 def _make_env(env_id: str, **env_kwargs):
     """``gym.make`` after registering the uavtrack ids (module level: a subproc worker imports it)."""
-    import gymnasium as gym
-
-    import uavtrack_env  # noqa: F401
 
     return gym.make(env_id, **env_kwargs)
 
 
 def _worker_wrapper(env):
     """:class:`UnitActionWrapper`; in a worker process also ignore SIGINT (the main process stops the run)."""
-    import multiprocessing
 
     if multiprocessing.parent_process() is not None:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
