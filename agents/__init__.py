@@ -16,9 +16,9 @@ __all__ = ["LoadedAgent", "load_agent"]
 
 
 def __getattr__(name):
-    # lazy, so that importing agents.harness.benchmark (e.g. in a worker running only baselines) skips torch
+    # the documented front door (agents.load_agent); lazy, so that importing any room of agents skips torch
     if name in __all__:
-        from .files import loading
+        from .files import loading  # lazy: loading imports SB3 and torch
 
         return getattr(loading, name)
     raise AttributeError(name)

@@ -45,7 +45,8 @@ RECIPE_IDS = ("UAVTrack-Persistent-v1",)
 
 
 def _machine():
-    from .files.saving import package_versions  # stable-baselines3's get_system_info plus the other versions
+    # stable-baselines3's get_system_info plus the other versions
+    from .files.saving import package_versions  # lazy: saving imports SB3 and torch
 
     info = {
         "processor": platform.processor() or platform.machine(),
@@ -122,10 +123,10 @@ def vector_env_rate(env_id, n, steps, seed=0):
 # ---------------------------------------------------------------------- PPO
 def ppo_fps(vectorized, n_envs, total_timesteps, ppo_kwargs, seed=0):
     """(training fps, rollout fps) of SB3 PPO on ``n_envs`` envs of UAVTrack-v0."""
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3 import PPO  # lazy: SB3 imports torch
+    from stable_baselines3.common.callbacks import BaseCallback  # lazy: SB3 imports torch
 
-    from uavtrack_env.sb3 import make_sb3_vec_env
+    from uavtrack_env.sb3 import make_sb3_vec_env  # lazy: the SB3 adapter imports torch
 
     class RolloutClock(BaseCallback):
         def __init__(self):
@@ -166,7 +167,7 @@ def zero_vec_env(n_envs, observation_space, action_space):
     """The do-nothing reference of :func:`recipe_fps`: an SB3 ``VecEnv`` of ``n_envs`` envs with these spaces that
     returns zero observations and rewards and never ends an episode, so that training on it times the learner and
     the policy's inference alone (SB3 imported here, when it is used)."""
-    from stable_baselines3.common.vec_env import VecEnv
+    from stable_baselines3.common.vec_env import VecEnv  # lazy: SB3 imports torch
 
     class _Zero(VecEnv):
         def __init__(self):
@@ -208,11 +209,15 @@ def recipe_fps(env_id, rollouts, overrides=None, seed=0, repeats=2):
     times (best of each), ``rollouts`` rollouts each after one warm-up rollout. fps counts the learner's
     timesteps (decisions, when the recipe holds actions for k frames). The ratio says whether the env and
     its adapter limit training (1: the learner is the limit)."""
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import VecNormalize
+    from stable_baselines3 import PPO  # lazy: SB3 imports torch
+    from stable_baselines3.common.vec_env import VecNormalize  # lazy: SB3 imports torch
 
-    from .files.hparams import apply_overrides, load_hyperparams, split_hyperparams
-    from .training.vecenvs import make_train_vec_env
+    from .files.hparams import (  # lazy: hparams imports SB3 and torch
+        apply_overrides,
+        load_hyperparams,
+        split_hyperparams,
+    )
+    from .training.vecenvs import make_train_vec_env  # lazy: vecenvs imports SB3 and torch
 
     hp = load_hyperparams(env_id)
     if overrides:
@@ -246,11 +251,11 @@ def ppo_yaml_fps(env_id, rollouts, seed=0):
     """Training fps of PPO with ``env_id``'s own hyper-parameters (``agents/hyperparams/ppo.yml``:
     n_envs, n_steps, batch, epochs, network; the training env stack of ``train.py``), over
     ``rollouts`` rollouts after one warm-up rollout."""
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import VecNormalize
+    from stable_baselines3 import PPO  # lazy: SB3 imports torch
+    from stable_baselines3.common.vec_env import VecNormalize  # lazy: SB3 imports torch
 
-    from .files.hparams import load_hyperparams, split_hyperparams
-    from .training.vecenvs import make_train_vec_env
+    from .files.hparams import load_hyperparams, split_hyperparams  # lazy: hparams imports SB3 and torch
+    from .training.vecenvs import make_train_vec_env  # lazy: vecenvs imports SB3 and torch
 
     algo_kwargs, setup = split_hyperparams(load_hyperparams(env_id))
     n_envs = int(setup["n_envs"])
@@ -354,7 +359,7 @@ def run(quick=False, repeats=None, ppo=True, sizes=(1, 16, 256, 4096)):
             "dummy_rollout_fps": ref_roll,
             "rollout_ratio": ours_roll / ref_roll,
         }
-        import torch
+        import torch  # lazy: torch is slow to import
 
         print(f"\nPPO, n_envs={n_envs}, {total} timesteps ({label}), torch threads {torch.get_num_threads()}")
         print(f"  training fps: UAVTrackSB3VecEnv {ours:9,.0f}   DummyVecEnv {ref:9,.0f}   ratio {ours / ref:5.2f}x")
@@ -404,7 +409,7 @@ def main(argv=None):
     p.add_argument("--repeats", type=int, default=None, help="interleaved repeats per figure (best kept)")
     p.add_argument("--no-ppo", action="store_true", help="skip the PPO section")
     a = p.parse_args(argv)
-    import torch
+    import torch  # lazy: torch is slow to import
 
     torch.set_num_threads(1)  # the measurement protocol: PPO figures at one torch thread
     res = run(quick=a.quick, repeats=a.repeats, ppo=not a.no_ppo)

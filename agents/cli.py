@@ -17,6 +17,9 @@ import typing
 import zipfile
 from collections.abc import Callable, Sequence
 
+import gymnasium
+import yaml
+
 from .errors import MissingExtraError
 
 T = typing.TypeVar("T")
@@ -97,19 +100,7 @@ def user_errors() -> tuple[type[BaseException], ...]:
     a bad zip; yaml and Gymnasium errors; a missing optional extra, :class:`agents.errors.MissingExtraError`)."""
 
     errors: list[type[BaseException]] = [ValueError, OSError, zipfile.BadZipFile, MissingExtraError]
-    try:
-        import yaml
-
-        errors.append(yaml.YAMLError)
-    except ImportError:
-        pass
-    try:
-        import gymnasium
-
-        errors.append(gymnasium.error.Error)
-    except ImportError:
-        pass
-    return tuple(errors)
+    return (*errors, yaml.YAMLError, gymnasium.error.Error)
 
 
 def run_main(prog: str, main: Callable[[], int]) -> int:
@@ -138,7 +129,7 @@ def set_torch_threads(n: int | None = None) -> int:
     ``OMP_NUM_THREADS`` is set, it is set to ``n`` too, so that worker processes the program
     starts (``evaluate.py --workers``) begin with the same count.
     """
-    import torch
+    import torch  # lazy: torch is slow to import
 
     if n is None:
         text = os.environ.get(TORCH_THREADS_ENV, "").strip() or "1"

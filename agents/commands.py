@@ -54,7 +54,7 @@ PAPER_OUT = "figures"
 # --------------------------------------------------------------------------- train
 def train_main(argv: Sequence[str] | None = None, prog: str = "uavtrack-train") -> int:
     """``uavtrack-train`` / ``python train.py``: options :class:`agents.training.trainer.TrainOptions`."""
-    from .training.trainer import TrainOptions, train
+    from .training.trainer import TrainOptions, train  # lazy: trainer imports SB3 and torch
 
     opts = parse_options(TrainOptions, TRAIN_DOC, argv, prog)
 
@@ -86,8 +86,8 @@ def check_inputs(opts) -> None:
     the options, the env ids (uavtrack envs), the env kwargs on each id, and the policies (each
     agent loaded once, safely: nothing is unpickled; each ``module:factory`` imported)."""
 
-    from .files.agentfiles import resolve_agent_files
-    from .files.loading import load_agent
+    from .files.agentfiles import resolve_agent_files  # lazy: agentfiles imports SB3 and torch
+    from .files.loading import load_agent  # lazy: loading imports SB3 and torch
 
     opts.validate()
     loaded = set()

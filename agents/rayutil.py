@@ -36,7 +36,7 @@ def require_ray(what: str):
     """``import ray`` for ``what`` (a command or feature name), or :class:`MissingExtraError` naming
     the install command."""
     try:
-        import ray
+        import ray  # lazy: ray is an optional extra
     except ImportError:
         raise MissingExtraError(f"{what} needs Ray, an optional extra: {RAY_EXTRA}  (installs {RAY_PIN})") from None
     return ray

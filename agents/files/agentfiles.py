@@ -29,7 +29,7 @@ POLICIES_OF = {"ppo": ("MlpPolicy",), "sac": ("MlpPolicy",), "ppo_lstm": ("MlpLs
 def algo_class(name: str):
     """The SB3 (or sb3-contrib) class of algorithm ``name`` (:data:`ALGOS`), imported now."""
     if name == "ppo_lstm":
-        from sb3_contrib import RecurrentPPO
+        from sb3_contrib import RecurrentPPO  # lazy: sb3-contrib, for recurrent agents only
 
         return RecurrentPPO
 

@@ -22,8 +22,10 @@ and the orchestration (:func:`run_benchmark`); the work is done by
 
 from __future__ import annotations
 
+import multiprocessing as mp
 import os
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -43,6 +45,7 @@ from .episodes import (
 )
 from .metrics import SCORE, env_kind, paired_metrics
 from .progress import BenchmarkProgress
+from .rayeval import run_jobs_on_ray
 from .report import TABLE_FORMATS, format_table, make_plots, write_results
 from .results import append_results, check_comparable, provenance
 from .splits import SPLITS, check_selection, split_of, split_seeds
@@ -201,7 +204,7 @@ def _jobs(opts: BenchmarkOptions, env_ids: list[str]) -> list[tuple[str, str, st
             if is_import_spec(target):
                 resolve_import_spec(target)  # fail early, naming the module or attribute
             elif not is_registered(target):
-                from ..files.agentfiles import resolve_agent_files
+                from ..files.agentfiles import resolve_agent_files  # lazy: agentfiles imports SB3 and torch
 
                 loader = loader_for(target)
                 if loader:
@@ -226,14 +229,9 @@ def _run_jobs(jobs, seeds: list[int], opts: BenchmarkOptions) -> dict[tuple[str,
     results = {}
     try:
         if opts.ray_address is not None:  # episode chunks as Ray tasks (agents.harness.rayeval), same results
-            from .rayeval import run_jobs_on_ray
-
             results = run_jobs_on_ray(jobs, seeds, opts, progress)
         elif opts.workers > 1 and len(jobs) > 1:
             # one process per (env id, policy) job; each job is deterministic, so results do not depend on workers
-            import multiprocessing as mp
-            from concurrent.futures import ProcessPoolExecutor, as_completed
-
             with ProcessPoolExecutor(opts.workers, mp_context=mp.get_context("spawn")) as pool:
                 futs = {pool.submit(run_episodes, t, e, seeds, **kw): (e, lab) for e, lab, t in jobs}
                 for fut in as_completed(futs):

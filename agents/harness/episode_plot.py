@@ -25,10 +25,10 @@ from .episodes import parse_spec, run_episodes
 def plot_episode(uav, target, visible, dt, title, path):
     """Write a PNG: left, North-up map of the UAV (grey, in-view stretches in colour) and the
     target; right-bottom, the in-view timeline. ``uav``/``target`` (T, 3) NED, ``visible`` (T,)."""
-    import matplotlib
+    import matplotlib  # lazy: matplotlib, for plots only
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: matplotlib, for plots only
 
     uav, target, visible = np.asarray(uav), np.asarray(target), np.asarray(visible, dtype=bool)
     t = np.arange(len(visible)) * dt

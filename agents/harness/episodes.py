@@ -252,7 +252,7 @@ def make_policy(target: str | Policy | Callable[[Any], Policy], env, cache: dict
         return target(env)
     if is_registered(target):
         return policy_registry()[target](env)
-    from ..files.loading import load_agent
+    from ..files.loading import load_agent  # lazy: loading imports SB3 and torch
 
     if cache is not None and target in cache:
         return cache[target]
@@ -364,7 +364,7 @@ class _VectorBatch:
 
 def vector_backend_available() -> bool:
     try:
-        from uavtrack_env.vector_env import UAVTrackVectorEnv  # noqa: F401
+        from uavtrack_env.vector_env import UAVTrackVectorEnv  # noqa: F401  (lazy: a probe, it needs Gymnasium >= 1.1)
     except ImportError:
         return False
     return True

@@ -323,10 +323,10 @@ def _style(k: int) -> dict:
 def box_figure(env_id: str, per_policy: dict, kind: str):
     """Horizontal box plots of the first six table metrics, one row per policy (the first on top); the
     legend says what the marks are."""
-    from matplotlib.figure import Figure
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
-    from matplotlib.ticker import MaxNLocator
+    from matplotlib.figure import Figure  # lazy: matplotlib, for plots only
+    from matplotlib.lines import Line2D  # lazy: matplotlib, for plots only
+    from matplotlib.patches import Patch  # lazy: matplotlib, for plots only
+    from matplotlib.ticker import MaxNLocator  # lazy: matplotlib, for plots only
 
     names = list(per_policy)
     metrics = table_metrics(kind)[:6]
@@ -362,7 +362,7 @@ def box_figure(env_id: str, per_policy: dict, kind: str):
 
 def profile_figure(env_id: str, per_policy: dict, kind: str):
     """Performance profiles of :data:`PROFILE_METRICS` with 95 % bootstrap bands."""
-    from matplotlib.figure import Figure
+    from matplotlib.figure import Figure  # lazy: matplotlib, for plots only
 
     names = list(per_policy)
     profiles = PROFILE_METRICS[kind]
@@ -390,7 +390,7 @@ def profile_figure(env_id: str, per_policy: dict, kind: str):
 
 def pixel_error_figure(series: dict, traj_episode: int):
     """The true pixel distance over time: median and IQR over the episodes, and one episode."""
-    from matplotlib.figure import Figure
+    from matplotlib.figure import Figure  # lazy: matplotlib, for plots only
 
     names = list(series)
     fig = Figure(figsize=(14, 5 + 0.2 * len(names)), layout="constrained")
@@ -425,8 +425,8 @@ def trajectory_figure(env_id: str, per_policy: dict, series: dict, traj_episode:
     """Top-down paths of episode ``traj_episode``: the :data:`MAX_TRAJECTORIES` best policies by the mean
     score (no privileged reference) and the target's path (the same for every policy: the env draws it
     from the episode's seed alone)."""
-    from matplotlib.figure import Figure
-    from matplotlib.lines import Line2D
+    from matplotlib.figure import Figure  # lazy: matplotlib, for plots only
+    from matplotlib.lines import Line2D  # lazy: matplotlib, for plots only
 
     names = list(per_policy)
     score = SCORE[kind]

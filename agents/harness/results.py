@@ -47,7 +47,7 @@ def sha256(path: str) -> str:
 
 
 def _agent_origin(target: str) -> dict[str, Any]:
-    from ..files.agentfiles import resolve_agent_files, run_of_checkpoint
+    from ..files.agentfiles import resolve_agent_files, run_of_checkpoint  # lazy: agentfiles imports SB3 and torch
 
     model_zip, stats, meta = resolve_agent_files(target, trust=True)  # names only: nothing is loaded here
     files = [model_zip] + ([stats] if stats else [])
@@ -91,7 +91,7 @@ def policy_origin(target) -> dict[str, Any]:
 def env_origin(env_id: str, env_kwargs: dict) -> dict[str, Any]:
     """An env id's registered spec (entry point, max_episode_steps, kwargs), the overrides and the full config."""
 
-    from ..files.saving import jsonable
+    from ..files.saving import jsonable  # lazy: saving imports SB3 and torch
 
     spec = gym.spec(env_id)
     cfg = config_of(env_id, **env_kwargs)
@@ -110,7 +110,7 @@ def env_origin(env_id: str, env_kwargs: dict) -> dict[str, Any]:
 
 def provenance(jobs, env_ids, env_kwargs: dict) -> dict[str, Any]:
     """``summary.json``'s ``provenance``: ``jobs`` are ``(env_id, label, target)``."""
-    from ..files import saving
+    from ..files import saving  # lazy: saving imports SB3 and torch
 
     packages = saving.package_versions()
     return {

@@ -33,7 +33,7 @@ EXACT_PAIRS = 16
 
 def iqm(x, axis=None):
     """Interquartile mean: the mean of the middle 50 % (``scipy.stats.trim_mean(x, 0.25)``, rliable's IQM)."""
-    from scipy.stats import trim_mean
+    from scipy.stats import trim_mean  # lazy: scipy.stats is slow to import
 
     return trim_mean(x, 0.25, axis=axis)
 
@@ -50,7 +50,7 @@ def _bootstrap(x, statistic, n_boot: int, level: float, seed: int) -> tuple[floa
     point = float(statistic(x, axis=-1))
     if x.size == 1 or np.all(x == x[0]):
         return point, point, point
-    from scipy.stats import bootstrap
+    from scipy.stats import bootstrap  # lazy: scipy.stats is slow to import
 
     res = bootstrap(
         (x,),
@@ -86,7 +86,7 @@ def sign_flip_pvalue(d, n_perm: int = 10_000, seed: int = 0) -> float:
         return float("nan")
     if np.all(d == 0) or d.size == 1:  # one pair: its two sign flips reach |mean| alike (scipy needs two)
         return 1.0
-    from scipy.stats import permutation_test
+    from scipy.stats import permutation_test  # lazy: scipy.stats is slow to import
 
     n = n_perm if d.size > EXACT_PAIRS else max(n_perm, 2**d.size)  # scipy is exact when n >= 2^size
     res = permutation_test(
@@ -158,7 +158,7 @@ def paired(a: Sequence[dict], b: Sequence[dict], metric: str, n_boot: int = 10_0
 
 def spearman(x, y) -> float:
     """Spearman's rank correlation of ``x`` and ``y`` (ties get their mean rank); NaN when either is constant."""
-    from scipy.stats import rankdata
+    from scipy.stats import rankdata  # lazy: scipy.stats is slow to import
 
     rx, ry = rankdata(np.asarray(x, float)), rankdata(np.asarray(y, float))
     if rx.std() == 0 or ry.std() == 0:

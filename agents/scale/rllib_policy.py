@@ -224,8 +224,8 @@ class RLlibPolicy:
         ValueError
             A wrong shape or a non-finite observation.
         """
-        from ray.rllib.core.columns import Columns
-        from ray.rllib.utils.spaces.space_utils import clip_action, unsquash_action
+        from ray.rllib.core.columns import Columns  # lazy: ray is an optional extra
+        from ray.rllib.utils.spaces.space_utils import clip_action, unsquash_action  # lazy: ray is an optional extra
 
         dim = self.observation_space.shape[0]
         obs = check_observation(observation, dim)
@@ -295,7 +295,7 @@ def read_policy_json(folder: str) -> dict:
 
 def _load_export(folder: str) -> RLlibPolicy:
     require_module("ray.rllib", f"the RLlib policy {folder}")
-    from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+    from ray.rllib.core.rl_module.rl_module import RLModuleSpec  # lazy: ray is an optional extra
 
     meta = read_policy_json(folder)
     mod_name, cls_name = MODULE_CLASSES[meta["module_class"]]

@@ -137,7 +137,7 @@ def run_trial(config: dict, spec: dict, trials_dir: str) -> None:
     Tune (``ray.tune.report``); the last report carries the final agent's metrics, its benchmark
     means (``benchmark/<metric>``), ``run_dir`` and ``final``. A trial is an entry point: it sets
     its process's torch threads (:func:`agents.cli.set_torch_threads`)."""
-    from ..training.trainer import TrainOptions, train
+    from ..training.trainer import TrainOptions, train  # lazy: trainer imports SB3 and torch
 
     tune = require_module("ray.tune", "uavtrack-sweep")
     set_torch_threads()
@@ -388,7 +388,7 @@ def run_sweep(opts: SweepOptions, spec: SweepSpec) -> dict[str, Any]:
     ``opts.address`` names a cluster. Raises :class:`agents.training.runfolder.RunFolderError` on a
     non-empty ``--out`` without ``--overwrite`` / ``--resume``.
     """
-    from ..files.saving import write_record
+    from ..files.saving import write_record  # lazy: saving imports SB3 and torch
 
     ray = require_module("ray", "uavtrack-sweep")
     require_module("ray.tune", "uavtrack-sweep")

@@ -55,14 +55,14 @@ class SweepSpec:
 
     def as_dict(self) -> dict[str, Any]:
         """The spec's keys as plain JSON values (what ``spec.json`` holds)."""
-        from ..files.saving import jsonable
+        from ..files.saving import jsonable  # lazy: saving imports SB3 and torch
 
         return jsonable({k: getattr(self, k) for k in KEYS})
 
     @property
     def task_episodes(self) -> int:
         """The evaluation episodes the metric is measured on (``train.task_episodes`` or its default)."""
-        from ..training.trainer import TrainOptions
+        from ..training.trainer import TrainOptions  # lazy: trainer imports SB3 and torch
 
         return int(self.train.get("task_episodes", TrainOptions.task_episodes))
 
@@ -135,8 +135,12 @@ def load_spec(path: str) -> SweepSpec:
 
 def check_spec(raw: dict, path: str = "<spec>") -> SweepSpec:
     """A :class:`SweepSpec` from a mapping, every key checked (see :func:`load_spec`)."""
-    from ..files.hparams import apply_overrides, hyperparams_path, load_hyperparams
-    from ..training.trainer import TrainOptions, check_train_env_id
+    from ..files.hparams import (  # lazy: hparams imports SB3 and torch
+        apply_overrides,
+        hyperparams_path,
+        load_hyperparams,
+    )
+    from ..training.trainer import TrainOptions, check_train_env_id  # lazy: trainer imports SB3 and torch
 
     unknown = sorted(set(map(str, raw)) - set(KEYS))
     if unknown:

@@ -118,7 +118,7 @@ def racetrack(env):
 
 def paired(a: np.ndarray, b: np.ndarray) -> dict:
     """Mean paired difference ``a - b`` with its 95 % t interval and the two-sided paired t-test's p."""
-    from scipy import stats
+    from scipy import stats  # lazy: scipy.stats is slow to import
 
     d = np.asarray(a) - np.asarray(b)
     n = d.size

@@ -33,7 +33,9 @@ def read_curve(run: str, metric: str = SCORE["persistent"]) -> dict:
     (``decision.frames`` of its hyper-parameters in ``run.json``, 1 without one); ``minutes`` since the
     run started (``run.json``'s ``started``; else since the first logged point). ValueError naming the
     run when it has no such scalar."""
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+    from tensorboard.backend.event_processing.event_accumulator import (  # lazy: tensorboard, to read event files only
+        EventAccumulator,
+    )
 
     tag = f"task/{metric}"
     pts = []
@@ -55,7 +57,7 @@ def read_curve(run: str, metric: str = SCORE["persistent"]) -> dict:
             t0 = datetime.strptime(record["started"], "%Y-%m-%dT%H:%M:%S%z").timestamp()
         dec = hp.get("decision")
         if isinstance(dec, str):
-            from ..files.hparams import parse_literal
+            from ..files.hparams import parse_literal  # lazy: hparams imports SB3 and torch
 
             dec = parse_literal(dec, f"{meta}: decision")
         if isinstance(dec, dict):
@@ -72,10 +74,10 @@ def read_curve(run: str, metric: str = SCORE["persistent"]) -> dict:
 
 def plot_curves(curves: list[dict], out: str, metric: str, lines: dict[str, float], title: str = "") -> None:
     """The figure of the module docstring."""
-    import matplotlib
+    import matplotlib  # lazy: matplotlib, for plots only
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: matplotlib, for plots only
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
     for ax, x in zip(axes, ("frames", "minutes"), strict=True):
