@@ -6,7 +6,8 @@
 - no private name (``_x``) imported from another module (a package may import its own private modules);
 - no facade: a name is imported from the module that defines it, not from one that imports it from
   elsewhere (a package's ``__init__`` may hand names on: ``baselines.POLICIES``);
-- no module over :data:`MAX_LINES` lines; no ``eval()`` call in the packages.
+- no module over :data:`MAX_LINES` lines; no ``eval()`` call in the packages;
+- the rooms of ``agents/`` (:data:`AGENT_ROOMS`, drawn in docs/developing.md): a room imports only rooms below it.
 
 Each check runs on the repository and, to show it can fail, on a small tree written for the test.
 """
@@ -23,6 +24,21 @@ PKGS = ("uavtrack_env", "baselines", "agents")
 FLOORS = {"uavtrack_env": 0, "baselines": 1, "agents": 2}
 """A package imports only packages on its floor or below."""
 MAX_LINES = 600
+AGENT_ROOMS = {
+    "ground": 0,  # agents/cli.py, errors.py, rayutil.py, wrappers.py (AGENT_TOP)
+    "interface": 1,  # what a learned agent puts between itself and the env
+    "files": 2,  # agent folders, safe formats, loading, the loader registry
+    "harness": 3,  # the episodes, metrics, statistics, reports, results, the benchmark
+    "search": 4,  # policy search
+    "training": 4,
+    "scale": 5,  # Ray: sweeps, RLlib
+    "programs": 6,  # agents/commands.py, bench.py, card.py and __init__.py (the front door: agents.load_agent)
+}
+"""The rooms of ``agents/`` (a subpackage, or a module at its top) by floor: a room imports only rooms on lower
+floors (so neither search nor training imports the other, and nothing below training imports it)."""
+AGENT_TOP = {"cli": "ground", "errors": "ground", "rayutil": "ground", "wrappers": "ground", "": "programs"}
+AGENT_TOP |= {"commands": "programs", "bench": "programs", "card": "programs"}
+"""The modules at the top of ``agents/`` and their rooms."""
 
 
 def _modules(root: str) -> dict[str, str]:
@@ -109,7 +125,25 @@ def problems(root: str = ROOT) -> list[str]:
             if private_module and target.rsplit(".", 1)[0] != m.rsplit(".", 1)[0] and target.rsplit(".", 1)[0] != m:
                 found.append(f"{rel}:{line} imports the private module {target} from outside its package")
     found += [f"import cycle: {' <-> '.join(c)}" for c in _cycles(graph)]
+    rooms = {m: _room(m) for m in graph}
+    found += [
+        f"{m}: the room {r} has no floor in AGENT_ROOMS" for m, r in rooms.items() if r not in (None, *AGENT_ROOMS)
+    ]
+    for m, targets in graph.items():
+        for t in targets:
+            a, b = rooms[m], rooms[t]
+            if a in AGENT_ROOMS and b in AGENT_ROOMS and a != b and AGENT_ROOMS[b] >= AGENT_ROOMS[a]:
+                found.append(f"{m} imports {t}: the room {b} is not below {a}")
     return found
+
+
+def _room(mod: str) -> str | None:
+    """The room of ``agents/`` that ``mod`` belongs to: its subpackage, or itself at the top (None outside agents)."""
+    parts = mod.split(".")
+    if parts[0] != "agents":
+        return None
+    name = parts[1] if len(parts) > 1 else ""
+    return AGENT_TOP.get(name, name) if len(parts) <= 2 else name
 
 
 def _cycles(graph: dict[str, set]) -> list[list[str]]:
@@ -161,6 +195,7 @@ def _tree(tmp_path, files: dict[str, str]) -> str:
         (tmp_path / pkg).mkdir(exist_ok=True)
         (tmp_path / pkg / "__init__.py").write_text("")
     for rel, text in files.items():
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / rel).write_text(text)
     return str(tmp_path)
 
@@ -191,6 +226,24 @@ def _tree(tmp_path, files: dict[str, str]) -> str:
                 "agents/user.py": "from .face import f\n",
             },
             "imports f from agents.face, which only hands it on",
+        ),
+        (
+            {
+                "agents/files/__init__.py": "",
+                "agents/training/__init__.py": "",
+                "agents/training/run.py": "",
+                "agents/files/io.py": "from ..training.run import x\n",
+            },
+            "the room training is not below files",
+        ),
+        (
+            {
+                "agents/search/__init__.py": "",
+                "agents/training/__init__.py": "",
+                "agents/training/run.py": "",
+                "agents/search/ce.py": "from ..training.run import x\n",
+            },
+            "the room training is not below search",
         ),
     ],
 )
