@@ -6,8 +6,8 @@ console script         in the repository                 function
 ``uavtrack-train``     ``python train.py``               :func:`train_main`
 ``uavtrack-evaluate``  ``python evaluate.py``            :func:`evaluate_main`
 ``uavtrack-paper``     ``python -m baselines.paper``     :func:`paper_main`
-``uavtrack-sweep``     ``python -m agents.sweep``        :func:`agents.sweep.main` (the ``ray`` extra)
-``uavtrack-rllib``     ``python -m agents.rllib_train``  :func:`agents.rllib.main` (the ``ray`` extra)
+``uavtrack-sweep``     ``python -m agents.scale.sweep``        :func:`agents.scale.sweep.main` (the ``ray`` extra)
+``uavtrack-rllib``     ``python -m agents.scale.rllib_train``  :func:`agents.scale.rllib.main` (the ``ray`` extra)
 =====================  ================================  =============================================
 
 Every output goes under the working directory unless a flag says otherwise: training runs
@@ -21,9 +21,28 @@ stderr, :func:`agents.cli.run_main`), 130 for an interrupted training.
 
 from __future__ import annotations
 
+import difflib
 import os
 import sys
 from collections.abc import Sequence
+
+import gymnasium as gym
+
+import uavtrack_env  # noqa: F401  (registers the ids)
+from baselines import POLICIES, paper
+from uavtrack_env import config_of
+
+from .cli import parse_options, run_main, set_torch_threads
+from .files.loaders import loader_for
+from .harness import benchmark
+from .harness.episodes import (
+    default_policies,
+    is_import_spec,
+    is_registered,
+    parse_spec,
+    pretrained_agents,
+    resolve_import_spec,
+)
 
 TRAIN_DOC = "Train a learned agent (PPO) on a uavtrack env, then benchmark it against the baselines."
 EVALUATE_DOC = "Benchmark policies on identical seeded episodes: baselines by name, agents by path, module:factory."
@@ -34,9 +53,8 @@ PAPER_OUT = "figures"
 
 # --------------------------------------------------------------------------- train
 def train_main(argv: Sequence[str] | None = None, prog: str = "uavtrack-train") -> int:
-    """``uavtrack-train`` / ``python train.py``: options :class:`agents.training.TrainOptions`."""
-    from .cli import parse_options, run_main, set_torch_threads
-    from .training import TrainOptions, train
+    """``uavtrack-train`` / ``python train.py``: options :class:`agents.training.trainer.TrainOptions`."""
+    from .training.trainer import TrainOptions, train  # lazy: trainer imports SB3 and torch
 
     opts = parse_options(TrainOptions, TRAIN_DOC, argv, prog)
 
@@ -67,22 +85,9 @@ def check_inputs(opts) -> None:
     """What ``run_benchmark`` would reject once started, checked before it creates any folder:
     the options, the env ids (uavtrack envs), the env kwargs on each id, and the policies (each
     agent loaded once, safely: nothing is unpickled; each ``module:factory`` imported)."""
-    import gymnasium as gym
 
-    import uavtrack_env  # noqa: F401  (registers the ids)
-    from uavtrack_env import config_of
-
-    from .agentfiles import resolve_agent_files
-    from .episodes import (
-        default_policies,
-        is_import_spec,
-        is_registered,
-        parse_spec,
-        pretrained_agents,
-        resolve_import_spec,
-    )
-    from .loading import load_agent
-    from .rllib_policy import is_rllib_target, load_rllib_policy
+    from .files.agentfiles import resolve_agent_files  # lazy: agentfiles imports SB3 and torch
+    from .files.loading import load_agent  # lazy: loading imports SB3 and torch
 
     opts.validate()
     loaded = set()
@@ -98,14 +103,10 @@ def check_inputs(opts) -> None:
                 continue
             if is_import_spec(target):
                 resolve_import_spec(target)  # ValueError naming the module or attribute
-            elif is_rllib_target(target):
-                load_rllib_policy(target)  # an RLlib run: its safe export (needs Ray), naming the path
+            elif loader := loader_for(target):
+                loader.load(target)  # e.g. an RLlib run: its safe export (needs Ray), naming the path
             else:
                 if not os.path.exists(target) and not os.path.exists(target + ".zip") and os.sep not in target:
-                    import difflib
-
-                    from baselines import POLICIES
-
                     names = list(POLICIES)
                     near = difflib.get_close_matches(target, names, n=1)
                     hint = f"did you mean {near[0]!r}? " if near else ""
@@ -133,9 +134,7 @@ def _remove_new_empty_dirs(before: dict[str, bool], watched: list[str]) -> None:
 
 
 def evaluate_main(argv: Sequence[str] | None = None, prog: str = "uavtrack-evaluate") -> int:
-    """``uavtrack-evaluate`` / ``python evaluate.py``: options :class:`agents.benchmark.BenchmarkOptions`."""
-    from . import benchmark
-    from .cli import parse_options, run_main, set_torch_threads
+    """``uavtrack-evaluate`` / ``python evaluate.py``: options :class:`agents.harness.benchmark.BenchmarkOptions`."""
 
     opts = parse_options(benchmark.BenchmarkOptions, EVALUATE_DOC, argv, prog)
 
@@ -176,7 +175,6 @@ def paper_main(argv: Sequence[str] | None = None, prog: str = "uavtrack-paper") 
 
     Every other flag is passed to ``baselines.paper`` unchanged (``--seed``, ``--no-figures`` ...).
     """
-    from .cli import run_main
 
     argv = list(sys.argv[1:] if argv is None else argv)
     if any(a in ("-h", "--help") for a in argv):
@@ -188,8 +186,6 @@ def paper_main(argv: Sequence[str] | None = None, prog: str = "uavtrack-paper") 
         argv = ["--out", PAPER_OUT, *argv]
 
     def run() -> int:
-        from baselines import paper
-
         paper.main(argv)  # returns the table's rows, not a status
         return 0
 

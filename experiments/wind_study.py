@@ -28,8 +28,8 @@ from collections import defaultdict
 
 import numpy as np
 
-from agents.metrics import SCORE
-from agents.stats import bootstrap_ci, sign_flip_pvalue
+from agents.harness.metrics import SCORE
+from agents.harness.stats import bootstrap_ci, sign_flip_pvalue
 from uavtrack_env import config_of
 from uavtrack_env.vector_env import UAVTrackVectorEnv
 
