@@ -15,7 +15,7 @@ computes the observability of each estimator's model along logged trajectories
 Metrics, from the env's ground truth: the range error of an estimator at a frame is
 ``(r_hat - r) / r`` with ``r_hat = diagnostics()["range_hat"]`` after the policy's
 ``predict`` on that frame's observation and ``r = info["range"]`` of the same frame (the
-harness's definition, :mod:`agents.episodes`); "final" is the last frame of the episode (before
+harness's definition, :mod:`agents.harness.episodes`); "final" is the last frame of the episode (before
 the step that ends it); pixel error is the RMS over in-view frames of the noise-free
 distance from the image centre; time in view is frames in view times ``frame_dt``.
 """

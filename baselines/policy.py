@@ -6,7 +6,7 @@ mount ``az``/``el``, ``frame_dt``, ``V_g``, ``g``, action limits). It recovers t
 angles (eta, xi) from the observed pixels and attitude with the env's own inverse map,
 :func:`uavtrack_env.camera.pixels_to_angles` (Sec III-C), and runs its law.
 
-The policy protocol (what the benchmark harness, :mod:`agents.episodes`, relies on):
+The policy protocol (what the benchmark harness, :mod:`agents.harness.episodes`, relies on):
 
 ``predict(observation, state=None, episode_start=None, deterministic=True) -> (action, state)``
     stable-baselines3's protocol, on a single observation ``(8,)`` or a batch ``(n, 8)`` of
@@ -25,7 +25,7 @@ The policy protocol (what the benchmark harness, :mod:`agents.episodes`, relies 
     arrays with a leading batch axis, finished rows holding their last values), and
     ``predict`` without it raises ``RuntimeError``. Such a policy is an upper reference
     (the tables' "privileged (ceiling)" row), never a baseline: the harness leaves it out
-    of the paired comparisons and of :func:`agents.episodes.available_baselines`.
+    of the paired comparisons and of :func:`agents.harness.episodes.available_baselines`.
     :class:`baselines.privileged.RacetrackPlanner` (``"privileged_racetrack"``) is one.
 
 :class:`GuidancePolicy` implements ``predict`` and ``diagnostics`` for the analytic laws.

@@ -32,7 +32,7 @@ For the constant-velocity id the target's speed estimate is exact after one fram
 differenced truth), so the offset schedule is a choice made per episode from the truth.
 
 How the defaults were found (train-seed CEM, validation-seed choice): :class:`WeaveParams`; the search:
-:mod:`agents.weave_search`; the validation figures and the kinematic bound beside them: ``docs/ceiling.md``.
+:mod:`agents.search.weave_search`; the validation figures and the kinematic bound beside them: ``docs/ceiling.md``.
 The search settled on a nearly flat offset (25.1 deg): larger ones lost the target over the image's side
 edge more often than their slower closing gained.
 """
@@ -55,11 +55,11 @@ class WeaveParams(RacetrackParams):
     speed-scheduled offset, the range margin, the horizon rule's closing speed and the course feed-forward
     (SI, angles in degrees where named ``*_deg``).
 
-    The defaults (one set for both persistent ids) were found by :mod:`agents.weave_search`, on the v1
+    The defaults (one set for both persistent ids) were found by :mod:`agents.search.weave_search`, on the v1
     metric (the fraction of the horizon detectable), 2 CPU-bound runs of the noisy CEM and one choice:
 
-    1. ``python -m agents.weave_search search --out search1.json --episodes 40 --population 12 --elites 4
-       --generations 6 --seed 0``: all 12 fields of ``agents.weave_search.SPACE`` from its means, train
+    1. ``python -m agents.search.weave_search search --out search1.json --episodes 40 --population 12 --elites 4
+       --generations 6 --seed 0``: all 12 fields of ``agents.search.weave_search.SPACE`` from its means, train
        seeds 0-39 of ``UAVTrack-Persistent-v0`` and ``-Maneuver-v0`` (74 candidates); its best 4 flown on
        validation seeds 500000-500099 (``validate --result search1.json --top 4``), the best of them
        (validation mean 0.6762) the start of

@@ -18,13 +18,13 @@ the supervisor, unchanged; with ``a = -inf`` the actions are ``supervised_gl_sli
 The policy also takes the law's setpoints (``eta_ref``, ``xi_ref``: GL_sliding as a deviated
 pursuit in TRACK, :func:`~baselines.sliding_mode.sliding_mode_command`, ``docs/errata.md``
 "Beyond the paper") and any other supervisor parameter (``standoff=...``): the space
-``agents.policysearch`` searches.
+``agents.search.policysearch`` searches.
 
 One class, named presets (:data:`PRESETS`): ``supervised_gl_sliding_clock`` (in
 :data:`baselines.POLICIES`) is the rule set by hand, ``a = 0, b = 1``: the fair classical baseline for a
 policy with a clock. ``supervised_gl_sliding_deviated`` adds a hand-set deviated pursuit, ``eta_ref`` =
 the privileged planner's ``offset_deg`` (20 deg): the fair classical baseline for a policy that may hold
-the target off the image centre. ``supervised_gl_sliding_tuned`` (:mod:`agents.tuned_law`) is the same
+the target off the image centre. ``supervised_gl_sliding_tuned`` (:mod:`agents.files.tuned_law`) is the same
 class with all its parameters learned by policy search (it was called ``turnback``).
 """
 

@@ -67,7 +67,7 @@ class UAVTrackSB3VecEnv(CameraConstants, VecEnv):
         self.info_rows = "all"
         """``"all"``: every env's info at every step (SB3's protocol); ``"ended"``: only the envs whose
         episode ended this step get theirs (the others ``{}``), for a wrapper that reads no other row's
-        info on that step (``agents.decision`` holding an action over frames): it skips building them."""
+        info on that step (``agents.interface.decision`` holding an action over frames): it skips building them."""
         self._actions = None
         self._started = False
 
