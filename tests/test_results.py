@@ -170,6 +170,10 @@ def test_append_results_adds_comparable_rows(tmp_path, plugin, capsys):
     assert evaluate_main(argv) == 2 and "other columns" in capsys.readouterr().err
 
 
+V0_TABLES = {"UAVTrack-v0.csv", "UAVTrack-Maneuver-v0.csv"}
+"""The results files written before the seed protocol (their episodes start at the v0 tables' seed 1,000,000)."""
+
+
 def test_the_repository_results_files_have_this_versions_columns():
     repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     files = sorted(f for f in os.listdir(os.path.join(repo, "results")) if f.endswith(".csv"))
@@ -181,7 +185,8 @@ def test_the_repository_results_files_have_this_versions_columns():
             header = next(csv.reader(f))
         kind = "persistent" if "Persistent" in name else "pursuit"
         assert header == results_columns(kind), name
-        first = "2000000" if name.endswith("-v1.csv") else "1000000"  # v1: the test split; v0: the v0 tables' seeds
+        # the v0 tables' seeds for the ids published before the seed protocol; the test split for the others
+        first = "1000000" if name in V0_TABLES else "2000000"
         assert rows and all(r["env_id"] == name.removesuffix(".csv") and r["seed_base"] == first for r in rows)
 
 
