@@ -163,9 +163,13 @@ def figure(rows, path, env_id):
     import matplotlib.pyplot as plt  # lazy, as above
 
     labels = list(dict.fromkeys(r["label"] for r in rows))
-    fig, axes = plt.subplots(1, len(labels), figsize=(5 * len(labels), 3.8), sharey=True, squeeze=False)
+    cols = min(2, len(labels))
+    rows_ = -(-len(labels) // cols)
+    fig, axes = plt.subplots(rows_, cols, figsize=(6 * cols, 3.6 * rows_), sharey=True, squeeze=False)
+    for ax in axes.flat[len(labels) :]:
+        ax.set_visible(False)
     centres = [0.5 * (lo + hi) for lo, hi in WIND_BINS]
-    for ax, label in zip(axes[0], labels, strict=True):
+    for ax, label in zip(axes.flat, labels, strict=False):
         sub = [r for r in rows if r["label"] == label]
         for policy in dict.fromkeys(r["policy"] for r in sub):
             c = [r for r in sub if r["policy"] == policy]
@@ -174,12 +178,13 @@ def figure(rows, path, env_id):
             ax.errorbar(
                 centres, m, yerr=err, marker="o", capsize=3, label=policy, ls="--" if "privileged" in policy else "-"
             )
-        ax.set_title(f"{env_id}: {label} turbulence", fontsize=9)
+        ax.set_title(f"{env_id}: {label}", fontsize=9)
         ax.set_xlabel("steady wind [m/s]")
         ax.set_xticks(centres, [f"{lo:g}-{hi:g}" for lo, hi in WIND_BINS])
         ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel(rows[0]["score"])
-    axes[0][-1].legend(fontsize=7, loc="best")
+    for row in axes:
+        row[0].set_ylabel(rows[0]["score"])
+    axes.flat[0].legend(fontsize=7, loc="best")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
