@@ -55,6 +55,7 @@ import numpy as np
 from uavtrack_env.dynamics import wrap_angle
 from uavtrack_env.params import CameraParams, G
 
+from . import observability
 from .ekf import RANGE_GUESS, VAR_RHO_MAX, resolve_assumed_sigma_px
 from .policy import OBS_ALT, Constants, resolve_config
 
@@ -419,8 +420,6 @@ def gramian(x, u, dt, window, sigma_bearing, V_g, g=G, sigma_altitude=None, at="
     W : array (N, 5, 5) (NaN before the first full window); :func:`baselines.observability.range_crlb`
         turns it into the relative range bound.
     """
-    from . import observability
-
     x, u = np.asarray(x, dtype=float), np.asarray(u, dtype=float)
     H = measurement_matrix(x, V_g, sigma_altitude is not None)
     r = [sigma_bearing**2] * 2 + ([float(sigma_altitude) ** 2] if sigma_altitude is not None else [])

@@ -70,14 +70,14 @@ def backend(name: str | None = None):
         if _numba_disabled():
             return _NumpyKernels
         try:
-            from . import _numba
+            from . import _numba  # lazy: numba is the optional fast extra
         except ImportError:
             return _NumpyKernels
         return _numba.Kernels
     if name == "numpy":
         return _NumpyKernels
     if name == "numba":
-        from . import _numba  # ImportError if numba is missing
+        from . import _numba  # lazy: numba is the optional fast extra (ImportError if it is missing)
 
         return _numba.Kernels
     raise ValueError(f"backend = {name!r} must be 'numba', 'numpy' or None")

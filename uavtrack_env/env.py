@@ -210,7 +210,7 @@ class UAVTrackEnv(CameraConstants, gym.Env):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
             return None
-        from . import render as _render
+        from . import render as _render  # lazy: the renderer (and matplotlib) only when rendering
 
         if self._renderer is None:
             self._renderer = _render.Renderer(self.config)

@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+import warnings
 
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
@@ -131,8 +132,6 @@ class Renderer:
         """Show ``frame`` in a matplotlib window if a display exists; else warn once."""
         if not _has_display():
             if not self._warned:
-                import warnings
-
                 warnings.warn(
                     "render_mode='human' needs a display; none found (no DISPLAY), so nothing is shown. "
                     "Use render_mode='rgb_array' to get frames headless.",
@@ -140,7 +139,7 @@ class Renderer:
                 )
                 self._warned = True
             return
-        import matplotlib.pyplot as plt
+        import matplotlib.pyplot as plt  # lazy: a window only with a display and render_mode="human"
 
         if self._fig is None:
             plt.ion()
@@ -157,7 +156,7 @@ class Renderer:
     def close(self) -> None:
         """Close the window, if one was opened."""
         if self._fig is not None:
-            import matplotlib.pyplot as plt
+            import matplotlib.pyplot as plt  # lazy: as in show()
 
             plt.close(self._fig)
             self._fig = None

@@ -32,6 +32,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
 
 from . import preset_of, state
 from .core import BatchCore, as_actions
+from .env import UAVTrackEnv
 from .frontend import (
     END_REASON_ARRAY,
     CameraConstants,
@@ -220,8 +221,6 @@ def make_sb3_vec_env(
     if vectorized:
         venv = UAVTrackSB3VecEnv(n_envs, preset=preset, **overrides)
     else:
-        from .env import UAVTrackEnv
-
         venv = DummyVecEnv([lambda: UAVTrackEnv(preset=preset, **overrides) for _ in range(n_envs)])
     if seed is not None:
         venv.seed(seed)
