@@ -1,19 +1,19 @@
 """The command-line programs, as functions: the console scripts of the installed package.
 
-=====================  ================================  =============================================
-console script         in the repository                 function
-=====================  ================================  =============================================
-``uavtrack-train``     ``python train.py``               :func:`train_main`
-``uavtrack-evaluate``  ``python evaluate.py``            :func:`evaluate_main`
-``uavtrack-paper``     ``python -m baselines.paper``     :func:`paper_main`
-``uavtrack-sweep``     ``python -m agents.scale.sweep``        :func:`agents.scale.sweep.main` (the ``ray`` extra)
-``uavtrack-rllib``     ``python -m agents.scale.rllib_train``  :func:`agents.scale.rllib.main` (the ``ray`` extra)
-=====================  ================================  =============================================
+=====================  ============================================  ===================================================
+console script         in the repository                             function
+=====================  ============================================  ===================================================
+``uavtrack-train``     ``python train.py``                           :func:`train_main`
+``uavtrack-evaluate``  ``python evaluate.py``                        :func:`evaluate_main`
+``uavtrack-paper``     ``python -m experiments.paper_reproduction``  :func:`paper_main`
+``uavtrack-sweep``     ``python -m agents.scale.sweep``              :func:`agents.scale.sweep.main` (the ``ray`` extra)
+``uavtrack-rllib``     ``python -m agents.scale.rllib_train``        :func:`agents.scale.rllib.main` (the ``ray`` extra)
+=====================  ============================================  ===================================================
 
 Every output goes under the working directory unless a flag says otherwise: training runs
 into ``runs/<env>-<algo>-s<seed>-<time>/``, benchmarks into ``runs/benchmark/<time>/``,
-the paper's figures into ``figures/`` (``uavtrack-paper``; ``python -m baselines.paper`` run
-from a checkout keeps writing ``docs/figures``). Nothing is written into the installed package.
+the paper's figures into ``figures/`` (``uavtrack-paper``; ``python -m experiments.paper_reproduction``
+run from a checkout keeps writing ``docs/figures``). Nothing is written into the installed package.
 
 Each ``*_main(argv=None, prog=...)`` returns the exit status: 0, 2 for bad input (one line on
 stderr, :func:`agents.cli.run_main`), 130 for an interrupted training.
@@ -22,6 +22,7 @@ stderr, :func:`agents.cli.run_main`), 130 for an interrupted training.
 from __future__ import annotations
 
 import difflib
+import importlib
 import os
 import sys
 from collections.abc import Sequence
@@ -29,7 +30,7 @@ from collections.abc import Sequence
 import gymnasium as gym
 
 import uavtrack_env  # noqa: F401  (registers the ids)
-from baselines import POLICIES, paper
+from baselines import POLICIES
 from uavtrack_env import config_of
 
 from .cli import parse_options, run_main, set_torch_threads
@@ -49,6 +50,9 @@ EVALUATE_DOC = "Benchmark policies on identical seeded episodes: baselines by na
 PAPER_DOC = "Reproduce Sec VI of Sun & Pack (Figs 4-10) on UAVTrack-Paper-v0."
 PAPER_OUT = "figures"
 """``uavtrack-paper``'s default output folder, relative to the working directory."""
+PAPER_MODULES = ("experiments.paper_reproduction", "uavtrack_experiments.paper_reproduction")
+"""Where ``uavtrack-paper``'s script lives: ``experiments/`` of a checkout (run from its root), else the
+installed copy of that folder (pyproject.toml ships ``experiments/`` as ``uavtrack_experiments``)."""
 
 
 # --------------------------------------------------------------------------- train
@@ -171,22 +175,39 @@ def evaluate_main(argv: Sequence[str] | None = None, prog: str = "uavtrack-evalu
 
 # --------------------------------------------------------------------------- paper
 def paper_main(argv: Sequence[str] | None = None, prog: str = "uavtrack-paper") -> int:
-    """``uavtrack-paper``: :func:`baselines.paper.main` with the figures in ``./figures`` (or ``--out``).
+    """``uavtrack-paper``: :func:`experiments.paper_reproduction.main` with the figures in ``./figures`` (or
+    ``--out``).
 
-    Every other flag is passed to ``baselines.paper`` unchanged (``--seed``, ``--no-figures`` ...).
+    Every other flag is passed to the script unchanged (``--seed``, ``--no-figures`` ...).
     """
 
     argv = list(sys.argv[1:] if argv is None else argv)
     if any(a in ("-h", "--help") for a in argv):
         print(
             f"{prog}: {PAPER_DOC}\nThe figures go to ./{PAPER_OUT}/ under the working directory unless --out is "
-            f"given (the --out default shown below is that of python -m baselines.paper run from a checkout).\n"
+            f"given (the --out default shown below is that of python -m experiments.paper_reproduction run from a "
+            f"checkout).\n"
         )
     if not any(a == "--out" or a.startswith("--out=") for a in argv):
         argv = ["--out", PAPER_OUT, *argv]
 
     def run() -> int:
-        paper.main(argv)  # returns the table's rows, not a status
+        paper_reproduction().main(argv)  # returns the table's rows, not a status
         return 0
 
     return run_main(prog, run)
+
+
+def paper_reproduction():
+    """The paper reproduction's module, the first of :data:`PAPER_MODULES` that imports.
+
+    Imported when called, by name: the experiment scripts sit above ``agents/`` (they import the harness),
+    and the one program that runs one finds it where the checkout or the wheel put it.
+    """
+    for name in PAPER_MODULES:
+        try:
+            return importlib.import_module(name)
+        except ModuleNotFoundError as e:
+            if e.name is None or not name.startswith(e.name):  # a missing dependency of the script: say so
+                raise
+    raise ModuleNotFoundError(f"the paper reproduction: none of {', '.join(PAPER_MODULES)} imports")

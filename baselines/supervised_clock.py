@@ -3,7 +3,7 @@
 ``supervised_gl_sliding`` (:mod:`baselines.supervised`) flies a racetrack with no notion of the
 episode's horizon: on the persistent ids 1.1 % (Persistent-v0) to 2.4 % (Maneuver) of the 300 s
 are still out of view when the episode ends, the last repositioning leg flown for nothing
-(``examples/persistent_headroom.py``). :class:`SupervisedGLSlidingClock` switches on the supervisor's horizon
+(``experiments/persistent_headroom.py``). :class:`SupervisedGLSlidingClock` switches on the supervisor's horizon
 rule (:class:`~baselines.supervisor.SupervisorParams` ``clock``): an onboard clock (frames since the
 episode start, reset by SB3's ``episode_start``: onboard information, not ground truth) and one
 rule: REPOSITION ends (turn back toward the predicted target, REACQUIRE) as soon as

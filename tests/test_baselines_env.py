@@ -122,16 +122,6 @@ def test_bad_observations_raise(cls):
     assert a.shape == (4, 2) and a.dtype == np.float32
 
 
-def test_paper_oscillation_metrics():
-    from baselines.paper import crossings, overshoot
-
-    t = np.linspace(0, 10, 201)
-    assert crossings(3.0 * np.sin(2 * np.pi * 0.5 * t), 2.0) == 9  # 5 periods, 10 half-swings, first sets the side
-    assert crossings(1.5 * np.sin(2 * np.pi * 0.5 * t), 2.0) == 0  # inside the hysteresis band
-    assert overshoot(np.array([100.0, 20.0, -7.0, -3.0, 1.0])) == 7.0
-    assert overshoot(np.array([-50.0, -10.0, -1.0])) == 0.0
-
-
 def test_angles_use_the_attitude_of_the_image_with_delay_and_missed_detections():
     """Noise-free pixels delayed 2 frames with 30 % missed detections: the angles from the observation are
     the true (eta, xi) of the frame the image was taken, not a mix with the current attitude."""

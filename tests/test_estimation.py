@@ -8,7 +8,7 @@ import numpy as np
 import uavtrack_env  # noqa: F401  (registers the ids)
 from agents.harness.episodes import run_episodes
 from baselines import BacksteppingPolicy, TargetEKF
-from baselines.estimation import run_batch
+from experiments.estimation_study import run_batch
 
 SEEDS = [1_000_000, 1_000_001, 1_000_002]
 KW = {"time_limit_s": 20.0}

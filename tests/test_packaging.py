@@ -67,6 +67,10 @@ def test_wheel_ships_the_agents_the_hyperparameters_the_scripts_and_the_license(
     # the checkout's examples/ as uavtrack_examples (README: mine=uavtrack_examples.custom_policy:...)
     examples = {os.path.basename(f) for f in glob.glob(os.path.join(REPO, "examples", "*.py"))}
     assert examples and {f"uavtrack_examples/{f}" for f in examples} <= names
+    # and experiments/ as uavtrack_experiments (uavtrack-paper runs its paper reproduction)
+    experiments = {os.path.basename(f) for f in glob.glob(os.path.join(REPO, "experiments", "*.py"))}
+    assert "paper_reproduction.py" in experiments and {f"uavtrack_experiments/{f}" for f in experiments} <= names
+    assert not any(n.startswith("experiments/") for n in names)
     for script, target in _pyproject()["project"]["scripts"].items():
         assert f"{script} = {target}" in entry_points
     # the wheel's examples import from the installed files alone (outside any checkout)
@@ -78,6 +82,14 @@ def test_wheel_ships_the_agents_the_hyperparameters_the_scripts_and_the_license(
                          capture_output=True, text=True, timeout=120)  # fmt: skip
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.startswith(str(site)) and "ProportionalPolicy" in out.stdout
+    # uavtrack-paper from the wheel's files alone: its script is the installed uavtrack_experiments copy
+    with zipfile.ZipFile(wheel) as z:
+        z.extractall(site)
+    code = "from agents.commands import paper_reproduction as p; print(p().__file__)"
+    out = subprocess.run([PY, "-c", code], cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(site)},
+                         capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip() == str(site / "uavtrack_experiments" / "paper_reproduction.py")
 
 
 def test_console_scripts_name_functions_that_exist():
@@ -108,12 +120,12 @@ def test_console_script_help(main, text, capsys):
 
 
 def test_paper_command_writes_into_the_working_directory(tmp_path, monkeypatch):
-    """uavtrack-paper gives baselines.paper an --out under the cwd (./figures), or the user's."""
-    import baselines.paper
+    """uavtrack-paper gives the paper reproduction an --out under the cwd (./figures), or the user's."""
+    import experiments.paper_reproduction
     from agents.commands import paper_main
 
     seen = []
-    monkeypatch.setattr(baselines.paper, "main", lambda argv: seen.append(list(argv)) or {"rows": 1})
+    monkeypatch.setattr(experiments.paper_reproduction, "main", lambda argv: seen.append(list(argv)) or {"rows": 1})
     monkeypatch.chdir(tmp_path)
     assert paper_main(["--seed", "3"]) == 0  # main returns the table's rows: the command returns 0
     assert paper_main(["--out", "elsewhere"]) == 0

@@ -1,4 +1,4 @@
-"""The reproduction record's machinery (baselines.paper): batched logs equal single-env episodes, the
+"""The reproduction record's machinery (experiments.paper_reproduction): batched logs equal single-env episodes, the
 oscillation metrics, and the stationary-model fit against an exact case."""
 
 from __future__ import annotations
@@ -8,14 +8,7 @@ import numpy as np
 
 import uavtrack_env  # noqa: F401
 from baselines import BacksteppingPolicy, SlidingModePolicy
-from baselines.paper import metrics, run_logs, stationary_fit, total_variation
-
-
-def test_total_variation_of_a_sine():
-    t = np.arange(0.0, 10.0, 0.001)
-    a, f = 3.0, 0.5
-    assert abs(total_variation(a * np.sin(2 * np.pi * f * t), 10.0) - 4 * a * f) < 1e-3  # 4 a per period
-    assert total_variation(np.linspace(0.0, 7.0, 50), 2.0) == 3.5  # a monotone ramp counts once
+from experiments.paper_reproduction import metrics, run_logs, stationary_fit
 
 
 def test_batched_logs_equal_single_env_episodes():

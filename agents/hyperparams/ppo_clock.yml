@@ -4,7 +4,7 @@
 # - `clock`: the network also sees t / T, the elapsed share of the 300 s episode (agents/interface/residual.py), and
 #   training treats the time limit as the task's end (no value bootstrapped past it): the score counts the
 #   horizon only, so the last cycle's timing matters (the supervisor ends 1.1 % of the horizon out of view
-#   on v0, 2.4 % on Maneuver: examples/persistent_headroom.py);
+#   on v0, 2.4 % on Maneuver: experiments/persistent_headroom.py);
 # - w_center_frac 0: the in-view reward without the centring term (the score is the view alone).
 UAVTrack-Persistent-v0: &persistent
   n_envs: 256

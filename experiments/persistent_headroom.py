@@ -1,8 +1,8 @@
 """How much room the persistent ids leave above the supervised law: the figures behind the README's
 "Training on the persistent ids" (issue: learned agents that beat the supervised laws).
 
-    python examples/persistent_headroom.py                      # UAVTrack-Persistent-v0, training seeds 0-47, ~3 min
-    python examples/persistent_headroom.py --env-id UAVTrack-Persistent-Maneuver-v0 --json headroom.json
+    python -m experiments.persistent_headroom     # UAVTrack-Persistent-v0, training seeds 0-47, ~3 min
+    python -m experiments.persistent_headroom --env-id UAVTrack-Persistent-Maneuver-v0 --json headroom.json
 
 On the same episodes (training seeds, never the held-out ones) it measures, as paired differences
 against ``supervised_gl_sliding`` with its tuned parameters (mean +- standard error over episodes):
@@ -25,6 +25,12 @@ import sys
 
 import numpy as np
 
+from agents.harness.episodes import run_episodes
+from agents.harness.signals import trailing_gap
+from baselines.privileged import RacetrackPlanner
+from baselines.supervised import SupervisedGLSliding
+from baselines.supervisor import TRACK, SupervisorParams
+
 SUPERVISOR_GRID = {
     "standoff": [400.0, 550.0, 900.0, 1100.0],
     "cruise_altitude": [45.0, 80.0, 120.0],
@@ -44,23 +50,8 @@ def _paired(x: np.ndarray, base: np.ndarray) -> dict:
     return {"mean": float(x.mean()), "diff": float(d.mean()), "se": float(d.std(ddof=1) / np.sqrt(len(d)))}
 
 
-def trailing_gap(pixel_err: list[list[float]]) -> np.ndarray:
-    """Per episode: the share of its frames at the end that are out of view (NaN pixel error)."""
-    out = []
-    for series in pixel_err:
-        seen = ~np.isnan(np.asarray(series, dtype=np.float64))
-        last = np.flatnonzero(seen)
-        out.append((len(seen) - 1 - last[-1]) / len(seen) if last.size else 1.0)
-    return np.array(out)
-
-
 def headroom(env_id: str, seeds: list[int], env_kwargs: dict | None = None) -> dict:
     """The five measurements of the module docstring on the episodes ``seeds`` of ``env_id``."""
-    from agents.harness.episodes import run_episodes
-    from baselines.privileged import RacetrackPlanner
-    from baselines.supervised import SupervisedGLSliding
-    from baselines.supervisor import TRACK, SupervisorParams
-
     kw = dict(batch=len(seeds), env_kwargs=env_kwargs or {})
 
     class Biased:  # the supervised law with a constant offset on its command in TRACK

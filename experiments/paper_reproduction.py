@@ -5,7 +5,7 @@ seven figures, each a short function over the same episode logs.)
 
 Usage::
 
-    python -m baselines.paper [--out docs/figures] [--seed 0] [--seeds 16]
+    python -m experiments.paper_reproduction [--out docs/figures] [--seed 0] [--seeds 16]
 
 Runs GL_range (backstepping + EKF, Sec IV) and GL_sliding (Sec V) on the paper's
 scenario, prints a table of metrics per law for one seed (the figures' episode) and the
@@ -55,12 +55,12 @@ from pathlib import Path
 import numpy as np
 
 import uavtrack_env
+from agents.harness.signals import crossings, overshoot, total_variation
+from baselines import observability
+from baselines.backstepping import BacksteppingPolicy
+from baselines.ekf import RangeEKF, jacobian, model_rates
+from baselines.sliding_mode import SlidingModePolicy
 from uavtrack_env.vector_env import UAVTrackVectorEnv
-
-from . import observability
-from .backstepping import BacksteppingPolicy
-from .ekf import RangeEKF, jacobian, model_rates
-from .sliding_mode import SlidingModePolicy
 
 ENV_ID = "UAVTrack-Paper-v0"
 SEED = 0
@@ -160,29 +160,6 @@ def run_episode(law: str, seed: int = SEED, env_id: str = ENV_ID, true_rho: bool
                 **overrides):  # fmt: skip
     """One episode of :func:`run_logs` (the same log)."""
     return run_logs(law, [seed], env_id, true_rho, passive_ekf, **overrides)[0]
-
-
-def crossings(x, h):
-    """Sign changes of ``x`` with hysteresis ``h``: swings from below -h to above +h or back."""
-    state, n = 0, 0
-    for v in x:
-        s = 1 if v > h else -1 if v < -h else 0
-        if s and state and s != state:
-            n += 1
-        if s:
-            state = s
-    return n
-
-
-def overshoot(x):
-    """Largest excursion of ``x`` [px] to the side opposite its initial sign (0 if none)."""
-    return float(max(0.0, np.max(-np.sign(x[0]) * x))) if len(x) else math.nan
-
-
-def total_variation(x, duration):
-    """``sum |x_k+1 - x_k| / duration``: the total variation of a sampled signal per unit time."""
-    x = np.asarray(x, dtype=float)
-    return float(np.sum(np.abs(np.diff(x))) / duration) if len(x) > 1 and duration > 0 else math.nan
 
 
 def metrics(log):
@@ -525,7 +502,7 @@ def fit_runs(seeds):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="python -m baselines.paper", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m experiments.paper_reproduction", description=__doc__.split("\n")[0])
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help="folder for the PNGs (default docs/figures)")
     ap.add_argument("--seed", type=int, default=SEED, help="reset seed of the figures' episode (pixel noise only) [0]")
     ap.add_argument("--seeds", type=int, default=SEEDS, help=f"seeds 0 .. N-1 of the spread tables [{SEEDS}]")

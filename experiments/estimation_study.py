@@ -2,7 +2,7 @@
 
 Usage::
 
-    python -m baselines.estimation [--n 100] [--out docs/figures] [--quick]
+    python -m experiments.estimation_study [--n 100] [--out docs/figures] [--quick]
 
 Runs every law of :data:`LAWS` on ``UAVTrack-Paper-v0`` and ``UAVTrack-v0`` (held-out
 episodes: seeds ``1_000_000 + i``), with every estimator of :data:`ESTIMATORS` running
@@ -29,14 +29,13 @@ from pathlib import Path
 import numpy as np
 
 import uavtrack_env
+from baselines import observability
+from baselines.backstepping import BacksteppingPolicy
+from baselines.excitation import ExcitationPolicy
+from baselines.geo_range import GeoRange
+from baselines.sliding_mode import SlidingModePolicy
+from baselines.target_ekf import TargetEKF, gramian, true_state
 from uavtrack_env.vector_env import UAVTrackVectorEnv
-
-from . import observability
-from .backstepping import BacksteppingPolicy
-from .excitation import ExcitationPolicy
-from .geo_range import GeoRange
-from .sliding_mode import SlidingModePolicy
-from .target_ekf import TargetEKF, gramian, true_state
 
 ENV_IDS = ("UAVTrack-Paper-v0", "UAVTrack-v0")
 HELD_OUT_SEED = 1_000_000
@@ -392,7 +391,7 @@ def plot_observability_cases(plt, path, cases=OBS_CASES):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="python -m baselines.estimation", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m experiments.estimation_study", description=__doc__.split("\n")[0])
     ap.add_argument("--n", type=int, default=100, help="episodes per (id, law) [100]")
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help="folder for the figures")
     ap.add_argument("--quick", action="store_true", help="10 episodes, fewer gains (a smoke run)")
