@@ -374,3 +374,30 @@ def test_evaluate_checks_accept_every_registered_policy_by_name():
         policies=["privileged_racetrack", "supervised_gl_sliding", "gl_range"], env_ids=["UAVTrack-Persistent-v0"]
     )
     check_inputs(opts)  # raises on a policy it takes for a missing agent folder
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_the_observer_sees_every_frame_and_changes_no_output(backend):
+    """observe(frame, obs, action, truth, active): after every predict, then once with action None; a row's
+    frames are the calls while it runs and the first call after (its last frame); the outputs are unchanged."""
+    seeds, kw = [1_000_000, 1_000_001, 1_000_002], dict(batch=3, env_kwargs={"time_limit_s": 40.0}, backend=backend)
+    calls = []
+
+    def observe(frame, obs, action, truth, active):
+        calls.append((frame, obs, action, truth, active))
+
+    plain = run_episodes("gl_range", "UAVTrack-v0", seeds, **kw)
+    m, series = run_episodes("gl_range", "UAVTrack-v0", seeds, observe=observe, **kw)
+    assert repr(m) == repr(plain[0]) and repr(series["pixel_err"]) == repr(plain[1]["pixel_err"])
+    assert [c[0] for c in calls] == list(range(len(calls)))
+    assert calls[-1][2] is None and not calls[-1][4].any() and all(c[2].shape == (3, 2) for c in calls[:-1])
+    assert len({round(r["length_s"] * 20) for r in m}) > 1  # rows that end at different frames
+    for i in range(3):
+        steps = round(m[i]["length_s"] * 20)
+        assert sum(c[4][i] for c in calls) == steps  # the frames it ran
+        last = calls[steps]  # the first call after: the frame it ended on
+        assert not last[4][i] and last[3]["time"][i] == pytest.approx(steps / 20)
+        seen = [c[3]["pixel_true"][i] for c in calls[1 : steps + 1]]
+        vis = [c[3]["visible"][i] for c in calls[1 : steps + 1]]
+        px = [float(np.hypot(*p)) if v else math.nan for p, v in zip(seen, vis, strict=True)]
+        np.testing.assert_array_equal(px, series["pixel_err"][i])  # the truth of each frame, as the metrics saw it

@@ -25,6 +25,10 @@ arrays with a leading batch axis keyed by :data:`uavtrack_env.state.TRUTH_KEYS` 
 finished rows keep their last truth, as they keep their last observation. No other policy
 sees it.
 
+OBSERVERS: :func:`run_episodes` is the project's one rollout loop; what a study records per frame beyond the
+metrics (an estimator's range, the truth, a mode) it records through ``observe``, a callable the loop calls after
+every ``predict`` and once after the last step (:data:`Observer`). Observing changes no output.
+
 Per-episode metrics: :mod:`agents.harness.metrics` (:data:`METRICS`, declared once in
 :data:`~agents.harness.metrics.METRIC_TABLE`), from the frames of the loop, plus ``end_reason`` (one of
 :data:`END_REASONS`).
@@ -56,6 +60,21 @@ if TYPE_CHECKING:
     from baselines.policy import Policy
     from uavtrack_env.params import EnvConfig
 
+Observer = Callable[[int, np.ndarray, "np.ndarray | None", dict[str, np.ndarray], np.ndarray], None]
+"""``observe(frame, obs, action, truth, active)``, called by the loop of :func:`run_episodes` for each batch
+(chunk) of episodes, row ``i`` the chunk's episode ``i``:
+
+- after every ``predict``, before the step: ``frame`` the index of the frame the batch's observation shows
+  (0: the reset), ``obs`` the observation the policy saw (n, obs_dim), ``action`` its action (n, 2) as
+  float64 (before the clip), ``truth`` the truth of that frame (:data:`uavtrack_env.state.TRUTH_KEYS`, a
+  leading batch axis), ``active`` the rows whose episode runs at that frame (a finished row keeps its last
+  observation and truth: the frame it ended on);
+- once after the batch's last step, with ``action=None`` and no row active: the frame the last episodes
+  ended on (their ``obs`` and ``truth``), which no ``predict`` saw.
+
+So the frames of row ``i`` are the calls while it is active, and the first call after, its last frame.
+The arguments are copies; what the observer does with the policy (read its diagnostics, run more of it) is
+its own affair."""
 END_REASONS = tuple(r for r in task.END_REASONS if r)
 """The ways an episode ends (:data:`uavtrack_env.task.END_REASONS` without the running code)."""
 PRETRAINED_DIR = os.path.join(os.path.dirname(os.path.dirname(__file__)), "pretrained")
@@ -277,6 +296,10 @@ def _stack_truth(infos) -> dict[str, np.ndarray]:
     return {k: np.array([info[k] for info in infos]) for k in _TRUTH_KEYS}
 
 
+def _copy(truth: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    return {k: v.copy() for k, v in truth.items()}
+
+
 def _vector_truth(info) -> dict[str, np.ndarray]:
     out = {}
     for k in _TRUTH_KEYS:
@@ -389,6 +412,7 @@ def run_episodes(
     cache: dict | None = None,
     progress=None,
     first: int = 0,
+    observe: Observer | None = None,
 ) -> tuple[list[dict], dict[str, Any]]:
     """Run policy ``target`` on the episodes ``seeds`` of ``env_id``.
 
@@ -399,7 +423,8 @@ def run_episodes(
     agents by path, shared between calls; ``progress``: called ``progress(frames, episodes)`` after every
     step with the frames the batch stepped and the episodes that ended (:mod:`agents.harness.progress`);
     ``first``: the episode index of ``seeds[0]`` (a slice of a longer run: its rows' ``episode``
-    and the keys of ``traj`` count from there, ``traj_episodes`` are indices of the whole run).
+    and the keys of ``traj`` count from there, ``traj_episodes`` are indices of the whole run);
+    ``observe``: called with every frame of every batch (:data:`Observer`; None: no call).
 
     A privileged policy (:func:`is_privileged`) gets ``observe_truth(truth)`` before every
     ``predict`` (module docstring).
@@ -417,7 +442,7 @@ def run_episodes(
     for start in range(0, len(seeds), batch):
         chunk = seeds[start : start + batch]
         m, px, tr, fr = _run_chunk(
-            target, env_id, chunk, first + start, env_kwargs, backend, traj_episodes, cache, progress
+            target, env_id, chunk, first + start, env_kwargs, backend, traj_episodes, cache, progress, observe
         )
         metrics += m
         pixel_err += px
@@ -440,7 +465,7 @@ def _build_policy(target, env_id: str, env_kwargs: dict, cache: dict | None):
         env.close()
 
 
-def _run_chunk(target, env_id, seeds, first, env_kwargs, backend, traj_episodes, cache, progress):
+def _run_chunk(target, env_id, seeds, first, env_kwargs, backend, traj_episodes, cache, progress, observe):
     n = len(seeds)
     envs = make_batch(env_id, n, env_kwargs, backend)
     try:
@@ -461,6 +486,7 @@ def _run_chunk(target, env_id, seeds, first, env_kwargs, backend, traj_episodes,
         px_hist, uav_hist, tgt_hist = [], [truth["uav_ned"][tw]], [truth["target_ned"][tw]]
         reasons = [""] * n
         frames = 0  # rows stepped (agents.harness.progress)
+        frame = 0  # the frame the observation shows (the observer's index)
         while active.any():
             if privileged:
                 policy.observe_truth({k: v.copy() for k, v in seen_truth.items()})
@@ -472,6 +498,8 @@ def _run_chunk(target, env_id, seeds, first, env_kwargs, backend, traj_episodes,
             episode_start = np.zeros(n, bool)
             if not np.all(np.isfinite(action[active])):
                 raise ValueError(f"policy {target!r} returned a non-finite action on {env_id}")
+            if observe is not None:
+                observe(frame, obs.copy(), action.copy(), _copy(seen_truth), active.copy())
             a = np.clip(action, -high, high)
             # finished episodes: any valid action, ignored
             obs, rew, term, trunc, truth, why = envs.step(np.where(active[:, None], a, 0.0), active)
@@ -494,6 +522,9 @@ def _run_chunk(target, env_id, seeds, first, env_kwargs, backend, traj_episodes,
             if progress is not None:
                 progress(stepped, int(done.sum()))
             active &= ~done
+            frame += 1
+        if observe is not None:  # the frame the last episodes ended on
+            observe(frame, obs.copy(), None, _copy(seen_truth), active.copy())
         steps = tally.steps
         px = np.array(px_hist)  # (frames, n)
         px_series = [px[: steps[i], i].tolist() for i in range(n)]
