@@ -28,14 +28,14 @@ from pathlib import Path
 
 import numpy as np
 
-import uavtrack_env
+from agents.harness.episodes import run_episodes
 from baselines import observability
 from baselines.backstepping import BacksteppingPolicy
 from baselines.excitation import ExcitationPolicy
 from baselines.geo_range import GeoRange
 from baselines.sliding_mode import SlidingModePolicy
 from baselines.target_ekf import TargetEKF, gramian, true_state
-from uavtrack_env.vector_env import UAVTrackVectorEnv
+from uavtrack_env import config_of
 
 ENV_IDS = ("UAVTrack-Paper-v0", "UAVTrack-v0")
 HELD_OUT_SEED = 1_000_000
@@ -79,8 +79,9 @@ def target_velocity_v1(target_ned, chi, dt):
 def run_batch(law, env_id, n=100, seed=HELD_OUT_SEED, estimators=tuple(ESTIMATORS), series=False, env_kwargs=None):
     """Run ``law`` (a :data:`LAWS` name or an ``env -> policy`` callable) on ``n`` episodes of ``env_id``.
 
-    Episode ``i`` is ``reset(seed=seed + i)`` (a batch of a :class:`UAVTrackVectorEnv`).
-    Every estimator of ``estimators`` runs passively on the law's observations.
+    Episode ``i`` is seed ``seed + i``, the harness's episode (:func:`agents.harness.episodes.run_episodes`,
+    one batch of the vector env). Every estimator of ``estimators`` runs passively on the law's observations,
+    in the harness's observer.
 
     Returns
     -------
@@ -89,76 +90,75 @@ def run_batch(law, env_id, n=100, seed=HELD_OUT_SEED, estimators=tuple(ESTIMATOR
     ``final_rel_std[name]`` (the estimator's ``range_std / range_hat`` there),
     ``rms_err[name]`` (RMS of the relative error over the episode's frames); with
     ``series``: ``log`` (per-frame lists of arrays: time, range, rho, eta, xi, uav_ned,
-    target_ned, attitude, pixel, visible, ``err[name]``, ``rel_std[name]``, active).
+    target_ned, attitude, pixel, visible, ``err[name]``, ``rel_std[name]``, active; a finished
+    episode's truth entries hold its last frame).
     """
     make_law = LAWS[law][1] if isinstance(law, str) else law
-    env = UAVTrackVectorEnv(n, preset=uavtrack_env.ENV_IDS[env_id], **(env_kwargs or {}))
-    try:
-        policy = make_law(env)
-        ests = {k: passive(env, k) for k in estimators}
-        obs, info = env.reset(seed=seed)
-        active = np.ones(n, bool)
-        start = np.ones(n, bool)
-        steps, in_view, sq_px = np.zeros(n), np.zeros(n), np.zeros(n)
-        final = {k: np.full(n, np.nan) for k in ests}
-        final_std = {k: np.full(n, np.nan) for k in ests}
-        sq_err = {k: np.zeros(n) for k in ests}
-        reasons = np.full(n, "", dtype=object)
-        log = {k: [] for k in ("t", "range", "rho", "eta", "xi", "uav", "target", "att", "px", "visible", "active")}
-        log["err"] = {k: [] for k in ests}
-        log["rel_std"] = {k: [] for k in ests}
-        while active.any():
-            for k, est in ests.items():
-                est.predict(obs, episode_start=start)
-                d = est.diagnostics()
-                err = (d["range_hat"] - info["range"]) / info["range"]
-                rel_std = d["range_std"] / d["range_hat"]
-                final[k] = np.where(active, err, final[k])
-                final_std[k] = np.where(active, rel_std, final_std[k])
-                sq_err[k] += np.where(active, err**2, 0.0)
-                if series:
-                    log["err"][k].append(np.where(active, err, np.nan))
-                    log["rel_std"][k].append(np.where(active, rel_std, np.nan))
-            if series:
-                for key, src in (("t", "time"), ("range", "range"), ("rho", "rho"), ("eta", "eta"), ("xi", "xi"),
-                                 ("uav", "uav_ned"), ("target", "target_ned"), ("att", "uav_attitude"),
-                                 ("px", "pixel_true"), ("visible", "visible")):  # fmt: skip
-                    log[key].append(np.array(info[src], dtype=float))
-                log["active"].append(active.copy())
-            action, _ = policy.predict(obs, episode_start=start)
-            obs, _, term, trunc, info = env.step(action)
-            done = active & (term | trunc)
-            vis = active & info["visible"].astype(bool)
+    cfg = config_of(env_id, **(env_kwargs or {}))
+    policy = make_law(cfg)
+    ests = {k: passive(cfg, k) for k in estimators}
+    steps, in_view, sq_px = np.zeros(n), np.zeros(n), np.zeros(n)
+    final = {k: np.full(n, np.nan) for k in ests}
+    final_std = {k: np.full(n, np.nan) for k in ests}
+    sq_err = {k: np.zeros(n) for k in ests}
+    log = {k: [] for k in ("t", "range", "rho", "eta", "xi", "uav", "target", "att", "px", "visible", "active")}
+    log["err"] = {k: [] for k in ests}
+    log["rel_std"] = {k: [] for k in ests}
+    stepped = np.zeros(n, bool)  # the rows the last step moved (running at the frame before)
+
+    def observe(frame, obs, action, info, active):
+        nonlocal stepped
+        if frame:  # what the last step gave the rows it moved
+            vis = stepped & info["visible"].astype(bool)
             e = np.hypot(info["pixel_true"][:, 0], info["pixel_true"][:, 1])
-            steps += active
-            in_view += vis
-            sq_px += np.where(vis, e**2, 0.0)
-            for i in np.flatnonzero(done):
-                reasons[i] = info["end_reason"][i]
-            start = done.copy()  # NEXT_STEP autoreset: those rows start again (ignored from now on)
-            active &= ~done
-        dt = env.config.camera.dt
-        out = {
-            "env_id": env_id,
-            "n": n,
-            "dt": dt,
-            "length_s": steps * dt,
-            "time_in_view_s": in_view * dt,
-            "rms_px": np.sqrt(sq_px / np.maximum(in_view, 1)),
-            "end_reason": reasons,
-            "final_err": final,
-            "final_rel_std": final_std,
-            "rms_err": {k: np.sqrt(sq_err[k] / np.maximum(steps, 1)) for k in ests},
-        }
+            steps[:] += stepped
+            in_view[:] += vis
+            sq_px[:] += np.where(vis, e**2, 0.0)
+        stepped = active
+        if action is None:
+            return
+        start = np.full(n, frame == 0)
+        for k, est in ests.items():
+            est.predict(obs, episode_start=start)
+            d = est.diagnostics()
+            err = (d["range_hat"] - info["range"]) / info["range"]
+            rel_std = d["range_std"] / d["range_hat"]
+            final[k] = np.where(active, err, final[k])
+            final_std[k] = np.where(active, rel_std, final_std[k])
+            sq_err[k] += np.where(active, err**2, 0.0)
+            if series:
+                log["err"][k].append(np.where(active, err, np.nan))
+                log["rel_std"][k].append(np.where(active, rel_std, np.nan))
         if series:
-            for key in ("t", "range", "rho", "eta", "xi", "uav", "target", "att", "px", "visible", "active"):
-                log[key] = np.array(log[key])
-            log["err"] = {k: np.array(v) for k, v in log["err"].items()}
-            log["rel_std"] = {k: np.array(v) for k, v in log["rel_std"].items()}
-            out["log"] = log
-        return out
-    finally:
-        env.close()
+            for key, src in (("t", "time"), ("range", "range"), ("rho", "rho"), ("eta", "eta"), ("xi", "xi"),
+                             ("uav", "uav_ned"), ("target", "target_ned"), ("att", "uav_attitude"),
+                             ("px", "pixel_true"), ("visible", "visible")):  # fmt: skip
+                log[key].append(np.array(info[src], dtype=float))
+            log["active"].append(active.copy())
+
+    seeds = range(seed, seed + n)
+    rows, _ = run_episodes(policy, env_id, seeds, batch=n, env_kwargs=env_kwargs, backend="vector", traj_episodes=(),
+                           observe=observe)  # fmt: skip
+    dt = cfg.camera.dt
+    out = {
+        "env_id": env_id,
+        "n": n,
+        "dt": dt,
+        "length_s": steps * dt,
+        "time_in_view_s": in_view * dt,
+        "rms_px": np.sqrt(sq_px / np.maximum(in_view, 1)),
+        "end_reason": np.array([r["end_reason"] for r in rows], dtype=object),
+        "final_err": final,
+        "final_rel_std": final_std,
+        "rms_err": {k: np.sqrt(sq_err[k] / np.maximum(steps, 1)) for k in ests},
+    }
+    if series:
+        for key in ("t", "range", "rho", "eta", "xi", "uav", "target", "att", "px", "visible", "active"):
+            log[key] = np.array(log[key])
+        log["err"] = {k: np.array(v) for k, v in log["err"].items()}
+        log["rel_std"] = {k: np.array(v) for k, v in log["rel_std"].items()}
+        out["log"] = log
+    return out
 
 
 def med_iqr(x):
@@ -364,9 +364,7 @@ def plot_observability_cases(plt, path, cases=OBS_CASES):
     fig, ax = plt.subplots(len(rows), 2, figsize=(10, 2.4 * len(rows)), squeeze=False)
     for i, (env_id, seed, law) in enumerate(rows):
         r = run_batch(law, env_id, n=1, seed=seed, series=True)
-        env = UAVTrackVectorEnv(1, preset=uavtrack_env.ENV_IDS[env_id])
-        cfg = env.config
-        env.close()
+        cfg = config_of(env_id)
         b = observability_along(r["log"], 0, r["dt"], cfg.camera.f, cfg.aircraft.V_g, cfg.aircraft.g,
                                 max(cfg.sensor.sigma_px, 0.1))  # fmt: skip
         m = r["log"]["active"][:, 0]
@@ -402,9 +400,7 @@ def main(argv=None):
     t0 = time.time()
     results = {}
     for env_id in ENV_IDS:
-        env = UAVTrackVectorEnv(1, preset=uavtrack_env.ENV_IDS[env_id])
-        cfg = env.config
-        env.close()
+        cfg = config_of(env_id)
         for law in LAWS:
             results[(env_id, law)] = summarise_run(run_batch(law, env_id, n, series=True), cfg)
     print(f"final |range error| [%], median (IQR), {n} held-out episodes (seeds {HELD_OUT_SEED} + i)\n")
@@ -420,10 +416,10 @@ def main(argv=None):
     print(format_crlb_table(results))
     print(f"[{time.time() - t0:.0f} s]")
     if not args.no_figures:
-        import matplotlib
+        import matplotlib  # lazy: matplotlib, only for the figures
 
         matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        import matplotlib.pyplot as plt  # lazy: as above
 
         args.out.mkdir(parents=True, exist_ok=True)
         plot_errors(plt, results, args.out / "estimation_errors.png")

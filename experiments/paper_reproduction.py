@@ -54,13 +54,13 @@ from pathlib import Path
 
 import numpy as np
 
-import uavtrack_env
+from agents.harness.episodes import run_episodes
 from agents.harness.signals import crossings, overshoot, total_variation
 from baselines import observability
 from baselines.backstepping import BacksteppingPolicy
 from baselines.ekf import RangeEKF, jacobian, model_rates
 from baselines.sliding_mode import SlidingModePolicy
-from uavtrack_env.vector_env import UAVTrackVectorEnv
+from uavtrack_env import config_of
 
 ENV_ID = "UAVTrack-Paper-v0"
 SEED = 0
@@ -75,6 +75,22 @@ DEFAULT_OUT = _ROOT / "docs" / "figures" if (_ROOT / "pyproject.toml").exists() 
 (never into site-packages)."""
 
 
+class TrueRho:
+    """GL_range flown with the TRUE ``rho`` in its law (the oracle row, a diagnostic): a privileged policy
+    (the harness hands it the truth of each frame, :mod:`agents.harness.episodes`)."""
+
+    privileged = True
+
+    def __init__(self, law: BacksteppingPolicy):
+        self.law, self.rho = law, None
+
+    def observe_truth(self, truth):
+        self.rho = truth["rho"]
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return self.law.predict(obs, state, episode_start, deterministic, rho=self.rho)
+
+
 def run_logs(
     law: str,
     seeds=(SEED,),
@@ -86,9 +102,10 @@ def run_logs(
 ):
     """Run episodes of ``law`` ("gl_range" or "gl_sliding"), one per seed, as one batch, and log them.
 
-    Episode ``i`` is row ``i`` of a :class:`~uavtrack_env.vector_env.UAVTrackVectorEnv` reset
-    with ``seeds[i]``, which equals a single env reset with that seed.
-    ``true_rho``: GL_range uses the true ``rho`` (diagnostic). ``passive_ekf``: a
+    The episodes are the harness's (:func:`agents.harness.episodes.run_episodes`, the vector env: episode
+    ``i`` is row ``i`` reset with ``seeds[i]``, which equals a single env reset with that seed); the log is
+    its observer's.
+    ``true_rho``: GL_range uses the true ``rho`` (diagnostic, :class:`TrueRho`). ``passive_ekf``: a
     BacksteppingPolicy's EKF also runs on the observations (its commands unused; with
     ``estimator``, that filter factory instead of the paper's EKF, see
     :class:`~baselines.backstepping.BacksteppingPolicy`). ``overrides``: env parameters
@@ -97,39 +114,40 @@ def run_logs(
     Returns
     -------
     list of dicts of arrays (one per seed), one row per frame from the reset to the frame
-    the episode ends on, plus ``end_reason``, ``dt``, ``config``; ``innovation`` (frames, 2)
-    is the estimator's last innovation [rad] (zero where it made no update).
+    the episode ends on (the policy's action and estimate there too), plus ``end_reason``, ``dt``, ``config``;
+    ``innovation`` (frames, 2) is the estimator's last innovation [rad] (zero where it made no update).
     """
     seeds = [int(s) for s in seeds]
     n = len(seeds)
-    env = UAVTrackVectorEnv(n, preset=uavtrack_env.ENV_IDS[env_id], **overrides)
+    cfg = config_of(env_id, **overrides)
     if law == "gl_range":
-        policy = est = BacksteppingPolicy(env, estimator=estimator)
+        policy = est = BacksteppingPolicy(cfg, estimator=estimator)
     elif law == "gl_sliding":
-        policy = SlidingModePolicy(env)
-        est = BacksteppingPolicy(env, estimator=estimator) if passive_ekf else None
+        policy = SlidingModePolicy(cfg)
+        est = BacksteppingPolicy(cfg, estimator=estimator) if passive_ekf else None
     else:
         raise ValueError(f"law = {law!r} must be 'gl_range' or 'gl_sliding'")
-    obs, info = env.reset(seed=seeds)
+    flown = TrueRho(policy) if true_rho else policy
     keys = ("t", "uav", "target", "att", "action", "px_true", "px_obs", "detected", "visible", "range", "rho")
     keys += ("eta", "xi", "range_hat", "range_std", "innovation")
     frames = []
-    half = 0.5 * env.config.camera.M
-    start = np.ones(n, bool)
-    logging = np.ones(n, bool)  # rows still logged (running, or on the frame they ended)
-    running = np.ones(n, bool)
-    reasons = [""] * n
-    while logging.any():
+    half = 0.5 * cfg.camera.M
+    logging = np.ones(n, bool)  # rows logged at this frame (running, or on the frame they ended)
+
+    def observe(frame, obs, action, info, active):
+        nonlocal logging
+        start = np.full(n, frame == 0)
+        if action is None:  # the frame the last episodes ended on: the law's action and estimate there too
+            if true_rho:
+                flown.observe_truth(info)
+            action = np.asarray(flown.predict(obs, episode_start=start)[0], dtype=np.float64)
         if est is not None and est is not policy:
             est.predict(obs, episode_start=start)
-        kw = {"rho": info["rho"]} if true_rho else {}
-        action, _ = policy.predict(obs, episode_start=start, **kw)
-        start = np.zeros(n, bool)
         diag = est.diagnostics() if est is not None else None
         frames.append(
             {
                 "t": info["time"], "uav": info["uav_ned"], "target": info["target_ned"], "att": info["uav_attitude"],
-                "action": action.astype(float), "px_true": info["pixel_true"], "px_obs": obs[:, :2] * half,
+                "action": action, "px_true": info["pixel_true"], "px_obs": obs[:, :2] * half,
                 "detected": obs[:, 2] > 0.5, "visible": info["visible"], "range": info["range"], "rho": info["rho"],
                 "eta": info["eta"], "xi": info["xi"],
                 "range_hat": diag["range_hat"] if diag else np.full(n, np.nan),
@@ -138,20 +156,15 @@ def run_logs(
                 "logging": logging.copy(),
             }
         )  # fmt: skip
-        logging = running.copy()
-        if not running.any():
-            break
-        obs, _, term, trunc, info = env.step(np.where(running[:, None], action, 0.0))
-        done = running & (term | trunc)
-        for i in np.flatnonzero(done):
-            reasons[i] = info["end_reason"][i]
-        running &= ~done
-    env.close()
+        logging = active
+
+    rows, _ = run_episodes(flown, env_id, seeds, batch=n, env_kwargs=overrides, backend="vector", traj_episodes=(),
+                           observe=observe)  # fmt: skip
     logs = []
     for i in range(n):
-        rows = [f for f in frames if f["logging"][i]]
-        log = {k: np.asarray([f[k][i] for f in rows], dtype=float) for k in keys}
-        log.update(end_reason=reasons[i], dt=env.config.camera.dt, config=env.config, seed=seeds[i])
+        frames_i = [f for f in frames if f["logging"][i]]
+        log = {k: np.asarray([f[k][i] for f in frames_i], dtype=float) for k in keys}
+        log.update(end_reason=rows[i]["end_reason"], dt=cfg.camera.dt, config=cfg, seed=seeds[i])
         logs.append(log)
     return logs
 
@@ -526,10 +539,10 @@ def main(argv=None):
     print(format_fit_table(fits))
     if args.no_figures:
         return rows, spread_rows, fits
-    import matplotlib
+    import matplotlib  # lazy: matplotlib, only for the figures
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: as above
 
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
