@@ -2,7 +2,8 @@
 
 - no import cycle among the project's modules (any import statement, anywhere in a file);
 - the floors: ``uavtrack_env`` imports nothing from ``baselines`` or ``agents``; ``baselines`` nothing from
-  ``agents``;
+  ``agents``; none of them anything from ``experiments`` (the scripts above them; ``uavtrack-paper`` finds its
+  script by name when run, :func:`agents.commands.paper_reproduction`);
 - no private name (``_x``) imported from another module (a package may import its own private modules);
 - no facade: a name is imported from the module that defines it, not from one that imports it from
   elsewhere (a package's ``__init__`` may hand names on: ``baselines.POLICIES``);
@@ -20,8 +21,8 @@ import os
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-PKGS = ("uavtrack_env", "baselines", "agents")
-FLOORS = {"uavtrack_env": 0, "baselines": 1, "agents": 2}
+PKGS = ("uavtrack_env", "baselines", "agents", "experiments")
+FLOORS = {"uavtrack_env": 0, "baselines": 1, "agents": 2, "experiments": 3}
 """A package imports only packages on its floor or below."""
 MAX_LINES = 600
 AGENT_ROOMS = {
@@ -209,6 +210,7 @@ def _tree(tmp_path, files: dict[str, str]) -> str:
         ),
         ({"uavtrack_env/core.py": "from agents import x\n"}, "imports agents (a floor above uavtrack_env)"),
         ({"baselines/law.py": "import agents.x\n"}, "imports agents (a floor above baselines)"),
+        ({"agents/a.py": "from experiments import study\n"}, "imports experiments (a floor above agents)"),
         (
             {"agents/a.py": "from .b import _helper\n", "agents/b.py": ""},
             "imports the private name _helper of agents.b",
