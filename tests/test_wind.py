@@ -411,3 +411,25 @@ def test_the_wind_aware_gl_sliding_is_the_paper_law_in_still_air_and_aims_the_gr
     assert len(errs) > 50
     assert max(errs) < 0.5 * 0.05 and np.median(errs) < 1e-3  # gamma_dot_max * dt bounds the in-frame turn
     assert np.median(slips) > 10 * np.median(errs)
+
+
+@pytest.mark.parametrize("L", [1e-3, 1.0, 50.0, 200.0, 5e3, 1e5])
+def test_the_gust_filters_noise_covariance_is_exact_for_every_scale_length(L):
+    """ERRATA 17's frame covariance ``int_0^dt e^{-2at} [[t^2, t], [t, 1]] dt`` against a fine quadrature,
+    over the whole allowed range of scale lengths (a long one, ``L / V_a`` of hours, cancels in the closed
+    form): the coefficients are finite and their Cholesky factor reproduces it to 1e-9."""
+    from uavtrack_env import wind as W
+
+    dt, V_a = 0.05, 15.0
+    c = W.coefficients(WindParams(sigma_u=1.0, sigma_v=1.0, sigma_w=1.0, L_u=L, L_v=L, L_w=L), V_a, dt)
+    assert all(math.isfinite(x) for x in c)
+    a = V_a / L
+    t = np.linspace(0.0, min(dt, 40.0 / (2.0 * a)), 400_001)  # beyond 40 decay lengths: below 1e-17 of the integral
+    w = np.exp(-2.0 * a * t)
+    want = np.array(
+        [[np.trapezoid(t * t * w, t), np.trapezoid(t * w, t)], [np.trapezoid(t * w, t), np.trapezoid(w, t)]]
+    )
+    q11, q21, q22 = c[5], c[6], c[7]
+    chol = np.array([[q11, 0.0], [q21, q22]])
+    np.testing.assert_allclose(chol @ chol.T, want, rtol=1e-8, atol=1e-14)
+    assert c[1] ** 2 == pytest.approx(want[1, 1], rel=1e-8)  # u: the noise variance over the frame

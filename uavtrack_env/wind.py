@@ -54,6 +54,20 @@ GUST_STATES = 5
 """Gust filter states per env: u (1), v (2), w (2)."""
 
 
+def _moment(k: int, c: float, T: float) -> float:
+    """``int_0^T t^k e^{-c t} dt`` for k = 0, 1, 2, without cancellation: the closed form, or for ``c T < 1e-2``
+    (long scale lengths: ``L / V_a`` much longer than a frame) its series ``T^(k+1) sum_j (-cT)^j / (j! (k+j+1))``."""
+    y = c * T
+    if y < 1e-2:
+        return T ** (k + 1) * sum((-y) ** j / (math.factorial(j) * (k + j + 1)) for j in range(8))
+    e = math.exp(-y)
+    if k == 0:
+        return -math.expm1(-y) / c
+    if k == 1:
+        return (1.0 - e * (1.0 + y)) / (c * c)
+    return (2.0 - e * (2.0 + 2.0 * y + y * y)) / c**3
+
+
 def _second_order(a: float, dt: float, sigma: float):
     """Exact discretisation of ``sigma sqrt(3a) (s + a/sqrt3) / (s + a)^2`` driven by unit white noise.
 
@@ -63,10 +77,7 @@ def _second_order(a: float, dt: float, sigma: float):
     Returns (e, e dt, q11, q21, q22, K, K c).
     """
     e = math.exp(-a * dt)
-    e2 = math.exp(-2.0 * a * dt)
-    i0 = -math.expm1(-2.0 * a * dt) / (2.0 * a)  # int e^{-2at}
-    i1 = (1.0 - e2 * (1.0 + 2.0 * a * dt)) / (4.0 * a * a)  # int t e^{-2at}
-    i2 = (2.0 - e2 * (2.0 + 4.0 * a * dt + 4.0 * a * a * dt * dt)) / (8.0 * a**3)  # int t^2 e^{-2at}
+    i0, i1, i2 = (_moment(k, 2.0 * a, dt) for k in range(3))  # int t^k e^{-2at} over the frame
     q11 = math.sqrt(i2)
     q21 = i1 / q11
     q22 = math.sqrt(max(i0 - q21 * q21, 0.0))
@@ -80,7 +91,7 @@ def coefficients(wind, V_a: float, dt: float) -> tuple[float, ...]:
     a_u = V_a / wind.L_u
     u = (
         math.exp(-a_u * dt),
-        math.sqrt(-math.expm1(-2.0 * a_u * dt) / (2.0 * a_u)),
+        math.sqrt(_moment(0, 2.0 * a_u, dt)),
         wind.sigma_u * math.sqrt(2.0 * a_u),
     )
     v = _second_order(V_a / wind.L_v, dt, wind.sigma_v)
