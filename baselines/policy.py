@@ -59,13 +59,14 @@ OBS_CRAB = -1
 
 
 def has_navigation(obs) -> bool:
-    """Whether the batch ``obs`` (n, d) carries the navigation entries (the persistent ids)."""
-    return obs.shape[1] >= task.OBS_DIM
+    """Whether the batch ``obs`` (n, d), d in :data:`OBS_LAYOUTS`, carries the navigation entries (persistent ids)."""
+    return task.NAV_OBS_NAMES[0] in OBS_LAYOUTS[obs.shape[1]]
 
 
 def has_air_data(obs) -> bool:
-    """Whether the batch ``obs`` (n, d) carries the air data (the wind ids): airspeed and crab are the last two."""
-    return obs.shape[1] in (len(task.OBS_NAMES) + len(task.WIND_OBS_NAMES), task.OBS_ROWS)
+    """Whether the batch ``obs`` (n, d), d in :data:`OBS_LAYOUTS`, carries the air data (the wind ids): airspeed and
+    crab are then the last two."""
+    return task.WIND_OBS_NAMES[0] in OBS_LAYOUTS[obs.shape[1]]
 
 
 HISTORY_FRAMES = 100

@@ -28,7 +28,7 @@ from collections import defaultdict
 
 import numpy as np
 
-from agents.harness.metrics import SCORE
+from agents.harness.metrics import SCORE, env_kind
 from agents.harness.stats import bootstrap_ci, sign_flip_pvalue
 from uavtrack_env import config_of
 from uavtrack_env.vector_env import UAVTrackVectorEnv
@@ -70,7 +70,7 @@ def read_folder(folder: str, env_id: str) -> tuple[dict, dict, str]:
     if os.path.exists(summary):
         with open(summary) as f:
             env_kwargs = json.load(f).get("options", {}).get("env_kwargs") or {}
-    kind = "persistent" if not config_of(env_id, **env_kwargs).task.ends_on_target_lost else "pursuit"
+    kind = env_kind(config_of(env_id, **env_kwargs))
     return dict(rows), env_kwargs, kind
 
 

@@ -171,7 +171,6 @@ class BatchCore:
                 f"the scenario parameters never start with the target in view ({_MAX_RESAMPLE} draws): {hint}"
             )
         self.fsT[:, rows] = 0.0
-        self.fsT[F.WDIR_C, rows] = 1.0  # calm air: the gust axes are north, east, down
         self.intsT[:, rows] = 0
         model = self.target_model
         for i in idx:

@@ -87,7 +87,9 @@ FLOAT_COLUMNS = (
     Column("ws_n", "memory", "the episode's steady wind, north [m/s]"),
     Column("ws_e", "memory", "the episode's steady wind, east [m/s]"),
     Column("ws_d", "memory", "the steady wind's down component (0) [m/s]"),
-    Column("wdir_c", "memory", "cos of the direction the steady wind blows towards (1 in calm air)"),
+    Column(
+        "wdir_c", "memory", "cos of the direction the steady wind blows towards (drawn at every reset: the gusts' axes)"
+    ),
     Column("wdir_s", "memory", "sin of that direction"),
     Column("gust0", "memory", "Dryden filter state, u (uavtrack_env.wind.gust_step_e)"),
     Column("gust1", "memory", "Dryden filter state, v z1"),
