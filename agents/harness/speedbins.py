@@ -25,39 +25,64 @@ from baselines.ceiling_bound import (
     SPEED_BINS,  # the bins of the bound and of its tables, written once
     episode_bound,
 )
+from uavtrack_env import config_of
 
-from .episodes import make_batch
+from .episodes import run_episodes
 from .metrics import SCORE
 from .stats import bootstrap_ci
 
 
+class LevelFlight:
+    """Wings-level, constant flight-path angle: the command (phi^c, gamma_dot) = (0, 0) on every row, every frame
+    (SB3's ``predict`` protocol; no state)."""
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, None]:
+        n = np.asarray(observation).reshape(-1, np.shape(observation)[-1]).shape[0]
+        return np.zeros((n, 2)), None
+
+
 def episode_geometry(env_id: str, seeds: list[int], env_kwargs: dict | None = None) -> dict[int, tuple[float, float]]:
     """``{seed: (mean target speed [m/s], initial 3-D range [m])}`` of each episode, from one level flight
-    (zero commands) over the horizon. RuntimeError if such a flight ends early (then the speed would not
+    (:class:`LevelFlight`, zero commands) over the horizon, flown by the harness's own loop
+    (:func:`agents.harness.episodes.run_episodes`, one batch, the vector backend) with an observer that sums
+    the target's ground path frame by frame. RuntimeError if such a flight ends early (then the speed would not
     cover the horizon)."""
+    seeds = [int(s) for s in seeds]
+    n = len(seeds)
+    path, steps = np.zeros(n), np.zeros(n, dtype=np.int64)
+    r0 = np.zeros(n)
+    last: dict[str, np.ndarray] = {}  # the target's ground position at the previous call, and who was active
 
-    envs = make_batch(env_id, len(seeds), dict(env_kwargs or {}), "vector")
-    try:
-        cfg = envs.unwrapped.config
-        dt = cfg.camera.dt
-        obs, truth = envs.reset(seeds)
-        n = len(seeds)
-        r0 = np.array(truth["range"], float)
-        prev = np.array(truth["target_ned"][:, :2], float)
-        path, steps = np.zeros(n), 0
-        active = np.ones(n, bool)
-        while active.any():
-            obs, _, term, trunc, truth, why = envs.step(np.zeros((n, 2)), active)
-            tgt = np.array(truth["target_ned"][:, :2], float)
-            path += np.hypot(*(tgt - prev).T)
-            prev = tgt
-            steps += 1
-            if np.any(np.asarray(term) & active):
-                raise RuntimeError(f"{env_id}: a level flight left the band; cannot measure the target's speed")
-            active &= ~np.asarray(trunc)
-    finally:
-        envs.close()
-    return {s: (float(p / (steps * dt)), float(r)) for s, p, r in zip(seeds, path, r0, strict=True)}
+    def observe(frame: int, obs: np.ndarray, action: np.ndarray | None, truth: dict, active: np.ndarray) -> None:
+        tgt = np.array(truth["target_ned"][:, :2], float)
+        if frame == 0:
+            r0[:] = np.array(truth["range"], float)
+        else:  # the rows active at the previous call stepped from there to here
+            m = last["active"]
+            path[m] += np.hypot(*(tgt[m] - last["tgt"][m]).T)
+            steps[m] += 1
+        last["tgt"], last["active"] = tgt, active
+
+    metrics, _ = run_episodes(
+        lambda env: LevelFlight(),
+        env_id,
+        seeds,
+        batch=max(n, 1),
+        env_kwargs=dict(env_kwargs or {}),
+        backend="vector",
+        traj_episodes=(),
+        observe=observe,
+    )
+    if any(m["end_reason"] != "time_limit" for m in metrics):
+        raise RuntimeError(f"{env_id}: a level flight left the band; cannot measure the target's speed")
+    dt = config_of(env_id, **dict(env_kwargs or {})).camera.dt
+    return {s: (float(p / (k * dt)), float(r)) for s, p, k, r in zip(seeds, path, steps, r0, strict=True)}
 
 
 def bin_of(speed: float) -> int | None:
