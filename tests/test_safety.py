@@ -36,6 +36,7 @@ from agents.files.saving import save_agent
 from agents.training.runfolder import LOCK_FILE, RunFolderError, RunLock
 from agents.training.trainer import TrainOptions, train
 from agents.training.vecenvs import make_train_vec_env
+from agents.wrappers import unit_to_physical
 from uavtrack_env import core
 from uavtrack_env.core import BatchCore
 from uavtrack_env.overrides import make_config
@@ -408,6 +409,40 @@ def test_load_agent_checks_spaces_bounds_and_statistics(agent_copy):
     (agent_copy / "vecnormalize.json").unlink()
     with pytest.raises(FileNotFoundError, match="trained with VecNormalize but .*vecnormalize.json is missing"):
         load_agent(str(agent_copy))
+
+
+@pytest.mark.parametrize(
+    "algo, kwargs",
+    [
+        # SB3 then hands the actor a (pi, vf) pair of features: the row-by-row forward pass took the pair whole
+        ("ppo", {"n_steps": 64, "batch_size": 64, "policy_kwargs": {"share_features_extractor": False}}),
+        # SB3's target_entropy="auto" reads env.action_space, and the weights-only rebuild has no env
+        ("sac", {"learning_starts": 100, "buffer_size": 1000}),
+        ("sac", {"learning_starts": 100, "buffer_size": 1000, "ent_coef": 0.05, "target_entropy": -1.5}),
+    ],
+)
+def test_the_safe_loader_rebuilds_ppo_without_a_shared_extractor_and_sac(tmp_path, algo, kwargs):
+    from stable_baselines3 import PPO, SAC
+
+    venv = make_train_vec_env("UAVTrack-v0", 1, 0, env_kwargs={"time_limit_s": 5.0})
+    cls = {"ppo": PPO, "sac": SAC}[algo]
+    policy_kwargs = {"net_arch": [16, 16], **kwargs.pop("policy_kwargs", {})}
+    model = cls("MlpPolicy", venv, seed=0, device="cpu", policy_kwargs=policy_kwargs, **kwargs)
+    model.learn(200 if algo == "sac" else 128)
+    save_agent(str(tmp_path / "agent"), model, "UAVTrack-v0", algo, env_kwargs={"time_limit_s": 5.0})
+
+    agent = load_agent(str(tmp_path / "agent"))  # weights only: nothing unpickled
+    assert agent.algo == algo and agent.num_timesteps == model.num_timesteps
+    if algo == "sac":  # what further training reads: the entropy target and coefficient, as trained
+        assert agent.model.target_entropy == model.target_entropy
+        assert agent.model.ent_coef == model.ent_coef
+        for name in ("log_ent_coef", "ent_coef_tensor"):  # the learnt (auto) or fixed coefficient
+            if getattr(model, name, None) is not None:
+                assert getattr(agent.model, name).item() == getattr(model, name).item()
+    obs = np.stack([venv.observation_space.sample() for _ in range(16)])
+    unit = np.concatenate([model.predict(row[None], deterministic=True)[0] for row in obs])
+    expected = unit_to_physical(unit, agent.meta["action_low"], agent.meta["action_high"]).astype(np.float32)
+    np.testing.assert_array_equal(agent.predict(obs)[0], expected)
 
 
 # --------------------------------------------------------------------------- run folders

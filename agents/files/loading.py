@@ -39,7 +39,7 @@ import numpy as np
 import torch
 from gymnasium import spaces
 from stable_baselines3.common.distributions import DiagGaussianDistribution
-from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
 
 from uavtrack_env import config_of
 from uavtrack_env.frontend import action_space, observation_space
@@ -124,7 +124,10 @@ class LoadedAgent:
         if isinstance(policy, ActorCriticPolicy) and isinstance(policy.action_dist, DiagGaussianDistribution):
 
             def forward(x):  # PPO's deterministic action, the Gaussian's mean (what _predict returns), minus the critic
-                return policy.action_net(policy.mlp_extractor.forward_actor(policy.extract_features(x)))
+                # the actor's features, as SB3's get_distribution takes them: ActorCriticPolicy.extract_features
+                # returns a (pi, vf) pair when the extractor is not shared (share_features_extractor=False)
+                features = BasePolicy.extract_features(policy, x, policy.pi_features_extractor)
+                return policy.action_net(policy.mlp_extractor.forward_actor(features))
         else:
 
             def forward(x):

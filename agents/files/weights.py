@@ -5,14 +5,16 @@ architecture from ``agent.json`` (or the zip's plain-JSON entries).
 from __future__ import annotations
 
 import json
+import math
 import zipfile
+from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.save_util import load_from_zip_file, recursive_getattr
 from torch import nn
 
-from .agentfiles import AGENT_FILE, ALGOS, NN_NAMES, POLICIES_OF, algo_class, box_from_json
+from .agentfiles import AGENT_FILE, ALGOS, NN_NAMES, POLICIES_OF, algo_class, box_from_json, is_number
 from .safeio import MAX_JSON_DEPTH, MAX_SPACE_SIZE, MAX_ZIP_ENTRY_BYTES, check_shape, json_depth
 
 
@@ -163,7 +165,7 @@ def load_model_weights_only(model_zip: str, meta: dict, observation_space=None):
     if not isinstance(use_sde, bool):
         raise ValueError(f"{model_zip}: use_sde = {use_sde!r} is not true/false")
 
-    extra = {"buffer_size": 1, "learning_starts": 0} if algo == "sac" else {}
+    extra = _sac_kwargs(data, act_space) if algo == "sac" else {}
     try:
         model = cls(policy=policy, env=None, device="cpu", _init_setup_model=False, **extra)
         model.observation_space, model.action_space = obs_space, act_space
@@ -175,6 +177,22 @@ def load_model_weights_only(model_zip: str, meta: dict, observation_space=None):
     steps = meta.get("num_timesteps", data.get("num_timesteps", 0))
     model.num_timesteps = int(steps) if isinstance(steps, int) else 0
     return model, algo
+
+
+def _sac_kwargs(data: dict[str, Any], act_space: spaces.Box) -> dict[str, Any]:
+    """SAC's constructor arguments that its network setup reads: a one-entry buffer, and the entropy coefficient and
+    target of the zip's plain-JSON entries. SB3's ``target_entropy="auto"`` reads ``env.action_space`` in
+    ``_setup_model``, and there is no env here: it is computed from the action space instead (SB3's formula,
+    ``-prod(action shape)``)."""
+    ent_coef = data.get("ent_coef", "auto")
+    if not (isinstance(ent_coef, str) and ent_coef.startswith("auto") and len(ent_coef) <= 64) and not (
+        is_number(ent_coef) and math.isfinite(ent_coef)
+    ):
+        ent_coef = "auto"  # SB3 writes "auto", "auto_<init>" or a number; anything else: the default
+    target = data.get("target_entropy", "auto")
+    if not (is_number(target) and math.isfinite(target)):
+        target = float(-np.prod(act_space.shape).astype(np.float32))
+    return {"buffer_size": 1, "learning_starts": 0, "ent_coef": ent_coef, "target_entropy": float(target)}
 
 
 def load_weights(model, model_zip: str) -> None:
