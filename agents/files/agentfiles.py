@@ -7,14 +7,19 @@ from __future__ import annotations
 
 import math
 import os
+from typing import TYPE_CHECKING, Any, TypeGuard
 
 import numpy as np
+import numpy.typing as npt
 from gymnasium import spaces
 from stable_baselines3 import PPO, SAC
 
 from ..interface.decision import check_decision
 from ..wrappers import VECNORMALIZE_FILE, VECNORMALIZE_PICKLE
 from .safeio import check_env_id, check_regular, check_shape, read_json
+
+if TYPE_CHECKING:
+    from sb3_contrib import RecurrentPPO
 
 AGENT_FILE = "agent.json"
 MODEL_FILE = "model.zip"
@@ -26,7 +31,7 @@ POLICIES_OF = {"ppo": ("MlpPolicy",), "sac": ("MlpPolicy",), "ppo_lstm": ("MlpLs
 """The networks each algorithm's agents load without trust (rebuilt from agent.json)."""
 
 
-def algo_class(name: str):
+def algo_class(name: str) -> type[PPO] | type[SAC] | type[RecurrentPPO]:
     """The SB3 (or sb3-contrib) class of algorithm ``name`` (:data:`ALGOS`), imported now."""
     if name == "ppo_lstm":
         from sb3_contrib import RecurrentPPO  # lazy: sb3-contrib, for recurrent agents only
@@ -35,7 +40,8 @@ def algo_class(name: str):
 
     if name not in ("ppo", "sac"):
         raise ValueError(f"algo = {name!r} must be one of {ALGOS}")
-    return {"ppo": PPO, "sac": SAC}[name]
+    classes: dict[str, type[PPO] | type[SAC]] = {"ppo": PPO, "sac": SAC}
+    return classes[name]
 
 
 NN_NAMES = frozenset({"ReLU", "Tanh", "ELU", "GELU", "LeakyReLU", "SiLU", "Sigmoid"})
@@ -60,7 +66,7 @@ def _check_meta(meta, meta_path: str) -> dict:
     if not isinstance(meta, dict):
         raise ValueError(f"corrupt agent metadata {meta_path}: not a JSON object")
 
-    def bad(what):
+    def bad(what: str) -> ValueError:
         return ValueError(f"corrupt agent metadata {meta_path}: {what}")
 
     if "env_id" in meta:  # before anything is made: gym.make imports the module an id names ("pkg.mod:Id")
@@ -92,7 +98,7 @@ def _check_meta(meta, meta_path: str) -> dict:
     return meta
 
 
-def is_number(x) -> bool:
+def is_number(x: object) -> TypeGuard[int | float]:
     return isinstance(x, int | float) and not isinstance(x, bool)
 
 
@@ -161,7 +167,7 @@ def resolve_agent_files(path: str, trust: bool = False) -> tuple[str, str | None
     return model_zip, stats, meta
 
 
-def check_observation(observation, dim: int) -> np.ndarray:
+def check_observation(observation: npt.ArrayLike, dim: int) -> np.ndarray:
     """``observation`` (dim,) or (batch, dim) as float32, for a saved agent's ``predict``; ValueError on
     another shape or a NaN/inf entry."""
     raw = np.asarray(observation)
@@ -177,7 +183,14 @@ def check_observation(observation, dim: int) -> np.ndarray:
     return obs
 
 
-def box_json(box) -> dict:
+def box_of(space: spaces.Space, where: str) -> spaces.Box:
+    """``space`` if it is a Box (every uavtrack agent observes and acts on Boxes); ValueError naming ``where``."""
+    if not isinstance(space, spaces.Box):
+        raise ValueError(f"{where}: a {type(space).__name__} space, not a Box")
+    return space
+
+
+def box_json(box: spaces.Box) -> dict[str, Any]:
     return {
         "shape": [int(n) for n in box.shape],
         "dtype": str(box.dtype),
@@ -186,7 +199,7 @@ def box_json(box) -> dict:
     }
 
 
-def box_from_json(d, where: str):
+def box_from_json(d: Any, where: str) -> spaces.Box:
     try:
         shape = check_shape(d["shape"], where)
         dtype = np.dtype(d.get("dtype", "float32"))

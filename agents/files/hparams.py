@@ -67,7 +67,7 @@ MAX_NODES = 100_000
 """Most values a hyper-parameter table may hold once its yaml aliases are expanded (what json.dump writes)."""
 
 
-def check_size(value, where: str, limit: int = MAX_NODES) -> None:
+def check_size(value: object, where: str, limit: int = MAX_NODES) -> None:
     """ValueError naming ``where`` if ``value`` holds more than ``limit`` values counting every alias
     expansion (a 617-byte alias bomb expands to billions), or nests deeper than 64 levels. Stops counting
     at the limit: bounded time and memory whatever the input."""
@@ -92,7 +92,7 @@ def hyperparams_path(algo: str = "ppo", path: str | None = None) -> str:
     return path or os.path.join(HYPERPARAMS_DIR, f"{algo}.yml")
 
 
-def parse_literal(text: str, where: str = "hyper-parameter"):
+def parse_literal(text: str, where: str = "hyper-parameter") -> Any:
     """The value of an rl-zoo style Python-literal string, without evaluating any code.
 
     Accepts numbers, strings, ``True``/``False``/``None``, lists, tuples and dicts of these,
@@ -105,13 +105,13 @@ def parse_literal(text: str, where: str = "hyper-parameter"):
     except SyntaxError as e:
         raise ValueError(f"{where} = {text!r}: not a Python literal ({e.msg})") from None
 
-    def bad(what: str):
+    def bad(what: str) -> ValueError:
         return ValueError(
             f"{where} = {text!r}: {what} is not allowed (only literals, lists/tuples/dicts of them, "
             f"dict(key=value, ...) and nn.<activation> with activation in {sorted(NN_NAMES)})"
         )
 
-    def walk(n):
+    def walk(n: ast.expr) -> Any:
         if isinstance(n, ast.Constant):
             if isinstance(n.value, bool | int | float | str) or n.value is None:
                 return n.value
@@ -126,10 +126,11 @@ def parse_literal(text: str, where: str = "hyper-parameter"):
         if isinstance(n, ast.Tuple):
             return tuple(walk(e) for e in n.elts)
         if isinstance(n, ast.Dict):
-            if any(k is None for k in n.keys):
+            keys = [k for k in n.keys if k is not None]  # None: a ** entry
+            if len(keys) != len(n.keys):
                 raise bad("** unpacking")
             try:
-                return {walk(k): walk(v) for k, v in zip(n.keys, n.values, strict=True)}
+                return {walk(k): walk(v) for k, v in zip(keys, n.values, strict=True)}
             except TypeError:
                 raise bad("an unhashable dict key") from None
         if isinstance(n, ast.Call) and isinstance(n.func, ast.Name) and n.func.id == "dict":
@@ -219,7 +220,7 @@ class LinearSchedule:
     end (SB3 calls it with the remaining progress, 1 -> 0). A class, not a lambda: its ``repr`` is the
     yaml's string, so run records stay readable."""
 
-    def __init__(self, initial: float):
+    def __init__(self, initial: float) -> None:
         self.initial = float(initial)
 
     @classmethod
@@ -240,7 +241,7 @@ class LinearSchedule:
     def __repr__(self) -> str:
         return f"lin_{self.initial:g}"
 
-    def __eq__(self, other) -> bool:
+    def __eq__(self, other: object) -> bool:
         return isinstance(other, LinearSchedule) and other.initial == self.initial
 
 
@@ -272,7 +273,7 @@ def check_values(algo_kwargs: dict, setup: dict, source: str, algo: str | None =
 
     check_size({**algo_kwargs, **setup}, source)
 
-    def bad(key, value, want):
+    def bad(key: str, value: object, want: str) -> ValueError:
         return ValueError(f"{source}: {key} = {str(value)[:80]!r} must be {want}")
 
     norm = setup.get("normalize", False)
@@ -299,7 +300,7 @@ def check_values(algo_kwargs: dict, setup: dict, source: str, algo: str | None =
         raise bad("env_wrapper", wrapper, "a wrapper name or a list of them")
     if not isinstance(setup.get("env_kwargs", {}), dict):
         raise bad("env_kwargs", setup["env_kwargs"], "a dict")
-    params = {}
+    params: dict[str, list[Any]] = {}
     for cls in (PPO, SAC) if algo is None else (algo_class(algo),):
         for name, p in inspect.signature(cls.__init__).parameters.items():
             params.setdefault(name, []).append(p.default)

@@ -43,7 +43,7 @@ def register_loader(loader: Loader) -> None:
     _LOADERS[loader.kind] = loader
 
 
-def loader_for(target) -> Loader | None:
+def loader_for(target: str) -> Loader | None:
     """The registered loader that claims ``target`` (a path), or None (an SB3 agent folder, or nothing)."""
     for kind, module in PLUGINS.items():
         if kind not in _LOADERS:

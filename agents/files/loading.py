@@ -34,14 +34,18 @@ from __future__ import annotations
 import argparse
 import warnings
 import zipfile
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import torch
 from gymnasium import spaces
+from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.distributions import DiagGaussianDistribution
 from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
+from stable_baselines3.common.vec_env import VecNormalize
 
-from uavtrack_env import config_of
+from uavtrack_env import EnvConfig, config_of
 from uavtrack_env.frontend import action_space, observation_space
 
 from ..interface.decision import DecisionMemory, agent_space, check_decision, raw_dim
@@ -51,6 +55,7 @@ from .agentfiles import (
     AGENT_FILE,
     ALGOS,
     algo_class,
+    box_of,
     check_observation,
     resolve_agent_files,
 )
@@ -66,7 +71,16 @@ class LoadedAgent:
     model and ``vec_normalize`` the frozen statistics (or None).
     """
 
-    def __init__(self, model, vec_normalize, action_low, action_high, meta: dict, path: str, unit: bool = True):
+    def __init__(
+        self,
+        model: BaseAlgorithm,
+        vec_normalize: VecNormalize | None,
+        action_low: npt.ArrayLike,
+        action_high: npt.ArrayLike,
+        meta: dict[str, Any],
+        path: str,
+        unit: bool = True,
+    ) -> None:
         self.model = model
         self.unit = unit
         self.vec_normalize = vec_normalize
@@ -77,33 +91,34 @@ class LoadedAgent:
         self.algo = meta.get("algo")
         self.num_timesteps = int(getattr(model, "num_timesteps", 0))
         self.path = path
-        self.observation_space = model.observation_space
+        self.observation_space = box_of(model.observation_space, f"agent {path}: observation space")
+        self.action_box = box_of(model.action_space, f"agent {path}: action space")
         self.decision = check_decision(meta.get("decision"), f"{path}: decision")
         self.recurrent = self.algo == "ppo_lstm" or hasattr(getattr(model, "policy", None), "lstm_actor")
         self.stateful = self.recurrent or self.decision != check_decision(None)
-        self.config = None  # the env's config, for an agent whose memory runs the onboard tracker
+        self.config: EnvConfig | None = None  # the env's config, for an agent whose memory runs the onboard tracker
         if self.decision["stack"] > 1 or self.decision.get("tracker"):
             # the agent takes the raw observation; it appends the tracker's entries and stacks them itself
-            box = model.observation_space
+            box = self.observation_space
             dim = raw_dim(self.decision, box.shape[0], path)
 
             self.observation_space = spaces.Box(box.low[:dim], box.high[:dim], dtype=box.dtype)
-        self.residual = None
+        self.residual: Residual | None = None
         if meta.get("residual") is not None and self.stateful:
             raise ValueError(f"{path}: a residual agent with a decision interval, stack or memory is not supported")
         if self.decision.get("tracker") or meta.get("residual") is not None:  # both rebuild from the env's config
             check_env_id(meta.get("env_id"), f"agent {path}")
-            self.config = config_of(meta["env_id"], **dict(meta.get("env_kwargs") or {}))
-        if meta.get("residual") is not None:  # a residual agent: rebuild its baseline (agents.interface.residual)
-            self.residual = Residual(self.config, meta["residual"])
-            self.observation_space = observation_space(self.config)  # the raw observation the agent takes
+            self.config = config = config_of(meta["env_id"], **dict(meta.get("env_kwargs") or {}))
+            if meta.get("residual") is not None:  # a residual agent: rebuild its baseline (agents.interface.residual)
+                self.residual = Residual(config, meta["residual"])
+                self.observation_space = observation_space(config)  # the raw observation the agent takes
 
-    def normalize(self, observation):
+    def normalize(self, observation: npt.ArrayLike) -> np.ndarray:
         """The observation the network sees (VecNormalize's frozen transform, or unchanged)."""
         obs = np.asarray(observation, dtype=np.float32)
         if self.vec_normalize is None:
             return obs
-        return self.vec_normalize.normalize_obs(obs)
+        return np.asarray(self.vec_normalize.normalize_obs(obs))  # (an array in, an array out)
 
     def _network(self, obs, state, episode_start, deterministic):
         """The network's actions for the rows of ``obs`` (normalised), as SB3's ``predict`` gives them.
@@ -118,19 +133,19 @@ class LoadedAgent:
 
         policy = self.model.policy
         policy.set_training_mode(False)
-        box = self.model.action_space
+        box = self.action_box
         out = np.empty((len(obs), *box.shape), dtype=np.float32)
 
         if isinstance(policy, ActorCriticPolicy) and isinstance(policy.action_dist, DiagGaussianDistribution):
-
-            def forward(x):  # PPO's deterministic action, the Gaussian's mean (what _predict returns), minus the critic
+            # PPO's deterministic action, the Gaussian's mean (what _predict returns), minus the critic
+            def forward(x: torch.Tensor) -> torch.Tensor:
                 # the actor's features, as SB3's get_distribution takes them: ActorCriticPolicy.extract_features
                 # returns a (pi, vf) pair when the extractor is not shared (share_features_extractor=False)
                 features = BasePolicy.extract_features(policy, x, policy.pi_features_extractor)
                 return policy.action_net(policy.mlp_extractor.forward_actor(features))
         else:
 
-            def forward(x):
+            def forward(x: torch.Tensor) -> torch.Tensor:
                 return policy._predict(x, deterministic=True)
 
         rows = torch.as_tensor(np.ascontiguousarray(obs, dtype=np.float32))
@@ -146,12 +161,13 @@ class LoadedAgent:
         x = self.normalize(x)
         if self.recurrent:  # row by row too (batch-independent), each row with its own LSTM state
             n = len(x)
+            model: Any = self.model  # sb3-contrib's RecurrentPPO (untyped): predict takes and returns the LSTM state
             if lstm is None:  # every row starts from the zero state (SB3's, of the policy's LSTM shape)
-                layers, _, hidden = self.model.policy.lstm_hidden_state_shape
+                layers, _, hidden = model.policy.lstm_hidden_state_shape
                 lstm = (np.zeros((layers, n, hidden), np.float32), np.zeros((layers, n, hidden), np.float32))
             us, hs, cs = [], [], []
             for i in range(n):
-                ui, (hi, ci) = self.model.predict(
+                ui, (hi, ci) = model.predict(
                     x[i : i + 1], (lstm[0][:, i : i + 1], lstm[1][:, i : i + 1]), starts[i : i + 1], deterministic
                 )
                 us.append(ui)
@@ -189,7 +205,13 @@ class LoadedAgent:
             mem.held[idx] = a
         return mem.held.reshape(obs.shape[:-1] + (2,)).astype(np.float32), mem
 
-    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+    def predict(
+        self,
+        observation: npt.ArrayLike,
+        state: Any = None,
+        episode_start: npt.ArrayLike | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
         """SB3's predict protocol; ``observation`` (8,) or (B, 8) raw; returns physical actions.
 
         An agent with a decision interval, an observation stack or a recurrent network returns its
@@ -219,7 +241,7 @@ class LoadedAgent:
             a = np.clip(u, self.action_low, self.action_high)
         return a.astype(np.float32), state
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"LoadedAgent({self.algo}, env_id={self.env_id!r}, steps={self.num_timesteps}, path={self.path!r})"
 
 
@@ -263,7 +285,8 @@ def load_agent(path: str, env_id: str | None = None, trust: bool = False) -> Loa
             f"loading {model_zip} with SB3's full load (trust=True): its pickled entries can run code", stacklevel=2
         )
         order = [meta["algo"]] if meta.get("algo") in ALGOS else ["ppo", "sac"]
-        model, errors = None, []
+        model: BaseAlgorithm | None = None
+        errors = []
         for name in order:
             try:
                 model = algo_class(name).load(model_zip, device="cpu")
@@ -276,30 +299,35 @@ def load_agent(path: str, env_id: str | None = None, trust: bool = False) -> Loa
     else:
         model, algo = load_model_weights_only(model_zip, meta, env_spaces[0] if env_spaces else None)
         meta.setdefault("algo", algo)
+    obs_box = box_of(model.observation_space, f"agent {model_zip}: observation space")
+    box = box_of(model.action_space, f"agent {model_zip}: action space")
 
     if env_spaces is not None:
         obs_space, act_space = env_spaces
         if meta.get("residual") is not None:  # the network sees the observation + the baseline's command and mode
             obs_space = residual_space(obs_space, meta["residual"])
         obs_space = agent_space(obs_space, check_decision(meta.get("decision")))
-        if tuple(model.observation_space.shape) != tuple(obs_space.shape):
+        if tuple(obs_box.shape) != tuple(obs_space.shape):
             raise ValueError(
-                f"agent {model_zip} observes shape {tuple(model.observation_space.shape)} but {meta['env_id']} "
+                f"agent {model_zip} observes shape {tuple(obs_box.shape)} but {meta['env_id']} "
                 f"(env_kwargs {meta.get('env_kwargs') or {}}) gives {tuple(obs_space.shape)}"
             )
-        if tuple(model.action_space.shape) != tuple(act_space.shape):
+        if tuple(box.shape) != tuple(act_space.shape):
             raise ValueError(
-                f"agent {model_zip} acts with shape {tuple(model.action_space.shape)} but {meta['env_id']} "
+                f"agent {model_zip} acts with shape {tuple(box.shape)} but {meta['env_id']} "
                 f"takes {tuple(act_space.shape)}"
             )
 
     vec_normalize = None
     if stats is not None:
         vec_normalize = load_vec_normalize(stats, trust=trust)
-        if tuple(vec_normalize.obs_rms.mean.shape) != tuple(model.observation_space.shape):
+        obs_rms = vec_normalize.obs_rms
+        if isinstance(obs_rms, dict):  # (a pickle's: the JSON statistics hold one Box's)
+            raise ValueError(f"normalisation statistics {stats} are of a dict observation space, not a Box")
+        if tuple(obs_rms.mean.shape) != tuple(obs_box.shape):
             raise ValueError(
-                f"normalisation statistics {stats} have shape {tuple(vec_normalize.obs_rms.mean.shape)}, "
-                f"the model observes {tuple(model.observation_space.shape)}"
+                f"normalisation statistics {stats} have shape {tuple(obs_rms.mean.shape)}, "
+                f"the model observes {tuple(obs_box.shape)}"
             )
 
     if "action_low" in meta:
@@ -308,7 +336,6 @@ def load_agent(path: str, env_id: str | None = None, trust: bool = False) -> Loa
         if env_spaces is None:
             raise ValueError(f"agent {model_zip} has no {AGENT_FILE}: pass env_id to know its action bounds")
         low, high = env_spaces[1].low, env_spaces[1].high
-    box = model.action_space
     unit = bool(np.allclose(box.low, -1.0) and np.allclose(box.high, 1.0))
     if not unit:  # trained on physical actions directly: no rescaling
         low, high = box.low, box.high
@@ -317,7 +344,7 @@ def load_agent(path: str, env_id: str | None = None, trust: bool = False) -> Loa
     return LoadedAgent(model, vec_normalize, low, high, meta, model_zip, unit=unit)
 
 
-def main(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
     """``python -m agents.files.loading convert <folder>...``: pickled statistics -> vecnormalize.json."""
 
     p = argparse.ArgumentParser(

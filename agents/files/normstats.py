@@ -12,10 +12,11 @@ import math
 import os
 import pickle
 import warnings
+from typing import Any
 
 import numpy as np
 from stable_baselines3.common.running_mean_std import RunningMeanStd
-from stable_baselines3.common.vec_env import VecNormalize
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from ..wrappers import VECNORMALIZE_FILE, VECNORMALIZE_PICKLE
 from .agentfiles import STATS_FORMAT, box_from_json, box_json, is_number, pickle_refusal
@@ -31,7 +32,7 @@ MAX_COUNT = 1e15
 """Largest sample count of the statistics (a billion env-steps is 1e9)."""
 
 
-def save_vec_normalize(vec_normalize, path: str) -> str:
+def save_vec_normalize(vec_normalize: VecNormalize, path: str) -> str:
     """Write VecNormalize's statistics and settings to ``path`` as JSON (exact: floats round-trip)."""
     obs_rms, ret_rms = vec_normalize.obs_rms, vec_normalize.ret_rms
     if isinstance(obs_rms, dict):
@@ -57,11 +58,11 @@ def save_vec_normalize(vec_normalize, path: str) -> str:
     return path
 
 
-def read_vec_normalize(path: str) -> dict:
+def read_vec_normalize(path: str) -> dict[str, Any]:
     """The validated contents of a ``vecnormalize.json`` file (ValueError naming ``path`` otherwise)."""
     d = read_json(path, "corrupt normalisation statistics")
 
-    def bad(what):
+    def bad(what: str) -> ValueError:
         return ValueError(f"corrupt normalisation statistics {path}: {what}")
 
     if not isinstance(d, dict) or d.get("format") != STATS_FORMAT:
@@ -109,7 +110,7 @@ def read_vec_normalize(path: str) -> dict:
     return d
 
 
-def load_vec_normalize(path: str, venv=None, trust: bool = False):
+def load_vec_normalize(path: str, venv: VecEnv | None = None, trust: bool = False) -> VecNormalize:
     """A VecNormalize with the statistics of ``path`` (``vecnormalize.json``; a pickle only with ``trust``).
 
     ``venv``: the vector env to wrap (None: a detached wrapper, enough for ``normalize_obs``;
@@ -138,8 +139,8 @@ def load_vec_normalize(path: str, venv=None, trust: bool = False):
     obs_rms.var = np.asarray(d["obs_rms"]["var"], dtype=np.float64).reshape(space.shape)
     obs_rms.count = float(d["obs_rms"]["count"])
     ret_rms = RunningMeanStd(shape=())
-    ret_rms.mean = np.float64(d["ret_rms"]["mean"])
-    ret_rms.var = np.float64(d["ret_rms"]["var"])
+    ret_rms.mean = np.asarray(d["ret_rms"]["mean"], dtype=np.float64)  # 0-d, as RunningMeanStd(shape=()) holds it
+    ret_rms.var = np.asarray(d["ret_rms"]["var"], dtype=np.float64)
     ret_rms.count = float(d["ret_rms"]["count"])
     vn = VecNormalize.__new__(VecNormalize)
     # the attributes VecNormalize.load restores from its pickle (VecNormalize.__getstate__), as data

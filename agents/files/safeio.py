@@ -26,6 +26,8 @@ import os
 import re
 import shutil
 import stat
+from collections.abc import Callable
+from typing import Any
 
 import uavtrack_env
 
@@ -71,7 +73,7 @@ MAX_SPACE_SIZE = 4096
 observations have 8 or 11, the actions 2. Checked before anything of that shape is allocated."""
 
 
-def check_shape(shape, where: str) -> tuple[int, ...]:
+def check_shape(shape: object, where: str) -> tuple[int, ...]:
     """``shape`` (a list of non-negative ints, at most 4 of them, at most :data:`MAX_SPACE_SIZE`
     entries in all) as a tuple; ValueError naming ``where`` otherwise."""
     if not isinstance(shape, list | tuple) or len(shape) > 4:
@@ -121,7 +123,7 @@ def read_json(
     max_bytes: int = MAX_JSON_BYTES,
     max_depth: int = MAX_JSON_DEPTH,
     obj: bool = True,
-):
+) -> Any:
     """The JSON value in ``path`` (an object unless ``obj`` is False), read with the bounds above.
 
     ValueError ``"<what>: cannot read <path>: ..."`` if missing, unreadable, too large, too deep,
@@ -148,7 +150,7 @@ def registered_env_ids() -> tuple[str, ...]:
     return tuple(uavtrack_env.ENV_IDS)
 
 
-def check_env_id(env_id, where: str) -> str:
+def check_env_id(env_id: object, where: str) -> str:
     """``env_id`` if it is one of :func:`registered_env_ids` (exactly: no ``module:`` prefix, no path);
     ValueError naming ``where`` otherwise. Call it before ``gym.make`` on an id read from a file."""
     ids = registered_env_ids()
@@ -185,7 +187,7 @@ def replace_dir(tmp: str, target: str) -> None:
     shutil.rmtree(old, ignore_errors=True)
 
 
-def write_folder(folder: str, write) -> str:
+def write_folder(folder: str, write: Callable[[str], object]) -> str:
     """Create ``folder`` atomically: ``write(tmp)`` fills a temporary folder beside it, which then
     replaces ``folder`` (:func:`replace_dir`), so a reader never sees it half-written. On an error the
     temporary folder is removed and ``folder`` is left as it was. Returns ``folder``."""
@@ -203,7 +205,7 @@ def write_folder(folder: str, write) -> str:
     return folder
 
 
-def write_json(path: str, obj) -> None:
+def write_json(path: str, obj: Any) -> None:
     """Write ``obj`` (JSON-able) to ``path`` atomically (a temporary file beside it, then ``os.replace``)."""
     tmp = f"{path}.tmp-{os.getpid()}"
     with open(tmp, "w") as f:

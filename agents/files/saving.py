@@ -10,7 +10,9 @@ from importlib import metadata
 from typing import Any
 
 import numpy as np
+from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.utils import get_system_info
+from stable_baselines3.common.vec_env import VecNormalize
 
 from uavtrack_env import config_of
 from uavtrack_env.frontend import action_space
@@ -18,7 +20,7 @@ from uavtrack_env.frontend import action_space
 from ..interface.decision import find_decision
 from ..interface.residual import find_spec
 from ..wrappers import VECNORMALIZE_FILE
-from .agentfiles import AGENT_FILE, MODEL_FILE
+from .agentfiles import AGENT_FILE, MODEL_FILE, box_of
 from .normstats import save_vec_normalize
 from .safeio import write_folder, write_json
 from .weights import policy_kwargs_to_json
@@ -26,7 +28,13 @@ from .weights import policy_kwargs_to_json
 _REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
-def agent_metadata(model, env_id: str, algo: str, vec_normalize, env_kwargs: dict | None = None) -> dict[str, Any]:
+def agent_metadata(
+    model: BaseAlgorithm,
+    env_id: str,
+    algo: str,
+    vec_normalize: VecNormalize | None,
+    env_kwargs: dict[str, Any] | None = None,
+) -> dict[str, Any]:
     """What :func:`agents.files.loading.load_agent` needs beside the zip (agent.json).
 
     The action bounds are those of ``env_id`` built with ``env_kwargs``, the env the model
@@ -58,7 +66,7 @@ def agent_metadata(model, env_id: str, algo: str, vec_normalize, env_kwargs: dic
         meta["policy"] = next((k for k, v in aliases.items() if v is type(policy)), type(policy).__name__)
         meta["policy_kwargs"] = policy_kwargs_to_json(getattr(model, "policy_kwargs", {}))
         meta["use_sde"] = bool(getattr(model, "use_sde", False))
-        obs = model.observation_space
+        obs = box_of(model.observation_space, "agent_metadata: the model's observation space")
         meta["observation_space"] = {
             "shape": [int(n) for n in obs.shape],
             "dtype": str(obs.dtype),
@@ -68,7 +76,14 @@ def agent_metadata(model, env_id: str, algo: str, vec_normalize, env_kwargs: dic
     return meta
 
 
-def save_agent(folder: str, model, env_id: str, algo: str, vec_normalize=None, env_kwargs: dict | None = None) -> str:
+def save_agent(
+    folder: str,
+    model: BaseAlgorithm,
+    env_id: str,
+    algo: str,
+    vec_normalize: VecNormalize | None = None,
+    env_kwargs: dict[str, Any] | None = None,
+) -> str:
     """Save ``model.zip``, ``vecnormalize.json`` (if any) and ``agent.json`` into ``folder``, atomically.
 
     The three files are written into a temporary folder beside ``folder``, which then
@@ -138,7 +153,7 @@ def package_versions() -> dict[str, str]:
     return out
 
 
-def jsonable(x):
+def jsonable(x: Any) -> Any:
     if dataclasses.is_dataclass(x) and not isinstance(x, type):
         return {f.name: jsonable(getattr(x, f.name)) for f in dataclasses.fields(x)}
     if isinstance(x, dict):
@@ -155,5 +170,5 @@ def jsonable(x):
 # --------------------------------------------------------------------------- callbacks
 
 
-def write_record(path: str, obj):
+def write_record(path: str, obj: Any) -> None:
     write_json(path, jsonable(obj))  # atomic: a temporary file beside it, then os.replace

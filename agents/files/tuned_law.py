@@ -26,6 +26,8 @@ import math
 import os
 from dataclasses import dataclass
 
+import gymnasium as gym
+
 from baselines.supervised_clock import DEVIATED_ETA_REF_DEG, HAND_A, HAND_B, SupervisedGLSlidingClock
 from baselines.supervisor import SupervisorParams
 
@@ -92,7 +94,7 @@ PRETRAINED = os.path.join(os.path.dirname(os.path.dirname(__file__)), "pretraine
 """The learned ``theta`` per env id, with how it was found (:mod:`agents.search.policysearch`)."""
 
 
-def load_theta(env_id: str, path: str = PRETRAINED) -> dict:
+def load_theta(env_id: str | None, path: str = PRETRAINED) -> dict:
     """The search record ``{"theta": {...}, "train_frac", ...}`` of ``env_id`` in ``path`` (ValueError naming
     the file if absent)."""
     table = read_json(path, "turn-back rules")
@@ -108,7 +110,8 @@ def pretrained_env_ids(path: str = PRETRAINED) -> list[str]:
     return sorted(read_json(path, "turn-back rules"))
 
 
-def pretrained(env) -> SupervisedGLSlidingClock:
+def pretrained(env: gym.Env) -> SupervisedGLSlidingClock:
     """The harness factory: the learned parameters of ``env``'s id (``agents/pretrained/tuned_law.json``)."""
-    env_id = env.spec.id if getattr(env, "spec", None) is not None else None
+    spec = getattr(env, "spec", None)
+    env_id = spec.id if spec is not None else None
     return SupervisedGLSlidingClock(env, **policy_kwargs(load_theta(env_id)["theta"]))

@@ -11,7 +11,10 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.save_util import load_from_zip_file, recursive_getattr
+from stable_baselines3.sac.policies import SACPolicy
 from torch import nn
 
 from .agentfiles import AGENT_FILE, ALGOS, NN_NAMES, POLICIES_OF, algo_class, box_from_json, is_number
@@ -36,7 +39,7 @@ def check_zip(model_zip: str) -> None:
             )
 
 
-def zip_data(model_zip: str) -> dict:
+def zip_data(model_zip: str) -> dict[str, Any]:
     """The plain-JSON entries of an SB3 zip's ``data`` (cloudpickled entries are dropped, never decoded)."""
     check_zip(model_zip)
     try:
@@ -61,9 +64,9 @@ def _plain(v):
     return v
 
 
-def policy_kwargs_to_json(kwargs: dict | None) -> dict:
+def policy_kwargs_to_json(kwargs: dict | None) -> dict[str, Any]:
     """``policy_kwargs`` as JSON data: torch activation classes as ``"nn.<Name>"`` (ValueError on others)."""
-    out = {}
+    out: dict[str, Any] = {}
     for k, v in (kwargs or {}).items():
         if isinstance(v, type):
             if v.__module__.startswith("torch.nn") and v.__name__ in NN_NAMES:
@@ -104,7 +107,7 @@ def _plain_box(entry, where: str):
         if dtype.kind != "f":
             raise ValueError(f"dtype {dtype} is not a float type")
 
-        def parse(text):
+        def parse(text: object) -> np.ndarray:
             if len(str(text)) > 64 * (MAX_SPACE_SIZE + 1):
                 raise ValueError(f"bounds text of {len(str(text)):,} characters for shape {shape}")
             vals = np.array(str(text).replace("[", " ").replace("]", " ").split(), dtype=np.float64)
@@ -116,7 +119,9 @@ def _plain_box(entry, where: str):
     return spaces.Box(low.astype(dtype), high.astype(dtype), shape=shape, dtype=dtype)
 
 
-def load_model_weights_only(model_zip: str, meta: dict, observation_space=None):
+def load_model_weights_only(
+    model_zip: str, meta: dict[str, Any], observation_space: spaces.Box | None = None
+) -> tuple[BaseAlgorithm, str]:
     """The SB3 model in ``model_zip`` rebuilt without unpickling anything (see the module docstring).
 
     The algorithm and architecture come from ``meta`` (agent.json: ``algo``, ``policy``,
@@ -167,7 +172,8 @@ def load_model_weights_only(model_zip: str, meta: dict, observation_space=None):
 
     extra = _sac_kwargs(data, act_space) if algo == "sac" else {}
     try:
-        model = cls(policy=policy, env=None, device="cpu", _init_setup_model=False, **extra)
+        # env=None as SB3's own load builds the model (the spaces are set below); the signatures omit None
+        model = cls(policy=policy, env=None, device="cpu", _init_setup_model=False, **extra)  # type: ignore[arg-type]
         model.observation_space, model.action_space = obs_space, act_space
         model.n_envs, model.policy_kwargs, model.use_sde = 1, pk, use_sde
         model._setup_model()
@@ -195,7 +201,7 @@ def _sac_kwargs(data: dict[str, Any], act_space: spaces.Box) -> dict[str, Any]:
     return {"buffer_size": 1, "learning_starts": 0, "ent_coef": ent_coef, "target_entropy": float(target)}
 
 
-def load_weights(model, model_zip: str) -> None:
+def load_weights(model: BaseAlgorithm, model_zip: str) -> None:
     """Put the weights (and optimiser states, SAC's entropy coefficient) of ``model_zip`` into ``model``.
 
     Reads only the zip's ``.pth`` entries, with ``torch.load(weights_only=True)``; nothing
@@ -222,5 +228,6 @@ def load_weights(model, model_zip: str) -> None:
     for name in variables:
         if tensors and tensors.get(name) is not None:
             recursive_getattr(model, name).data = tensors[name].data
-    if getattr(model, "use_sde", False):
-        model.policy.reset_noise()
+    policy = model.policy
+    if getattr(model, "use_sde", False) and isinstance(policy, ActorCriticPolicy | SACPolicy):  # gSDE's policies
+        policy.reset_noise()

@@ -36,8 +36,10 @@ import runpy
 import sys
 import tempfile
 import zipfile
+from typing import Any
 
 import yaml
+from stable_baselines3.common.base_class import BaseAlgorithm
 from torch import nn
 
 import uavtrack_env  # noqa: F401  (registers the ids, what --gym-packages would do)
@@ -112,7 +114,7 @@ def zoo_config(hp: dict, meta: dict, where: str) -> dict:
     if "residual" in hp or meta.get("residual") is not None:
         raise ValueError(f"{where}: a residual agent has no rl-zoo3 form (its baseline is not an rl-zoo3 wrapper)")
     algo_kw, setup = split_hyperparams(hp, where)
-    out = {}
+    out: dict[str, Any] = {}
     norm = setup.get("normalize")
     if norm is False or norm is None:
         out["normalize"] = False
@@ -164,7 +166,7 @@ _PLAIN_DATA_KEEP = ("observation_space", "action_space", "policy_class", "policy
 they are serialised by SB3 from the objects :func:`export` rebuilt, never copied from the agent's zip."""
 
 
-def resave_model(model, dest: str) -> str:
+def resave_model(model: BaseAlgorithm, dest: str) -> str:
     """Write ``model`` (rebuilt weights-only) as an SB3 zip at ``dest``, deterministically (fixed entry
     times, no system info): ``data`` holds its plain entries and only :data:`_PLAIN_DATA_KEEP` serialised."""
 
@@ -244,7 +246,7 @@ def export(agent: str, zoo_folder: str, exp_id: int = 1, overwrite: bool = False
     return write_folder(run, write)
 
 
-def __getattr__(name: str):
+def __getattr__(name: str) -> dict[str, dict[str, Any]]:
     """``agents.files.zoo.hyperparams``: rl-zoo3's python-module form of ``--conf-file`` (its exp_manager imports a
     ``--conf-file`` that ends in neither .yml nor .py and reads the module's ``hyperparams``)::
 
@@ -283,7 +285,7 @@ def run_zoo_module(name: str, args: list[str]) -> int:
     return 0
 
 
-def main(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] in ZOO_MODULES:
         return run_zoo_module(argv[0], argv[1:])
