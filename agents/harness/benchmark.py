@@ -25,6 +25,7 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field, fields
 from typing import Any
@@ -152,7 +153,7 @@ class BenchmarkOptions:
             return [self.seed_base + i for i in range(self.episodes)]
         return split_seeds(self.split, self.episodes)
 
-    def validate(self):
+    def validate(self) -> None:
         if self.episodes < 1:
             raise ValueError(f"episodes = {self.episodes} must be >= 1")
         if self.split not in SPLITS:
@@ -225,8 +226,10 @@ def _run_jobs(jobs, seeds: list[int], opts: BenchmarkOptions) -> dict[tuple[str,
         limits = {e: env_config(e, opts.env_kwargs).frame_steps for e in dict.fromkeys(e for e, _, _ in jobs)}
         progress = BenchmarkProgress([(e, lab) for e, lab, _ in jobs], len(seeds), limits)
     index = {(e, lab): i for i, (e, lab, _) in enumerate(jobs)}
-    kw = dict(batch=opts.batch, env_kwargs=opts.env_kwargs, backend=opts.backend, traj_episodes=(opts.traj_episode,))
-    results = {}
+    kw: dict[str, Any] = dict(
+        batch=opts.batch, env_kwargs=opts.env_kwargs, backend=opts.backend, traj_episodes=(opts.traj_episode,)
+    )
+    results: dict[tuple[str, str], tuple[list[dict], dict[str, Any]]] = {}
     try:
         if opts.ray_address is not None:  # episode chunks as Ray tasks (agents.harness.rayeval), same results
             results = run_jobs_on_ray(jobs, seeds, opts, progress)
@@ -241,9 +244,9 @@ def _run_jobs(jobs, seeds: list[int], opts: BenchmarkOptions) -> dict[tuple[str,
                         progress.advance(index[key], results[key][1]["frames"], len(seeds))
                         progress.finish(index[key])
         else:
-            cache = {}
+            cache: dict = {}  # loaded agents, shared by the jobs
             for i, (env_id, label, target) in enumerate(jobs):
-                step = None
+                step: Callable[[int, int], None] | None = None
                 if progress is not None:
                     progress.start(i)
                     step = lambda frames, episodes, i=i: progress.advance(i, frames, episodes)  # noqa: E731
@@ -300,7 +303,8 @@ def run_benchmark(opts: BenchmarkOptions) -> dict[str, Any]:
     jobs = _jobs(opts, env_ids)
     t0 = time.perf_counter()
     results = _run_jobs(jobs, seeds, opts)
-    episodes, series = {}, {}
+    episodes: dict[str, dict[str, list[dict]]] = {}
+    series: dict[str, dict[str, dict[str, Any]]] = {}
     configs = {e: env_config(e, opts.env_kwargs) for e in env_ids}
     frame_dt = {e: c.camera.dt for e, c in configs.items()}
     kinds = {e: env_kind(c) for e, c in configs.items()}

@@ -14,6 +14,7 @@ import argparse
 import os
 
 import numpy as np
+import numpy.typing as npt
 
 from uavtrack_env import config_of
 
@@ -22,7 +23,9 @@ from ..files.safeio import check_env_id
 from .episodes import parse_spec, run_episodes
 
 
-def plot_episode(uav, target, visible, dt, title, path):
+def plot_episode(
+    uav: npt.ArrayLike, target: npt.ArrayLike, visible: npt.ArrayLike, dt: float, title: str, path: str
+) -> str:
     """Write a PNG: left, North-up map of the UAV (grey, in-view stretches in colour) and the
     target; right-bottom, the in-view timeline. ``uav``/``target`` (T, 3) NED, ``visible`` (T,)."""
     import matplotlib  # lazy: matplotlib, for plots only
@@ -33,7 +36,7 @@ def plot_episode(uav, target, visible, dt, title, path):
     uav, target, visible = np.asarray(uav), np.asarray(target), np.asarray(visible, dtype=bool)
     t = np.arange(len(visible)) * dt
     fig = plt.figure(figsize=(11, 5.2))
-    ax = fig.add_axes([0.05, 0.1, 0.5, 0.8])
+    ax = fig.add_axes((0.05, 0.1, 0.5, 0.8))
     ax.plot(uav[:, 1], uav[:, 0], color="0.75", lw=1, label="UAV, target out of view")
     seg = np.where(visible, uav[:, 1], np.nan), np.where(visible, uav[:, 0], np.nan)
     ax.plot(*seg, color="tab:blue", lw=2, label="UAV, target in view")
@@ -45,11 +48,11 @@ def plot_episode(uav, target, visible, dt, title, path):
     ax.set_ylabel("North [m]")
     ax.legend(loc="best", fontsize=8)
     ax.set_title(title, fontsize=10)
-    ax2 = fig.add_axes([0.62, 0.55, 0.35, 0.33])
+    ax2 = fig.add_axes((0.62, 0.55, 0.35, 0.33))
     ax2.plot(t, -uav[:, 2], color="0.3")
     ax2.set_ylabel("altitude [m]")
     ax2.set_xticklabels([])
-    ax3 = fig.add_axes([0.62, 0.18, 0.35, 0.3])
+    ax3 = fig.add_axes((0.62, 0.18, 0.35, 0.3))
     ax3.fill_between(t, 0, visible.astype(float), step="post", color="tab:blue", lw=0)
     ax3.set_yticks([0, 1], ["out", "in view"])
     ax3.set_xlabel("time [s]")
@@ -60,7 +63,7 @@ def plot_episode(uav, target, visible, dt, title, path):
     return path
 
 
-def main(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description="Plot one benchmark episode (top-down map + in-view timeline).")
     p.add_argument(
         "--policy", required=True, help="baseline name, agent folder or package.module:factory (label=target accepted)"

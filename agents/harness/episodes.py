@@ -41,8 +41,8 @@ import os
 import re
 import sys
 import warnings
-from collections.abc import Callable, Iterable
-from typing import TYPE_CHECKING, Any
+from collections.abc import Callable, Iterable, Sequence
+from typing import TYPE_CHECKING, Any, TypeGuard
 
 import gymnasium as gym
 import numpy as np
@@ -78,10 +78,12 @@ its own affair."""
 END_REASONS = tuple(r for r in task.END_REASONS if r)
 """The ways an episode ends (:data:`uavtrack_env.task.END_REASONS` without the running code)."""
 PRETRAINED_DIR = os.path.join(os.path.dirname(os.path.dirname(__file__)), "pretrained")
+_Step = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray], list[str]]
+"""What a batch's ``step`` returns: observations, rewards, terminated, truncated, truth, end reasons."""
 
 
 # --------------------------------------------------------------------------- policies
-def policy_registry() -> dict:
+def policy_registry() -> dict[str, type]:
     return POLICIES
 
 
@@ -89,12 +91,12 @@ HELDOUT_SEED_BASE = 1_000_000
 """Seed of held-out episode 0 (training uses seeds < 1000, periodic evaluation 500,000 + ...)."""
 
 
-def is_registered(name) -> bool:
+def is_registered(name: object) -> TypeGuard[str]:
     """Whether ``name`` is a key of :data:`baselines.POLICIES` (read now, so registrations count)."""
     return isinstance(name, str) and name in policy_registry()
 
 
-def is_privileged(target) -> bool:
+def is_privileged(target: object) -> bool:
     """Whether ``target`` (a registered name, a ``module:factory``, a policy class or object) reads the
     ground truth (``privileged = True``; see the module docstring)."""
     if is_registered(target):
@@ -104,12 +106,12 @@ def is_privileged(target) -> bool:
     return bool(getattr(target, "privileged", False)) if not isinstance(target, str) else False
 
 
-def is_baseline(name) -> bool:
+def is_baseline(name: object) -> bool:
     """Whether ``name`` is a registered policy that is not privileged (a baseline to compare against)."""
     return is_registered(name) and not is_privileged(name)
 
 
-def policy_role(target) -> str:
+def policy_role(target: object) -> str:
     """``"privileged"``, ``"baseline"`` (a registered, unprivileged name) or ``"agent"``."""
     return "privileged" if is_privileged(target) else "baseline" if is_baseline(target) else "agent"
 
@@ -126,7 +128,7 @@ def privileged_references() -> list[str]:
 
 def pretrained_agents(root: str = PRETRAINED_DIR) -> dict[str, str]:
     """``{env_id: folder}`` of the committed agents (folders holding an ``agent.json``)."""
-    out = {}
+    out: dict[str, str] = {}
     if not os.path.isdir(root):
         return out
     for name in sorted(os.listdir(root)):
@@ -165,7 +167,7 @@ def default_policies(env_id: str, env_kwargs: dict | None = None) -> list[str]:
 _IMPORT_SPEC = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*(\.[A-Za-z_]\w*)*$")
 
 
-def is_import_spec(target) -> bool:
+def is_import_spec(target: object) -> TypeGuard[str]:
     """Whether ``target`` is ``package.module:attribute`` (a policy factory to import) rather than a
     registered name or a path (an existing file or folder of that name is a path)."""
     return (
@@ -239,7 +241,9 @@ def parse_spec(spec: str) -> tuple[str, str]:
     return stem.removesuffix(".zip"), spec
 
 
-def make_policy(target: str | Policy | Callable[[Any], Policy], env, cache: dict | None = None) -> Policy:
+def make_policy(
+    target: str | Policy | Callable[[Any], Policy], env: gym.Env | None, cache: dict | None = None
+) -> Policy:
     """A registered policy (by name, built from ``env``), a factory named ``package.module:factory``
     (imported once per ``cache``, called ``factory(env)``), a saved agent (by path, cached; a folder that a
     registered loader claims, :func:`agents.files.loaders.loader_for`, an RLlib run say, loads through it), or
@@ -301,7 +305,7 @@ def _copy(truth: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 
 def _vector_truth(info) -> dict[str, np.ndarray]:
-    out = {}
+    out: dict[str, np.ndarray] = {}
     for k in _TRUTH_KEYS:
         if k not in info:
             raise KeyError(f"the vector env's info lacks {k!r} (has {sorted(info)})")
@@ -314,22 +318,22 @@ class _SingleBatch:
 
     steps_every_row = False  # only the running episodes' envs are stepped
 
-    def __init__(self, env_id: str, n: int, env_kwargs: dict):
+    def __init__(self, env_id: str, n: int, env_kwargs: dict) -> None:
         self.envs = [gym.make(env_id, **env_kwargs) for _ in range(n)]
         self.n = n
-        self.unwrapped = self.envs[0].unwrapped
+        self.unwrapped: Any = self.envs[0].unwrapped  # the id's env class (uavtrack_env's: it has .config)
 
-    def reset(self, seeds):
+    def reset(self, seeds: Sequence[int]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         obs, infos = zip(*(e.reset(seed=int(s)) for e, s in zip(self.envs, seeds, strict=True)), strict=True)
         self.obs = np.array(obs)
         return self.obs.copy(), _stack_truth(infos)
 
-    def step(self, actions, active):
+    def step(self, actions: np.ndarray, active: np.ndarray) -> _Step:
         n = self.n
         rew = np.zeros(n)
         term, trunc = np.zeros(n, bool), np.zeros(n, bool)
         reasons = [""] * n
-        infos = [None] * n
+        infos: list[dict[str, Any] | None] = [None] * n
         for i in np.flatnonzero(active):
             o, r, te, tr, info = self.envs[i].step(actions[i])
             self.obs[i], rew[i], term[i], trunc[i], infos[i] = o, r, te, tr, info
@@ -338,7 +342,7 @@ class _SingleBatch:
         truth = _stack_truth([x if x is not None else filler for x in infos])
         return self.obs.copy(), rew, term, trunc, truth, reasons
 
-    def close(self):
+    def close(self) -> None:
         for e in self.envs:
             e.close()
 
@@ -348,19 +352,21 @@ class _VectorBatch:
 
     steps_every_row = True  # finished rows are stepped too (autoreset), until the batch's last episode ends
 
-    def __init__(self, env_id: str, n: int, env_kwargs: dict):
+    def __init__(self, env_id: str, n: int, env_kwargs: dict) -> None:
         self.env = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **env_kwargs)
         self.n = n
-        self.unwrapped = self.env
+        self.unwrapped: Any = self.env  # the id's vector env class (uavtrack_env's: it has .config)
         mode = self.env.metadata.get("autoreset_mode")
         self.same_step = getattr(mode, "name", str(mode)).upper().endswith("SAME_STEP")
 
-    def reset(self, seeds):
-        obs, info = self.env.reset(seed=[int(s) for s in seeds])
+    def reset(self, seeds: Sequence[int]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        # the uavtrack vector env takes a list of seeds (as gymnasium's Sync/AsyncVectorEnv do); the VectorEnv
+        # base class declares an int only
+        obs, info = self.env.reset(seed=[int(s) for s in seeds])  # type: ignore[arg-type]
         self.obs = np.array(obs)
         return self.obs.copy(), _vector_truth(info)
 
-    def step(self, actions, active):
+    def step(self, actions: np.ndarray, active: np.ndarray) -> _Step:
         obs, rew, term, trunc, info = self.env.step(np.asarray(actions, dtype=np.float32))
         done = np.asarray(term) | np.asarray(trunc)
         truth = _vector_truth(info)
@@ -381,7 +387,7 @@ class _VectorBatch:
         self.obs = np.where(active[:, None], np.asarray(obs), self.obs)
         return self.obs.copy(), np.asarray(rew, float), np.asarray(term), np.asarray(trunc), truth, reasons
 
-    def close(self):
+    def close(self) -> None:
         self.env.close()
 
 
@@ -393,7 +399,7 @@ def vector_backend_available() -> bool:
     return True
 
 
-def make_batch(env_id: str, n: int, env_kwargs: dict, backend: str = "auto"):
+def make_batch(env_id: str, n: int, env_kwargs: dict, backend: str = "auto") -> _SingleBatch | _VectorBatch:
     """``n`` envs of ``env_id`` behind one ``reset(seeds)`` / ``step(actions, active)`` interface."""
     if backend == "auto":
         backend = "vector" if vector_backend_available() else "single"
@@ -410,7 +416,7 @@ def run_episodes(
     backend: str = "auto",
     traj_episodes: Iterable[int] = (0,),
     cache: dict | None = None,
-    progress=None,
+    progress: Callable[[int, int], object] | None = None,
     first: int = 0,
     observe: Observer | None = None,
 ) -> tuple[list[dict], dict[str, Any]]:

@@ -44,10 +44,15 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 
 from uavtrack_env import task
+
+if TYPE_CHECKING:
+    from uavtrack_env.params import EnvConfig
 
 ENV_KINDS = ("pursuit", "persistent")
 REACH_FACTOR = 3.0
@@ -146,13 +151,13 @@ def paired_metrics(kind: str) -> tuple[str, ...]:
     return tuple(m.name for m in METRIC_TABLE if kind in m.paired)
 
 
-def is_persistent(config) -> bool:
+def is_persistent(config: EnvConfig) -> bool:
     """Whether an :class:`~uavtrack_env.params.EnvConfig` is a persistent task: no end on loss of
     view within the horizon (``task.ends_on_target_lost`` False, or ``lost_frames`` beyond ``frame_steps``)."""
     return config.task.lost_frames_limit > config.frame_steps
 
 
-def env_kind(config) -> str:
+def env_kind(config: EnvConfig) -> str:
     """``"persistent"`` (:func:`is_persistent`) or ``"pursuit"``."""
     return "persistent" if is_persistent(config) else "pursuit"
 
@@ -166,7 +171,7 @@ def reached_target(end_reason: str, final_range: float, min_range: float, factor
     return end_reason == task.END_REASONS[task.CRASHED] and bool(near)
 
 
-def visibility_metrics(detectable: Sequence[bool], horizon_frames: int, dt: float) -> dict[str, float]:
+def visibility_metrics(detectable: npt.ArrayLike, horizon_frames: int, dt: float) -> dict[str, float]:
     """The persistent metrics of one episode from its per-frame detectable flags (module docstring).
 
     ``detectable`` (frames,): the target detectable after each step of the episode (its length may be
@@ -194,16 +199,16 @@ def visibility_metrics(detectable: Sequence[bool], horizon_frames: int, dt: floa
 class Tally:
     """Per-episode sums over the frames of a batch of ``n`` episodes, turned into :data:`METRICS` rows."""
 
-    def __init__(self, n: int):
+    def __init__(self, n: int) -> None:
         self.steps = np.zeros(n, np.int64)
         self.ret, self.effort, self.in_view = np.zeros(n), np.zeros(n), np.zeros(n, np.int64)
         self.detectable = np.zeros(n, np.int64)
         self.sq_px = np.zeros(n)
         self.rerr_sq, self.rerr_n, self.rerr_last = np.zeros(n), np.zeros(n, np.int64), np.full(n, np.nan)
         self.final_range = np.full(n, np.nan)
-        self.seen = []  # per frame (n,) detectable, of the active rows
+        self.seen: list[np.ndarray] = []  # per frame (n,) detectable, of the active rows
 
-    def range_estimate(self, range_hat, true_range, active):
+    def range_estimate(self, range_hat: np.ndarray, true_range: np.ndarray, active: np.ndarray) -> None:
         """The policy's range estimates (n,) (NaN: none) against the true ranges of the same frame."""
         err = np.abs(range_hat - true_range) / true_range
         has = active & np.isfinite(err)
@@ -211,7 +216,16 @@ class Tally:
         self.rerr_n += has
         self.rerr_last = np.where(active, err, self.rerr_last)
 
-    def frame(self, active, rew, u, seen, px_err, true_range, detectable=None):
+    def frame(
+        self,
+        active: np.ndarray,
+        rew: np.ndarray,
+        u: np.ndarray,
+        seen: np.ndarray,
+        px_err: np.ndarray,
+        true_range: np.ndarray,
+        detectable: np.ndarray | None = None,
+    ) -> None:
         """One frame: rewards, the action ``u`` in units of its bounds, target in view (``seen``, of the
         active rows), its pixel error, range, and detectable (of the active rows; default: ``seen``)."""
         det = np.asarray(seen if detectable is None else detectable, bool)
@@ -224,7 +238,7 @@ class Tally:
         self.seen.append(det.copy())
         self.steps += active
 
-    def rows(self, first: int, seeds: Sequence[int], config, reasons: Sequence[str]) -> list[dict]:
+    def rows(self, first: int, seeds: Sequence[int], config: EnvConfig, reasons: Sequence[str]) -> list[dict[str, Any]]:
         """One dict per episode: ``episode``, ``seed``, :data:`METRICS` and ``end_reason``."""
         dt, persistent = config.camera.dt, is_persistent(config)
         seen = np.array(self.seen).reshape(-1, len(seeds))  # (frames, n)

@@ -23,6 +23,7 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Callable, Sequence
+from typing import TextIO
 
 from tqdm.auto import tqdm
 
@@ -45,10 +46,10 @@ class BenchmarkProgress:
         jobs: Sequence[tuple[str, str]],
         episodes: int,
         frame_limits: dict[str, int],
-        stream=None,
+        stream: TextIO | None = None,
         tty: bool | None = None,
         clock: Callable[[], float] = time.perf_counter,
-    ):
+    ) -> None:
         self.jobs = [tuple(j) for j in jobs]
         self.episodes = int(episodes)
         self.frame_limits = dict(frame_limits)
@@ -60,7 +61,7 @@ class BenchmarkProgress:
         self.done_episodes = [0] * len(self.jobs)
         self.finished = [False] * len(self.jobs)
         self.started: list[float | None] = [None] * len(self.jobs)  # set by start() (in-process jobs)
-        self.bar = None
+        self.bar: tqdm | None = None
         if self.tty:
             # smoothing 0: the rate is the average since the start, so the bar's ETA is eta_s()
             self.bar = tqdm(
@@ -117,7 +118,8 @@ class BenchmarkProgress:
         eta = self.eta_s()
         env_id, label = self.jobs[i]
         left = f"about {_clock(eta)} left" if eta is not None and k < len(self.jobs) else "done"
-        took = "" if self.started[i] is None else f" in {self.clock() - self.started[i]:.1f} s"
+        started = self.started[i]
+        took = "" if started is None else f" in {self.clock() - started:.1f} s"
         print(
             f"[{k}/{len(self.jobs)}] {env_id} {label}: {self.done_episodes[i]} episodes{took} "
             f"({_clock(self.clock() - self.t0)} elapsed, {left})",

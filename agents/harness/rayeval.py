@@ -18,10 +18,16 @@ installed on every node). Policy objects are serialized to the workers by Ray.
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
 from ..cli import set_torch_threads
 from ..rayutil import init_ray
 from .episodes import is_import_spec, is_registered, run_episodes
+
+if TYPE_CHECKING:
+    from .benchmark import BenchmarkOptions
+    from .progress import BenchmarkProgress
 
 
 def _absolute(target):
@@ -40,7 +46,12 @@ def _chunk_task(target, env_id, seeds, first, batch, env_kwargs, backend, traj_e
     return run_episodes(target, env_id, seeds, **kw)
 
 
-def run_jobs_on_ray(jobs, seeds: list[int], opts, progress=None) -> dict[tuple[str, str], tuple[list[dict], dict]]:
+def run_jobs_on_ray(
+    jobs: Sequence[tuple[str, str, Any]],
+    seeds: list[int],
+    opts: BenchmarkOptions,
+    progress: BenchmarkProgress | None = None,
+) -> dict[tuple[str, str], tuple[list[dict], dict]]:
     """``{(env_id, label): (metrics, series)}`` as :func:`agents.harness.episodes.run_episodes` returns them,
     computed as Ray tasks of ``opts.batch`` episodes each.
 
@@ -58,7 +69,9 @@ def run_jobs_on_ray(jobs, seeds: list[int], opts, progress=None) -> dict[tuple[s
     ray = init_ray(opts.ray_address, opts.ray_cpus, what="--ray-address")
     task = ray.remote(num_cpus=1)(_chunk_task)
     traj = (opts.traj_episode,)
-    pending, parts, left = {}, {}, {}
+    pending: dict[Any, tuple[int, str, str, int, int]] = {}  # Ray's object ref -> the chunk
+    parts: dict[tuple[str, str], dict[int, tuple[list[dict], dict[str, Any]]]] = {}
+    left: dict[int, int] = {}
     for i, (env_id, label, target) in enumerate(jobs):
         target = _absolute(target)
         for start in range(0, len(seeds), opts.batch):

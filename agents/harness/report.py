@@ -9,12 +9,16 @@ import json
 import os
 import textwrap
 import warnings
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .episodes import END_REASONS, policy_role
 from .metrics import BY_NAME, ENV_KINDS, METRIC_TABLE, METRICS, SCORE, paired_metrics, table_metrics
 from .stats import performance_profile
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 LABELS = {m.name: m.label for m in METRIC_TABLE}
 """Metric name -> table label (from :data:`agents.harness.metrics.METRIC_TABLE`)."""
@@ -166,7 +170,8 @@ def _blocks(head: list[str], rows: list[list[str]], width: int = WIDTH) -> list[
     """An aligned plain-text table; columns past ``width`` continue in a block below (first column repeated)."""
     cols = list(zip(head, *rows, strict=True))
     w = [max(len(c) for c in col) for col in cols]
-    out, j = [], 1
+    out: list[str] = []
+    j = 1
     while j < len(cols):
         k, used = j, w[0]
         while k < len(cols) and (k == j or used + 2 + w[k] <= width):
@@ -320,7 +325,7 @@ def _style(k: int) -> dict:
     return {"color": f"C{k % 10}", "ls": "-" if k < 10 else "--"}
 
 
-def box_figure(env_id: str, per_policy: dict, kind: str):
+def box_figure(env_id: str, per_policy: dict, kind: str) -> Figure:
     """Horizontal box plots of the first six table metrics, one row per policy (the first on top); the
     legend says what the marks are."""
     from matplotlib.figure import Figure  # lazy: matplotlib, for plots only
@@ -360,7 +365,7 @@ def box_figure(env_id: str, per_policy: dict, kind: str):
     return fig
 
 
-def profile_figure(env_id: str, per_policy: dict, kind: str):
+def profile_figure(env_id: str, per_policy: dict, kind: str) -> Figure:
     """Performance profiles of :data:`PROFILE_METRICS` with 95 % bootstrap bands."""
     from matplotlib.figure import Figure  # lazy: matplotlib, for plots only
 
@@ -388,7 +393,7 @@ def profile_figure(env_id: str, per_policy: dict, kind: str):
     return fig
 
 
-def pixel_error_figure(series: dict, traj_episode: int):
+def pixel_error_figure(series: dict, traj_episode: int) -> Figure:
     """The true pixel distance over time: median and IQR over the episodes, and one episode."""
     from matplotlib.figure import Figure  # lazy: matplotlib, for plots only
 
@@ -421,7 +426,9 @@ def pixel_error_figure(series: dict, traj_episode: int):
     return fig
 
 
-def trajectory_figure(env_id: str, per_policy: dict, series: dict, traj_episode: int, kind: str, roles=None):
+def trajectory_figure(
+    env_id: str, per_policy: dict, series: dict, traj_episode: int, kind: str, roles: dict[str, str] | None = None
+) -> Figure:
     """Top-down paths of episode ``traj_episode``: the :data:`MAX_TRAJECTORIES` best policies by the mean
     score (no privileged reference) and the target's path (the same for every policy: the env draws it
     from the episode's seed alone)."""

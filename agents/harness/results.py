@@ -20,7 +20,8 @@ import hashlib
 import os
 import sys
 import time
-from typing import Any
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 
@@ -31,6 +32,9 @@ from ..files.safeio import read_json
 from .episodes import END_REASONS, PRETRAINED_DIR, is_import_spec, is_registered, policy_registry, resolve_import_spec
 from .metrics import COUNT_METRICS, table_metrics
 from .splits import LEGACY_HELDOUT, SPLITS
+
+if TYPE_CHECKING:
+    from .benchmark import BenchmarkOptions
 
 SUMMARY_SCHEMA = "uavtrack-benchmark-summary-1"
 """``summary.json``'s ``provenance.schema`` (docs/results_schema.md)."""
@@ -72,10 +76,10 @@ def _agent_origin(target: str) -> dict[str, Any]:
     return out
 
 
-def policy_origin(target) -> dict[str, Any]:
+def policy_origin(target: object) -> dict[str, Any]:
     """Where a policy came from (see the module docstring), as JSON data."""
 
-    def qualname(obj) -> str:
+    def qualname(obj: object) -> str:
         return f"{getattr(obj, '__module__', '?')}.{getattr(obj, '__qualname__', type(obj).__qualname__)}"
 
     if is_registered(target):
@@ -108,7 +112,7 @@ def env_origin(env_id: str, env_kwargs: dict) -> dict[str, Any]:
     }
 
 
-def provenance(jobs, env_ids, env_kwargs: dict) -> dict[str, Any]:
+def provenance(jobs: Sequence[tuple[str, str, Any]], env_ids: Sequence[str], env_kwargs: dict) -> dict[str, Any]:
     """``summary.json``'s ``provenance``: ``jobs`` are ``(env_id, label, target)``."""
     from ..files import saving  # lazy: saving imports SB3 and torch
 
@@ -170,7 +174,9 @@ def _source(origin: dict) -> str:
     return origin.get("class", "")
 
 
-def append_results(folder: str, summary: dict, kinds: dict, roles: dict, prov: dict, opts, note: str = "") -> list[str]:
+def append_results(
+    folder: str, summary: dict, kinds: dict, roles: dict, prov: dict, opts: BenchmarkOptions, note: str = ""
+) -> list[str]:
     """Append one row per (env id, policy) of ``summary`` to ``<folder>/<env_id>.csv``; return the files.
 
     A new file gets the header of :func:`results_columns`; an existing file must have that header

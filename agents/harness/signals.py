@@ -9,12 +9,13 @@ variation per unit time (:func:`total_variation`). The end of a pixel-error seri
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
+import numpy.typing as npt
 
 
-def crossings(x, h: float) -> int:
+def crossings(x: Iterable[float], h: float) -> int:
     """Sign changes of ``x`` with hysteresis ``h``: swings from below -h to above +h or back."""
     state, n = 0, 0
     for v in x:
@@ -26,12 +27,12 @@ def crossings(x, h: float) -> int:
     return n
 
 
-def overshoot(x) -> float:
+def overshoot(x: np.ndarray) -> float:
     """Largest excursion of ``x`` [px] to the side opposite its initial sign (0 if none)."""
     return float(max(0.0, np.max(-np.sign(x[0]) * x))) if len(x) else math.nan
 
 
-def total_variation(x, duration: float) -> float:
+def total_variation(x: npt.ArrayLike, duration: float) -> float:
     """``sum |x_k+1 - x_k| / duration``: the total variation of a sampled signal per unit time."""
     x = np.asarray(x, dtype=float)
     return float(np.sum(np.abs(np.diff(x))) / duration) if len(x) > 1 and duration > 0 else math.nan

@@ -81,7 +81,7 @@ def read_episodes(folder: str, env_id: str) -> dict[str, dict[int, float]]:
     return dict(out)
 
 
-def bin_table(scores: dict[str, dict[int, float]], geometry: dict[int, tuple[float, float]], n_boot: int = 2000):
+def bin_table(scores: dict[str, dict[int, float]], geometry: dict[int, tuple[float, float]], n_boot: int = 2000) -> str:
     """Markdown: a row per policy, a column per bin (mean [95 % CI], n), then the bound rows."""
 
     seeds = sorted(geometry)
@@ -112,7 +112,7 @@ def bin_table(scores: dict[str, dict[int, float]], geometry: dict[int, tuple[flo
     return "\n".join(lines)
 
 
-def main(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m agents.harness.speedbins", description=__doc__.split("\n\n")[0])
     ap.add_argument("folder", help="a benchmark output folder (with episodes.csv)")
     ap.add_argument("--env-id", required=True, help="a persistent id in that folder")

@@ -21,8 +21,10 @@ Every resampling uses a fixed seed, so the same episodes give the same intervals
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from .episodes import END_REASONS
 from .metrics import COUNT_METRICS, METRICS
@@ -31,7 +33,7 @@ EXACT_PAIRS = 16
 """Up to this many pairs the sign-flip test enumerates all 2^n sign vectors (exact p-value)."""
 
 
-def iqm(x, axis=None):
+def iqm(x: npt.ArrayLike, axis: int | None = None) -> float | np.ndarray:
     """Interquartile mean: the mean of the middle 50 % (``scipy.stats.trim_mean(x, 0.25)``, rliable's IQM)."""
     from scipy.stats import trim_mean  # lazy: scipy.stats is slow to import
 
@@ -64,17 +66,19 @@ def _bootstrap(x, statistic, n_boot: int, level: float, seed: int) -> tuple[floa
     return point, float(res.confidence_interval.low), float(res.confidence_interval.high)
 
 
-def bootstrap_ci(x, n_boot: int = 10_000, level: float = 0.95, seed: int = 0) -> tuple[float, float, float]:
+def bootstrap_ci(
+    x: npt.ArrayLike, n_boot: int = 10_000, level: float = 0.95, seed: int = 0
+) -> tuple[float, float, float]:
     """(mean, low, high): the percentile bootstrap CI of the mean of ``x`` (NaNs dropped; SciPy's bootstrap)."""
     return _bootstrap(x, np.mean, n_boot, level, seed)
 
 
-def iqm_ci(x, n_boot: int = 10_000, level: float = 0.95, seed: int = 0) -> tuple[float, float, float]:
+def iqm_ci(x: npt.ArrayLike, n_boot: int = 10_000, level: float = 0.95, seed: int = 0) -> tuple[float, float, float]:
     """(IQM, low, high): the percentile bootstrap CI of the interquartile mean of ``x`` (NaNs dropped)."""
     return _bootstrap(x, iqm, n_boot, level, seed)
 
 
-def sign_flip_pvalue(d, n_perm: int = 10_000, seed: int = 0) -> float:
+def sign_flip_pvalue(d: npt.ArrayLike, n_perm: int = 10_000, seed: int = 0) -> float:
     """Two-sided p-value of the paired sign-flip permutation test of mean(d) = 0 (SciPy's permutation_test).
 
     Under H0 each paired difference is symmetric about 0, so flipping signs at random gives the
@@ -102,7 +106,12 @@ def sign_flip_pvalue(d, n_perm: int = 10_000, seed: int = 0) -> float:
 
 
 def performance_profile(
-    x, taus, higher_is_better: bool = True, n_boot: int = 1000, level: float = 0.95, seed: int = 0
+    x: npt.ArrayLike,
+    taus: npt.ArrayLike,
+    higher_is_better: bool = True,
+    n_boot: int = 1000,
+    level: float = 0.95,
+    seed: int = 0,
 ) -> dict[str, np.ndarray]:
     """The fraction of episodes scoring above (``higher_is_better``) or below each threshold in ``taus``.
 
@@ -114,7 +123,7 @@ def performance_profile(
         nan = np.full(taus.shape, np.nan)
         return {"tau": taus, "frac": nan, "lo": nan, "hi": nan}
 
-    def frac(v):  # (..., n) -> (..., len(taus))
+    def frac(v: np.ndarray) -> np.ndarray:  # (..., n) -> (..., len(taus))
         hit = v[..., :, None] > taus if higher_is_better else v[..., :, None] < taus
         return hit.mean(axis=-2)
 
@@ -133,7 +142,7 @@ def summarize(episodes: Sequence[dict], n_boot: int = 10_000) -> dict:
     (:data:`agents.harness.metrics.COUNT_METRICS`, 0/1 per episode) also get ``"sum"``: the number of
     episodes with the event (their IQM is not meaningful and is left out).
     """
-    out = {"n": len(episodes), "end_reasons": {r: 0 for r in END_REASONS}}
+    out: dict[str, Any] = {"n": len(episodes), "end_reasons": {r: 0 for r in END_REASONS}}
     for ep in episodes:
         out["end_reasons"][ep["end_reason"]] = out["end_reasons"].get(ep["end_reason"], 0) + 1
     for m in METRICS:
@@ -156,7 +165,7 @@ def paired(a: Sequence[dict], b: Sequence[dict], metric: str, n_boot: int = 10_0
     return {"mean_diff": mean, "lo": lo, "hi": hi, "p": sign_flip_pvalue(d, n_perm), "n": int(np.isfinite(d).sum())}
 
 
-def spearman(x, y) -> float:
+def spearman(x: npt.ArrayLike, y: npt.ArrayLike) -> float:
     """Spearman's rank correlation of ``x`` and ``y`` (ties get their mean rank); NaN when either is constant."""
     from scipy.stats import rankdata  # lazy: scipy.stats is slow to import
 
