@@ -12,10 +12,12 @@
 - ``agents/pretrained/<env-id>/``: committed agents with their model cards.
 """
 
+from typing import Any
+
 __all__ = ["LoadedAgent", "load_agent"]
 
 
-def __getattr__(name):
+def __getattr__(name: str) -> Any:
     # the documented front door (agents.load_agent); lazy, so that importing any room of agents skips torch
     if name in __all__:
         from .files import loading  # lazy: loading imports SB3 and torch

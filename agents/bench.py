@@ -31,6 +31,8 @@ import json
 import os
 import platform
 import time
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -38,6 +40,11 @@ import numpy as np
 import uavtrack_env  # noqa: F401  (registers the ids)
 from baselines import BacksteppingPolicy, SlidingModePolicy
 from uavtrack_env.core import backend
+
+if TYPE_CHECKING:
+    from gymnasium import spaces
+    from stable_baselines3.common.vec_env import VecEnv
+    from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
 ENV_ID = "UAVTrack-v0"
 RECIPE_IDS = ("UAVTrack-Persistent-v1",)
@@ -48,7 +55,7 @@ def _machine():
     # stable-baselines3's get_system_info plus the other versions
     from .files.saving import package_versions  # lazy: saving imports SB3 and torch
 
-    info = {
+    info: dict[str, Any] = {
         "processor": platform.processor() or platform.machine(),
         "cpu_count": os.cpu_count(),
         "UAVTRACK_NO_NUMBA": os.environ.get("UAVTRACK_NO_NUMBA", ""),
@@ -68,7 +75,7 @@ def _machine():
     return info
 
 
-def _best(fns, repeats):
+def _best(fns: Sequence[Callable[[], float]], repeats: int) -> list[float]:
     """Interleave the callables ``repeats`` times; the best (max) rate of each."""
     best = [0.0] * len(fns)
     for _ in range(repeats):
@@ -78,7 +85,7 @@ def _best(fns, repeats):
 
 
 # ---------------------------------------------------------------------- single env
-def single_env_rate(env_id, steps, seed=0):
+def single_env_rate(env_id: str, steps: int, seed: int = 0) -> float:
     """Steps/s of ``gymnasium.make(env_id)`` with pre-generated random actions."""
 
     env = gym.make(env_id)
@@ -102,7 +109,7 @@ def single_env_rate(env_id, steps, seed=0):
 
 
 # ---------------------------------------------------------------------- vector env
-def vector_env_rate(env_id, n, steps, seed=0):
+def vector_env_rate(env_id: str, n: int, steps: int, seed: int = 0) -> float:
     """Env-steps/s of ``gymnasium.make_vec(env_id, n, vectorization_mode="vector_entry_point")``."""
 
     env = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
@@ -121,7 +128,9 @@ def vector_env_rate(env_id, n, steps, seed=0):
 
 
 # ---------------------------------------------------------------------- PPO
-def ppo_fps(vectorized, n_envs, total_timesteps, ppo_kwargs, seed=0):
+def ppo_fps(
+    vectorized: bool, n_envs: int, total_timesteps: int, ppo_kwargs: dict[str, Any], seed: int = 0
+) -> tuple[float, float]:
     """(training fps, rollout fps) of SB3 PPO on ``n_envs`` envs of UAVTrack-v0."""
     from stable_baselines3 import PPO  # lazy: SB3 imports torch
     from stable_baselines3.common.callbacks import BaseCallback  # lazy: SB3 imports torch
@@ -129,7 +138,7 @@ def ppo_fps(vectorized, n_envs, total_timesteps, ppo_kwargs, seed=0):
     from uavtrack_env.sb3 import make_sb3_vec_env  # lazy: the SB3 adapter imports torch
 
     class RolloutClock(BaseCallback):
-        def __init__(self):
+        def __init__(self) -> None:
             super().__init__()
             self.collect, self.steps = 0.0, 0
 
@@ -163,46 +172,48 @@ def _learn_fps(model, n_envs: int, rollouts: int) -> float:
     return per * rollouts / (time.perf_counter() - t0)
 
 
-def zero_vec_env(n_envs, observation_space, action_space):
+def zero_vec_env(n_envs: int, observation_space: spaces.Box, action_space: spaces.Space) -> VecEnv:
     """The do-nothing reference of :func:`recipe_fps`: an SB3 ``VecEnv`` of ``n_envs`` envs with these spaces that
     returns zero observations and rewards and never ends an episode, so that training on it times the learner and
     the policy's inference alone (SB3 imported here, when it is used)."""
     from stable_baselines3.common.vec_env import VecEnv  # lazy: SB3 imports torch
 
     class _Zero(VecEnv):
-        def __init__(self):
+        def __init__(self) -> None:
             VecEnv.__init__(self, n_envs, observation_space, action_space)
             self._obs = np.zeros((n_envs, *observation_space.shape), observation_space.dtype)
             self._rew, self._done = np.zeros(n_envs, np.float32), np.zeros(n_envs, bool)
 
-        def reset(self):
+        def reset(self) -> VecEnvObs:
             return self._obs.copy()
 
-        def step_async(self, actions):
+        def step_async(self, actions: np.ndarray) -> None:
             pass
 
-        def step_wait(self):
+        def step_wait(self) -> VecEnvStepReturn:
             return self._obs.copy(), self._rew.copy(), self._done.copy(), [{} for _ in range(self.num_envs)]
 
-        def close(self):
+        def close(self) -> None:
             pass
 
-        def get_attr(self, attr_name, indices=None):
+        def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
             return [None] * self.num_envs
 
-        def set_attr(self, attr_name, value, indices=None):
+        def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
             pass
 
-        def env_method(self, method_name, *args, indices=None, **kwargs):
+        def env_method(self, method_name: str, *args: Any, indices: VecEnvIndices = None, **kwargs: Any) -> list[Any]:
             return [None] * self.num_envs
 
-        def env_is_wrapped(self, wrapper_class, indices=None):
+        def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
             return [False] * self.num_envs
 
     return _Zero()
 
 
-def recipe_fps(env_id, rollouts, overrides=None, seed=0, repeats=2):
+def recipe_fps(
+    env_id: str, rollouts: int, overrides: dict[str, Any] | None = None, seed: int = 0, repeats: int = 2
+) -> dict[str, Any]:
     """Training fps of ``env_id``'s PPO recipe (its yaml entry, ``overrides`` on top: decision interval,
     stack, tracker, normalisation, network) on the training env stack of ``train.py`` against the same
     recipe on a :func:`zero_vec_env` with the same spaces and number of envs, interleaved ``repeats``
@@ -212,6 +223,7 @@ def recipe_fps(env_id, rollouts, overrides=None, seed=0, repeats=2):
     from stable_baselines3 import PPO  # lazy: SB3 imports torch
     from stable_baselines3.common.vec_env import VecNormalize  # lazy: SB3 imports torch
 
+    from .files.agentfiles import box_of  # lazy: agentfiles imports SB3 and torch
     from .files.hparams import (  # lazy: hparams imports SB3 and torch
         apply_overrides,
         load_hyperparams,
@@ -225,10 +237,10 @@ def recipe_fps(env_id, rollouts, overrides=None, seed=0, repeats=2):
     algo_kwargs, setup = split_hyperparams(hp, env_id)
     n_envs = int(setup["n_envs"])
 
-    def one(null):
+    def one(null: bool) -> float:
         venv = make_train_vec_env(env_id, n_envs, seed, "fast", setup["env_kwargs"], None, setup.get("decision"))
         if null:
-            spaces = venv.observation_space, venv.action_space
+            spaces = box_of(venv.observation_space, "recipe_fps"), venv.action_space
             venv.close()
             venv = zero_vec_env(n_envs, *spaces)
         norm = setup.get("normalize")
@@ -240,14 +252,14 @@ def recipe_fps(env_id, rollouts, overrides=None, seed=0, repeats=2):
         venv.close()
         return fps
 
-    shapes = {}
+    shapes: dict[bool, tuple[Any, Any]] = {}  # do-nothing? -> (observation, action) shapes
     ours, ref = _best([lambda: one(False), lambda: one(True)], repeats)
     return {"env_id": env_id, "overrides": overrides or {}, "n_envs": n_envs, "decision": setup.get("decision"),
             "fps": ours, "do_nothing_fps": ref, "ratio": ours / ref,
             "spaces": shapes[False], "do_nothing_spaces": shapes[True]}  # fmt: skip
 
 
-def ppo_yaml_fps(env_id, rollouts, seed=0):
+def ppo_yaml_fps(env_id: str, rollouts: int, seed: int = 0) -> dict[str, Any]:
     """Training fps of PPO with ``env_id``'s own hyper-parameters (``agents/hyperparams/ppo.yml``:
     n_envs, n_steps, batch, epochs, network; the training env stack of ``train.py``), over
     ``rollouts`` rollouts after one warm-up rollout."""
@@ -271,7 +283,7 @@ def ppo_yaml_fps(env_id, rollouts, seed=0):
 
 
 # ---------------------------------------------------------------------- baselines
-def baseline_predict_cost(steps, n_batch=64, seed=0):
+def baseline_predict_cost(steps: int, n_batch: int = 64, seed: int = 0) -> dict[str, dict[str, float]]:
     """Seconds per env-step of each baseline's predict, single and batched."""
 
     out = {}
@@ -303,10 +315,12 @@ def baseline_predict_cost(steps, n_batch=64, seed=0):
 
 
 # ---------------------------------------------------------------------- main
-def run(quick=False, repeats=None, ppo=True, sizes=(1, 16, 256, 4096)):
+def run(
+    quick: bool = False, repeats: int | None = None, ppo: bool = True, sizes: Sequence[int] = (1, 16, 256, 4096)
+) -> dict[str, Any]:
     """Run every section; returns the results dict (also printed)."""
     repeats = repeats or (2 if quick else 3)
-    res = {"machine": _machine(), "quick": quick, "repeats": repeats}
+    res: dict[str, Any] = {"machine": _machine(), "quick": quick, "repeats": repeats}
     print(f"agents.bench ({'quick' if quick else 'full'}), backend {res['machine']['uavtrack_backend']}")
     print(f"machine: {res['machine'].get('cpu_model', '')}, {res['machine']['cpu_count']} cpus, {platform.platform()}")
 
@@ -402,7 +416,7 @@ def run(quick=False, repeats=None, ppo=True, sizes=(1, 16, 256, 4096)):
     return res
 
 
-def main(argv=None):
+def main(argv: list[str] | None = None) -> dict[str, Any]:
     p = argparse.ArgumentParser(prog="python -m agents.bench", description=__doc__.split("\n\n")[0])
     p.add_argument("--quick", action="store_true", help="short runs (about a minute)")
     p.add_argument("--json", metavar="PATH", help="write the results (and machine description) here")

@@ -15,6 +15,7 @@ import argparse
 import json
 import os
 import shutil
+from typing import Any
 
 import yaml
 
@@ -37,7 +38,9 @@ SAFETY_NOTE = (
 )
 
 
-def publish(run_dir: str, which: str = "best", episodes: int = 100, dest_root: str = PRETRAINED_DIR, notes: str = ""):
+def publish(
+    run_dir: str, which: str = "best", episodes: int = 100, dest_root: str = PRETRAINED_DIR, notes: str = ""
+) -> tuple[str, dict[str, Any]]:
     """Copy the agent ``run_dir/which`` to ``dest_root/<env_id>/`` and write its model card."""
 
     if not os.path.isdir(run_dir):
@@ -112,7 +115,7 @@ def publish(run_dir: str, which: str = "best", episodes: int = 100, dest_root: s
     return dest, result
 
 
-def main(argv=None):
+def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("run_dir")
     p.add_argument("--which", default="best")

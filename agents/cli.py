@@ -22,7 +22,10 @@ import yaml
 
 from .errors import MissingExtraError
 
-T = typing.TypeVar("T")
+if typing.TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
+T = typing.TypeVar("T", bound="DataclassInstance")
 
 
 def _base_type(tp):
@@ -35,7 +38,7 @@ def _base_type(tp):
 class OneLineParser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are one line (no usage dump) and exit 2."""
 
-    def error(self, message):
+    def error(self, message: str) -> typing.NoReturn:
         self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see --help)\n")
 
 
@@ -48,6 +51,16 @@ def json_object(text: str) -> dict:
     if not isinstance(value, dict):
         raise argparse.ArgumentTypeError(f"{text!r} is not a JSON object ({{...}})")
     return value
+
+
+def field_default(f: dataclasses.Field, owner: str) -> typing.Any:
+    """The default of dataclass field ``f`` (its ``default``, or a fresh ``default_factory()``); TypeError
+    naming ``owner`` (the class) when it has neither: every option needs a default."""
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    raise TypeError(f"{owner}.{f.name} has no default: every option needs one")
 
 
 def build_parser(cls: type, description: str, prog: str | None = None) -> argparse.ArgumentParser:
@@ -67,7 +80,7 @@ def build_parser(cls: type, description: str, prog: str | None = None) -> argpar
     for f in dataclasses.fields(cls):
         flag = "--" + f.name.replace("_", "-")
         tp = _base_type(hints[f.name])
-        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+        default = field_default(f, cls.__name__)
         if "help" not in f.metadata:
             raise TypeError(
                 f"{cls.__name__}.{f.name} has no help text: declare it with field(metadata={{'help': ...}})"

@@ -26,6 +26,7 @@ import importlib
 import os
 import sys
 from collections.abc import Sequence
+from types import ModuleType
 
 import gymnasium as gym
 
@@ -85,7 +86,7 @@ def train_main(argv: Sequence[str] | None = None, prog: str = "uavtrack-train") 
 
 
 # --------------------------------------------------------------------------- evaluate
-def check_inputs(opts) -> None:
+def check_inputs(opts: benchmark.BenchmarkOptions) -> None:
     """What ``run_benchmark`` would reject once started, checked before it creates any folder:
     the options, the env ids (uavtrack envs), the env kwargs on each id, and the policies (each
     agent loaded once, safely: nothing is unpickled; each ``module:factory`` imported)."""
@@ -198,7 +199,7 @@ def paper_main(argv: Sequence[str] | None = None, prog: str = "uavtrack-paper") 
     return run_main(prog, run)
 
 
-def paper_reproduction():
+def paper_reproduction() -> ModuleType:
     """The paper reproduction's module, the first of :data:`PAPER_MODULES` that imports.
 
     Imported when called, by name: the experiment scripts sit above ``agents/`` (they import the harness),

@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import importlib
 import os
+from types import ModuleType
+from typing import Any
 
 from .cli import TORCH_THREADS_ENV
 from .errors import MissingExtraError
@@ -32,7 +34,7 @@ RAY_PIN = "ray[rllib,tune]==2.60.0"
 """What the extra installs (pyproject.toml ``[project.optional-dependencies] ray``)."""
 
 
-def require_ray(what: str):
+def require_ray(what: str) -> ModuleType:
     """``import ray`` for ``what`` (a command or feature name), or :class:`MissingExtraError` naming
     the install command."""
     try:
@@ -42,7 +44,7 @@ def require_ray(what: str):
     return ray
 
 
-def require_module(module: str, what: str):
+def require_module(module: str, what: str) -> ModuleType:
     """``import module`` (e.g. ``ray.tune``, ``ray.rllib``) for ``what``, else :class:`MissingExtraError`."""
 
     require_ray(what)
@@ -52,7 +54,7 @@ def require_module(module: str, what: str):
         raise MissingExtraError(f"{what} needs {module} ({e}): {RAY_EXTRA}  (installs {RAY_PIN})") from None
 
 
-def init_ray(address: str | None = None, num_cpus: int | None = None, what: str = "this command"):
+def init_ray(address: str | None = None, num_cpus: int | None = None, what: str = "this command") -> ModuleType:
     """Start (``address=None``: a local instance, ``num_cpus`` of this machine) or join (``"auto"``,
     ``"<host>:6379"``, ``"ray://<host>:10001"``) a Ray cluster, unless this process is already
     connected. Returns the ``ray`` module.
@@ -67,7 +69,7 @@ def init_ray(address: str | None = None, num_cpus: int | None = None, what: str 
         return ray
     threads = os.environ.get(TORCH_THREADS_ENV, "").strip() or "1"
     env_vars = {TORCH_THREADS_ENV: threads, "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", threads)}
-    kwargs = dict(
+    kwargs: dict[str, Any] = dict(
         address=address,
         include_dashboard=False,
         log_to_driver=False,

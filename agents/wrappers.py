@@ -10,10 +10,14 @@ at evaluation.
 
 from __future__ import annotations
 
+from typing import TypeVar
+
 import gymnasium as gym
 import numpy as np
+import numpy.typing as npt
 from gymnasium import spaces
-from stable_baselines3.common.vec_env import VecEnvWrapper
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
 VECNORMALIZE_FILE = "vecnormalize.json"
 """Name of the normalisation statistics saved beside every model zip (JSON data, no pickle)."""
@@ -21,7 +25,7 @@ VECNORMALIZE_PICKLE = "vecnormalize.pkl"
 """The pickled statistics of older runs and rl-zoo3 (loaded only with ``trust=True``)."""
 
 
-def unit_to_physical(u, low, high):
+def unit_to_physical(u: npt.ArrayLike, low: npt.ArrayLike, high: npt.ArrayLike) -> np.ndarray:
     """Map unit actions ``u`` in [-1, 1] (batch axis first) to the box [low, high].
 
     .. math:: a = \\ell + \\tfrac{1}{2}(u + 1)(h - \\ell)
@@ -37,7 +41,7 @@ def unit_to_physical(u, low, high):
     return low + 0.5 * (u + 1.0) * (high - low)
 
 
-def physical_to_unit(a, low, high):
+def physical_to_unit(a: npt.ArrayLike, low: npt.ArrayLike, high: npt.ArrayLike) -> np.ndarray:
     """Inverse of :func:`unit_to_physical` (no clipping): ``u = 2 (a - l) / (h - l) - 1``."""
     a = np.asarray(a, dtype=np.float64)
     low, high = np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
@@ -58,12 +62,12 @@ class UnitActionWrapper(gym.ActionWrapper):
     [-1, 1] are clipped; NaN/inf still reach the env, which raises ``ValueError``.
     """
 
-    def __init__(self, env: gym.Env):
+    def __init__(self, env: gym.Env) -> None:
         super().__init__(env)
         self.phys_low, self.phys_high = _physical_bounds(env.action_space, "UnitActionWrapper")
         self.action_space = spaces.Box(-1.0, 1.0, shape=env.action_space.shape, dtype=np.float32)
 
-    def action(self, action):
+    def action(self, action: npt.ArrayLike) -> np.ndarray:
         a = np.asarray(action, dtype=np.float64)
         if not np.all(np.isfinite(a)):
             return a  # let the env raise its clear error
@@ -73,24 +77,27 @@ class UnitActionWrapper(gym.ActionWrapper):
 class UnitActionVecWrapper(VecEnvWrapper):
     """The SB3 ``VecEnv`` counterpart of :class:`UnitActionWrapper` (for batched envs)."""
 
-    def __init__(self, venv):
+    def __init__(self, venv: VecEnv) -> None:
         self.phys_low, self.phys_high = _physical_bounds(venv.action_space, "UnitActionVecWrapper")
         super().__init__(venv, action_space=spaces.Box(-1.0, 1.0, shape=venv.action_space.shape, dtype=np.float32))
 
-    def step_async(self, actions):
+    def step_async(self, actions: np.ndarray) -> None:
         a = np.asarray(actions, dtype=np.float64)
         if np.all(np.isfinite(a)):  # NaN/inf reach the env, which raises
             a = unit_to_physical(a, self.phys_low, self.phys_high).astype(np.float32)
         self.venv.step_async(a)
 
-    def step_wait(self):
+    def step_wait(self) -> VecEnvStepReturn:
         return self.venv.step_wait()
 
-    def reset(self):
+    def reset(self) -> VecEnvObs:
         return self.venv.reset()
 
 
-def find_wrapper(venv, cls):
+_W = TypeVar("_W")
+
+
+def find_wrapper(venv: object, cls: type[_W]) -> _W | None:
     """The first wrapper of class ``cls`` in an SB3 VecEnv wrapper stack, outermost first (None: none)."""
     while venv is not None:
         if isinstance(venv, cls):

@@ -25,7 +25,7 @@ import os
 import shutil
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -45,6 +45,9 @@ from .rllib_policy import (
     WHAT,
     export_policy,
 )
+
+if TYPE_CHECKING:
+    from ray.rllib.algorithms.ppo import PPOConfig
 
 HYPERPARAMS_FILE = os.path.join(os.path.dirname(os.path.dirname(__file__)), "hyperparams", "rllib_ppo.yml")
 """The RLlib PPO settings, keyed by env id."""
@@ -94,7 +97,7 @@ def _check_env_id(env_id: str, who: str = "env_id") -> None:
         raise ValueError(f"{who} = {env_id!r}: not a uavtrack env (one of {ids})")
 
 
-def make_env(env_id: str, env_config: dict | None = None):
+def make_env(env_id: str, env_config: dict | None = None) -> gym.Env | gym.vector.VectorEnv:
     """RLlib's env creator for ``env_id``: ``gymnasium.make(env_id, **env_config)``.
 
     When RLlib asks for a vector env (``env_config["num_envs"]``, ``gym_env_vectorize_mode``
@@ -165,7 +168,7 @@ def load_rllib_hyperparams(env_id: str, path: str | None = None) -> dict[str, An
 
     path = path or HYPERPARAMS_FILE
     hp = load_hyperparams(env_id, path=path)
-    out = {}
+    out: dict[str, Any] = {}
     for key, value in hp.items():
         where = f"{path}: {env_id}: {key}"
         if key not in _HP_TYPES:
@@ -202,7 +205,7 @@ def load_rllib_hyperparams(env_id: str, path: str | None = None) -> dict[str, An
     return out
 
 
-def build_config(env_id: str, hp: dict[str, Any], num_env_runners: int | None = None, seed: int = 0):
+def build_config(env_id: str, hp: dict[str, Any], num_env_runners: int | None = None, seed: int = 0) -> PPOConfig:
     """RLlib's PPO config for ``env_id`` with the settings ``hp`` (:func:`load_rllib_hyperparams`).
 
     The new API stack (RLModule + Learner, torch; one local learner), the env by its registered id
@@ -442,7 +445,7 @@ def train_rllib(opts: RLlibTrainOptions) -> dict[str, Any]:
 DOC = "Train RLlib PPO on a uavtrack env (Ray: local, or a cluster with --address); writes a run folder."
 
 
-def main(argv=None, prog: str = WHAT) -> int:
+def main(argv: list[str] | None = None, prog: str = WHAT) -> int:
     """``uavtrack-rllib`` / ``python -m agents.scale.rllib_train``: options :class:`RLlibTrainOptions`.
 
     Parameters

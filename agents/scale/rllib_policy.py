@@ -26,10 +26,11 @@ import json
 import os
 import pickle
 import warnings
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
+import numpy.typing as npt
 import torch
 
 from ..files.agentfiles import UntrustedFileError, box_json, check_observation
@@ -37,6 +38,9 @@ from ..files.loaders import Loader, register_loader
 from ..files.safeio import MAX_ZIP_ENTRY_BYTES, check_env_id, check_regular, check_shape, read_json, write_folder
 from ..files.saving import jsonable
 from ..rayutil import require_module
+
+if TYPE_CHECKING:
+    from ray.rllib.core.rl_module import RLModule
 
 WHAT = "uavtrack-rllib"
 """How the missing-extra errors name this feature."""
@@ -74,7 +78,7 @@ def _space_from_json(d: dict, where: str):
 
 
 def export_policy(
-    module,
+    module: RLModule,
     folder: str,
     env_id: str,
     normalize_actions: bool,
@@ -115,7 +119,7 @@ def export_policy(
     if cls not in MODULE_CLASSES:
         raise ValueError(f"export_policy: a {cls} cannot be exported (supported: {', '.join(MODULE_CLASSES)})")
     model_config = module.model_config
-    if dataclasses.is_dataclass(model_config):
+    if dataclasses.is_dataclass(model_config) and not isinstance(model_config, type):  # (an instance)
         model_config = dataclasses.asdict(model_config)
     meta = {
         "format": POLICY_FORMAT,
@@ -144,7 +148,7 @@ def export_policy(
 
 
 # --------------------------------------------------------------------------- the policy adapter
-def _resolve(path: str) -> tuple[str | None, str | None]:
+def _resolve(path: str | os.PathLike[str]) -> tuple[str | None, str | None]:
     """(our export folder or None, RLlib checkpoint folder or None) for a run, policy or checkpoint folder."""
     path = os.path.abspath(os.fspath(path))
     if not os.path.isdir(path):
@@ -162,7 +166,7 @@ def _resolve(path: str) -> tuple[str | None, str | None]:
     return None, ckpt
 
 
-def is_rllib_target(path) -> bool:
+def is_rllib_target(path: object) -> bool:
     """Whether ``path`` is an RLlib run folder, its ``policy/`` export or an RLlib checkpoint folder
     (``policy/policy.json``, ``policy.json`` or ``rllib_checkpoint.json``); needs no Ray.
 
@@ -187,7 +191,14 @@ class RLlibPolicy:
     ``normalize_actions``, ``clip_actions``, ``env_id``, ``path``, ``meta``.
     """
 
-    def __init__(self, module, normalize_actions: bool, clip_actions: bool = False, meta=None, path=None):
+    def __init__(
+        self,
+        module: RLModule,
+        normalize_actions: bool,
+        clip_actions: bool = False,
+        meta: dict[str, Any] | None = None,
+        path: str | None = None,
+    ) -> None:
         self.module = module
         self.module.eval()
         self.observation_space = module.observation_space
@@ -198,7 +209,13 @@ class RLlibPolicy:
         self.env_id = self.meta.get("env_id")
         self.path = path
 
-    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+    def predict(
+        self,
+        observation: npt.ArrayLike,
+        state: Any = None,
+        episode_start: npt.ArrayLike | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
         """SB3's predict protocol: ``observation`` (dim,) or (B, dim) raw -> (actions in physical units, state).
 
         Deterministic: the mean of the Gaussian of ``forward_inference``'s ``action_dist_inputs`` (RLlib's
@@ -246,7 +263,7 @@ class RLlibPolicy:
             a = clip_action(a, self.action_space)
         return np.asarray(a, dtype=np.float32).reshape(obs.shape[:-1] + (2,)), state
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"RLlibPolicy({type(self.module).__name__}, env_id={self.env_id!r}, path={self.path!r})"
 
 

@@ -91,7 +91,7 @@ class SweepOptions:
     )
     progress: bool = field(default=True, metadata={"help": "show Tune's progress and the benchmark's bar"})
 
-    def validate(self):
+    def validate(self) -> None:
         """ValueError naming the flag and its allowed values."""
         if self.config is None and not self.resume:
             raise ValueError("--config <sweep.yml> is required (optional only with --resume)")
@@ -269,10 +269,10 @@ def seed_spread(rows: list[dict], spec: SweepSpec) -> list[dict]:
     """Per env id and setting: mean and standard deviation (ddof 1) of the metric over the finished seeds."""
 
     out = []
-    for (env_id, tag), group in itertools.groupby(
+    for (env_id, tag), members in itertools.groupby(
         sorted(rows, key=lambda r: (r["env_id"], r["setting"])), key=lambda r: (r["env_id"], r["setting"])
     ):
-        group = list(group)
+        group = list(members)
         vals = [r["metric"] for r in group if r["status"] == "ok" and r["metric"] is not None]
         out.append(
             {
@@ -452,7 +452,12 @@ def main(argv: Sequence[str] | None = None, prog: str = "uavtrack-sweep") -> int
 
     def run() -> int:
         opts.validate()
-        config = opts.config or os.path.join(opts.out, "spec.json")
+        if opts.config:
+            config = opts.config
+        elif opts.out:  # --resume (validate: it needs --out): the sweep folder's own spec
+            config = os.path.join(opts.out, "spec.json")
+        else:  # (an empty --config without --resume)
+            raise ValueError("--config <sweep.yml> is required (optional only with --resume)")
         spec = load_spec(config)  # validated before Ray starts or any folder is made
 
         require_module("ray.tune", prog)

@@ -13,10 +13,13 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
-from stable_baselines3.common.vec_env import VecNormalize
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from uavtrack_env.frontend import action_space
 
@@ -28,6 +31,10 @@ from ..interface.decision import find_decision
 from ..interface.residual import find_spec
 from ..wrappers import find_wrapper
 from .vecenvs import make_train_vec_env, resolve_vec_env_kind
+
+if TYPE_CHECKING:
+    from .runfolder import StopRequest
+    from .trainer import TrainOptions
 
 EVAL_SEED_BASE = 500_000
 """First seed of the periodic-evaluation episodes (disjoint from training and held-out seeds)."""
@@ -60,8 +67,17 @@ class TaskMetricsCallback(BaseCallback):
     """
 
     def __init__(
-        self, env_id, seeds, every, action_low, action_high, env_kwargs=None, verbose=0, report=None, algo="ppo"
-    ):
+        self,
+        env_id: str,
+        seeds: Iterable[int],
+        every: int,
+        action_low: npt.ArrayLike,
+        action_high: npt.ArrayLike,
+        env_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        report: Callable[[dict[str, float]], object] | None = None,
+        algo: str = "ppo",
+    ) -> None:
         super().__init__(verbose)
         self.algo = algo
         self.report = report
@@ -69,7 +85,7 @@ class TaskMetricsCallback(BaseCallback):
         self.env_kwargs = dict(env_kwargs or {})
         self.low, self.high = np.asarray(action_low), np.asarray(action_high)
         self._next = self.every
-        self.history: list[dict] = []
+        self.history: list[dict[str, float]] = []
 
     def _on_step(self) -> bool:
         return True
@@ -81,7 +97,7 @@ class TaskMetricsCallback(BaseCallback):
             if self.report is not None:
                 self.report(dict(out))
 
-    def evaluate(self) -> dict:
+    def evaluate(self) -> dict[str, float]:
         """Run the evaluation episodes now; record and return the metric means."""
         norm = _training_vec_normalize(self.training_env)
         meta = {"env_id": self.env_id, "algo": self.algo, "env_kwargs": self.env_kwargs}
@@ -100,7 +116,7 @@ class TaskMetricsCallback(BaseCallback):
         finally:
             if norm is not None:
                 norm.training = was_training
-        out = {"timesteps": self.num_timesteps}
+        out: dict[str, float] = {"timesteps": self.num_timesteps}
         for m in METRIC_TABLE:
             vals = [r[m.name] for r in rows if isinstance(r.get(m.name), (int, float, np.floating, np.integer))]
             vals = [float(v) for v in vals if not math.isnan(float(v))]
@@ -112,17 +128,17 @@ class TaskMetricsCallback(BaseCallback):
 
 
 def make_callbacks(
-    opts,
+    opts: TrainOptions,
     run_dir: str,
     env_id: str,
     n_envs: int,
-    norm_kwargs,
-    train_env,
-    train_kwargs,
+    norm_kwargs: dict[str, Any],
+    train_env: VecEnv,
+    train_kwargs: dict[str, Any],
     history: dict | None = None,
-    stop=None,
-    report=None,
-):
+    stop: StopRequest | None = None,
+    report: Callable[[dict[str, float]], object] | None = None,
+) -> CallbackList:
     """The run's callbacks. ``history``: the evaluations to continue (:func:`_eval_history`);
     ``stop``: a :class:`~agents.training.runfolder.StopRequest` whose request ends training at the next env step;
     ``report``: called with each task-metric evaluation (:class:`TaskMetricsCallback`)."""
@@ -134,7 +150,7 @@ def make_callbacks(
         resumed run keeps the schedule of an uninterrupted one); 0: at every call (new best).
         """
 
-        def __init__(self, folder: str, every: int = 0):
+        def __init__(self, folder: str, every: int = 0) -> None:
             super().__init__()
             self.folder, self.every, self._last = folder, every, 0
 
@@ -157,14 +173,17 @@ def make_callbacks(
         """Ends training at the next env step once ``stop`` was requested (SIGINT)."""
 
         def _on_step(self) -> bool:
-            return not stop.requested
+            return stop is None or not stop.requested  # (made only with a stop request)
 
-    cbs = []
+    checkpoint_freq, eval_freq = opts.checkpoint_freq, opts.eval_freq
+    if checkpoint_freq is None or eval_freq is None:  # (train resolves their defaults before)
+        raise ValueError("make_callbacks: opts.checkpoint_freq and opts.eval_freq must be set")
+    cbs: list[BaseCallback] = []
     if stop is not None:
         cbs.append(StopCallback())
-    if opts.checkpoint_freq > 0:
-        cbs.append(SaveAgentCallback(os.path.join(run_dir, "checkpoints", "step_{step}"), opts.checkpoint_freq))
-    if opts.eval_episodes > 0 and opts.eval_freq > 0:
+    if checkpoint_freq > 0:
+        cbs.append(SaveAgentCallback(os.path.join(run_dir, "checkpoints", "step_{step}"), checkpoint_freq))
+    if opts.eval_episodes > 0 and eval_freq > 0:
         n_eval = min(opts.eval_episodes, 8)
         # the same kind of env as training: EvalCallback syncs VecNormalize statistics through equal wrapper stacks
         kind = resolve_vec_env_kind(opts.vec_env)
@@ -190,7 +209,7 @@ def make_callbacks(
         evaluate = AtomicEvalCallback(
             eval_env,
             n_eval_episodes=opts.eval_episodes,
-            eval_freq=max(opts.eval_freq // n_envs, 1),
+            eval_freq=max(eval_freq // n_envs, 1),
             callback_on_new_best=SaveAgentCallback(os.path.join(run_dir, "best")),
             log_path=os.path.join(run_dir, "eval"),
             deterministic=True,
@@ -203,12 +222,12 @@ def make_callbacks(
             evaluate.evaluations_length = [list(r) for r in history["ep_lengths"]]
             evaluate.best_mean_reward = float(history["best_mean_reward"])
         cbs.append(evaluate)
-    if opts.task_episodes > 0 and opts.eval_freq > 0:
+    if opts.task_episodes > 0 and eval_freq > 0:
         box = action_space(env_config(env_id, train_kwargs))
         seeds = [EVAL_SEED_BASE + 100 * opts.seed + i for i in range(opts.task_episodes)]
         cbs.append(
             TaskMetricsCallback(
-                env_id, seeds, opts.eval_freq, box.low, box.high, train_kwargs, report=report, algo=opts.algo
+                env_id, seeds, eval_freq, box.low, box.high, train_kwargs, report=report, algo=opts.algo
             )
         )
     return CallbackList(cbs)

@@ -103,7 +103,7 @@ def plot_curves(curves: list[dict], out: str, metric: str, lines: dict[str, floa
     plt.close(fig)
 
 
-def main(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m agents.training.curves", description=__doc__.split("\n\n")[0])
     ap.add_argument("runs", nargs="+", help="training run folders (each with tb/ and run.json)")
     ap.add_argument("--metric", default=SCORE["persistent"], help="task metric (agents.harness.metrics names)")

@@ -20,15 +20,22 @@ import signal
 import sys
 import threading
 import zipfile
+from collections.abc import Callable
+from types import FrameType
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..cli import field_default
 from ..files.safeio import inside
+
+if TYPE_CHECKING:
+    from .trainer import TrainOptions
 
 try:
     import fcntl
 except ImportError:  # not POSIX: runs are not locked
-    fcntl = None
+    fcntl = None  # type: ignore[assignment]  # (the module, or None here: every use checks first)
 
 LOCK_FILE = ".train.lock"
 """The lock file in a run folder (held with ``fcntl.flock`` while a run trains into it)."""
@@ -42,9 +49,9 @@ class RunLock:
     """An exclusive, non-blocking ``flock`` on ``<run_dir>/.train.lock``, released by :meth:`release`
     (or by the kernel when the process ends). The file stays: removing it would race."""
 
-    def __init__(self, run_dir: str):
+    def __init__(self, run_dir: str) -> None:
         self.path = os.path.join(run_dir, LOCK_FILE)
-        self.fd = None
+        self.fd: int | None = None
 
     def acquire(self) -> None:
         """Take the lock, or raise :class:`RunFolderError` naming the folder and the holder's pid."""
@@ -186,11 +193,16 @@ def write_eval_history(run_dir: str, hist: dict) -> None:
     path = os.path.join(run_dir, EVAL_FILE)
     os.makedirs(os.path.dirname(path), exist_ok=True)
     tmp = f"{path[:-4]}.tmp-{os.getpid()}.npz"
-    np.savez(tmp, **{k: np.asarray(hist[k]) for k in ("timesteps", "results", "ep_lengths")})
+    np.savez(
+        tmp,
+        timesteps=np.asarray(hist["timesteps"]),
+        results=np.asarray(hist["results"]),
+        ep_lengths=np.asarray(hist["ep_lengths"]),
+    )
     os.replace(tmp, path)
 
 
-def resume_command(opts, checkpoint: str, run_dir: str, script: str = "train.py") -> str:
+def resume_command(opts: TrainOptions, checkpoint: str, run_dir: str, script: str = "train.py") -> str:
     """The ``python train.py ...`` line that continues the run of ``opts`` (a TrainOptions) from
     ``checkpoint`` into ``run_dir``: every option that differs from its default, and the budget."""
     args = ["python", script]
@@ -198,7 +210,7 @@ def resume_command(opts, checkpoint: str, run_dir: str, script: str = "train.py"
         if f.name in ("resume", "out", "overwrite"):
             continue
         v = getattr(opts, f.name)
-        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+        default = field_default(f, type(opts).__name__)
         if v == default and f.name not in ("env_id", "timesteps", "seed"):
             continue
         flag = "--" + f.name.replace("_", "-")
@@ -214,9 +226,9 @@ class StopRequest:
     """While entered (main thread only), SIGINT sets :attr:`requested` (training stops at the next
     env step and saves a checkpoint); a second SIGINT raises KeyboardInterrupt at once."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self.requested = False
-        self._old = None
+        self._old: Callable[[int, FrameType | None], Any] | int | None = None
 
     def _handler(self, signum, frame):
         if self.requested:
@@ -228,12 +240,12 @@ class StopRequest:
             flush=True,
         )
 
-    def __enter__(self):
+    def __enter__(self) -> StopRequest:
         if threading.current_thread() is threading.main_thread():
             self._old = signal.signal(signal.SIGINT, self._handler)
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         if self._old is not None:
             signal.signal(signal.SIGINT, self._old)
             self._old = None

@@ -143,7 +143,7 @@ class TrainOptions:
         },
     )
 
-    def validate(self):
+    def validate(self) -> None:
         if self.algo not in ALGOS:
             raise ValueError(f"algo = {self.algo!r} must be one of {ALGOS}")
         if self.timesteps is not None and self.timesteps < 1:
@@ -181,25 +181,25 @@ def default_run_dir(opts: TrainOptions) -> str:
     return os.path.join("runs", f"{opts.env_id}-{opts.algo}-s{opts.seed}-{stamp}")
 
 
-def _resume_point(opts: TrainOptions, total: int) -> dict:
-    """The checkpoint to resume from, checked against the options (ValueError / FileNotFoundError)."""
-    model_zip, stats, meta = resolve_agent_files(opts.resume)
+def _resume_point(opts: TrainOptions, checkpoint: str, total: int) -> dict:
+    """The checkpoint to resume from (``opts.resume``), checked against the options (ValueError, FileNotFoundError)."""
+    model_zip, stats, meta = resolve_agent_files(checkpoint)
 
-    load_agent(opts.resume)  # the whole checkpoint validated as data (env id, weights only, spaces, statistics)
+    load_agent(checkpoint)  # the whole checkpoint validated as data (env id, weights only, spaces, statistics)
     if meta.get("env_id") not in (None, opts.env_id):
         raise ValueError(
-            f"resume: {opts.resume} is an agent of {meta['env_id']}, not --env-id {opts.env_id}; "
+            f"resume: {checkpoint} is an agent of {meta['env_id']}, not --env-id {opts.env_id}; "
             f"pass --env-id {meta['env_id']} to continue it"
         )
     if meta.get("algo") not in (None, opts.algo):
-        raise ValueError(f"resume: {opts.resume} was trained with {meta['algo']}, not --algo {opts.algo}")
+        raise ValueError(f"resume: {checkpoint} was trained with {meta['algo']}, not --algo {opts.algo}")
     start = meta.get("num_timesteps")
     if start is None:
         start = zip_data(model_zip).get("num_timesteps", 0)
     start = int(start) if isinstance(start, int) else 0
     if start >= total:
         raise ValueError(
-            f"resume: {opts.resume} has {start} timesteps, already at the run's budget --timesteps {total}: "
+            f"resume: {checkpoint} has {start} timesteps, already at the run's budget --timesteps {total}: "
             "nothing to train; give a larger --timesteps"
         )
     return {
@@ -207,7 +207,7 @@ def _resume_point(opts: TrainOptions, total: int) -> dict:
         "stats": stats,
         "meta": meta,
         "start": start,
-        "run": run_of_checkpoint(opts.resume),
+        "run": run_of_checkpoint(checkpoint),
     }
 
 
@@ -254,11 +254,11 @@ def train(opts: TrainOptions, report: Callable[[dict[str, Any]], None] | None = 
     train_kwargs = {**setup["env_kwargs"], **opts.env_kwargs}
     env_config(opts.env_id, train_kwargs)  # ValueError naming a bad or unknown env parameter
 
-    resume = _resume_point(opts, total) if opts.resume else None
+    resume = _resume_point(opts, opts.resume, total) if opts.resume else None
     run_dir = opts.out or (resume["run"] if resume and resume["run"] else default_run_dir(opts))
     into = bool(resume and resume["run"] and os.path.realpath(resume["run"]) == os.path.realpath(run_dir))
     check_out(run_dir, opts.overwrite, opts.resume, into)
-    history = eval_history(run_dir, opts.eval_episodes, upto=resume["start"]) if into else None
+    history = eval_history(run_dir, opts.eval_episodes, upto=resume["start"]) if into and resume else None
 
     norm = setup["normalize"]
     norm_kwargs = dict(norm) if norm is not False else None
@@ -308,7 +308,7 @@ def train(opts: TrainOptions, report: Callable[[dict[str, Any]], None] | None = 
             raise
         if opts.overwrite and not into:
             clear_run_dir(run_dir)
-        if into:
+        if into and resume:
             history = _keep_one_history(run_dir, history, resume["start"])
         args = (model, venv, run_dir, into, history, resumed_from, hp, n_envs, total, train_kwargs, norm_kwargs)
         return _train_locked(opts, *args, report)
@@ -451,7 +451,7 @@ def final_label(algo: str) -> str:
 def _same_point(a: str, b: str) -> bool:
     """Whether the agent folders ``a`` and ``b`` were saved at the same timestep of one run (the same weights)."""
 
-    def steps(folder):
+    def steps(folder: str) -> int | None:
         meta = os.path.join(folder, AGENT_FILE)
         return read_json(meta, "agent").get("num_timesteps") if os.path.isfile(meta) else None
 

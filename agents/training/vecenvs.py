@@ -7,7 +7,7 @@ import signal
 
 import gymnasium as gym
 from stable_baselines3.common.env_util import make_vec_env
-from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 import uavtrack_env  # noqa: F401  (registers the ids)
 from uavtrack_env.sb3 import make_sb3_vec_env
@@ -28,9 +28,9 @@ def make_train_vec_env(
     seed: int,
     kind: str = "auto",
     env_kwargs: dict | None = None,
-    residual=None,
+    residual: dict | None = None,
     decision: dict | None = None,
-):
+) -> VecEnv:
     """An SB3 VecEnv of ``n_envs`` envs with unit actions (not yet normalised).
 
     ``residual`` (a spec of :mod:`agents.interface.residual`): the unit actions are residuals on that
