@@ -5,14 +5,19 @@ architecture from ``agent.json`` (or the zip's plain-JSON entries).
 from __future__ import annotations
 
 import json
+import math
 import zipfile
+from typing import Any
 
 import numpy as np
 from gymnasium import spaces
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.save_util import load_from_zip_file, recursive_getattr
+from stable_baselines3.sac.policies import SACPolicy
 from torch import nn
 
-from .agentfiles import AGENT_FILE, ALGOS, NN_NAMES, POLICIES_OF, algo_class, box_from_json
+from .agentfiles import AGENT_FILE, ALGOS, NN_NAMES, POLICIES_OF, algo_class, box_from_json, is_number
 from .safeio import MAX_JSON_DEPTH, MAX_SPACE_SIZE, MAX_ZIP_ENTRY_BYTES, check_shape, json_depth
 
 
@@ -34,7 +39,7 @@ def check_zip(model_zip: str) -> None:
             )
 
 
-def zip_data(model_zip: str) -> dict:
+def zip_data(model_zip: str) -> dict[str, Any]:
     """The plain-JSON entries of an SB3 zip's ``data`` (cloudpickled entries are dropped, never decoded)."""
     check_zip(model_zip)
     try:
@@ -59,9 +64,9 @@ def _plain(v):
     return v
 
 
-def policy_kwargs_to_json(kwargs: dict | None) -> dict:
+def policy_kwargs_to_json(kwargs: dict | None) -> dict[str, Any]:
     """``policy_kwargs`` as JSON data: torch activation classes as ``"nn.<Name>"`` (ValueError on others)."""
-    out = {}
+    out: dict[str, Any] = {}
     for k, v in (kwargs or {}).items():
         if isinstance(v, type):
             if v.__module__.startswith("torch.nn") and v.__name__ in NN_NAMES:
@@ -102,7 +107,7 @@ def _plain_box(entry, where: str):
         if dtype.kind != "f":
             raise ValueError(f"dtype {dtype} is not a float type")
 
-        def parse(text):
+        def parse(text: object) -> np.ndarray:
             if len(str(text)) > 64 * (MAX_SPACE_SIZE + 1):
                 raise ValueError(f"bounds text of {len(str(text)):,} characters for shape {shape}")
             vals = np.array(str(text).replace("[", " ").replace("]", " ").split(), dtype=np.float64)
@@ -114,7 +119,9 @@ def _plain_box(entry, where: str):
     return spaces.Box(low.astype(dtype), high.astype(dtype), shape=shape, dtype=dtype)
 
 
-def load_model_weights_only(model_zip: str, meta: dict, observation_space=None):
+def load_model_weights_only(
+    model_zip: str, meta: dict[str, Any], observation_space: spaces.Box | None = None
+) -> tuple[BaseAlgorithm, str]:
     """The SB3 model in ``model_zip`` rebuilt without unpickling anything (see the module docstring).
 
     The algorithm and architecture come from ``meta`` (agent.json: ``algo``, ``policy``,
@@ -163,9 +170,10 @@ def load_model_weights_only(model_zip: str, meta: dict, observation_space=None):
     if not isinstance(use_sde, bool):
         raise ValueError(f"{model_zip}: use_sde = {use_sde!r} is not true/false")
 
-    extra = {"buffer_size": 1, "learning_starts": 0} if algo == "sac" else {}
+    extra = _sac_kwargs(data, act_space) if algo == "sac" else {}
     try:
-        model = cls(policy=policy, env=None, device="cpu", _init_setup_model=False, **extra)
+        # env=None as SB3's own load builds the model (the spaces are set below); the signatures omit None
+        model = cls(policy=policy, env=None, device="cpu", _init_setup_model=False, **extra)  # type: ignore[arg-type]
         model.observation_space, model.action_space = obs_space, act_space
         model.n_envs, model.policy_kwargs, model.use_sde = 1, pk, use_sde
         model._setup_model()
@@ -177,7 +185,23 @@ def load_model_weights_only(model_zip: str, meta: dict, observation_space=None):
     return model, algo
 
 
-def load_weights(model, model_zip: str) -> None:
+def _sac_kwargs(data: dict[str, Any], act_space: spaces.Box) -> dict[str, Any]:
+    """SAC's constructor arguments that its network setup reads: a one-entry buffer, and the entropy coefficient and
+    target of the zip's plain-JSON entries. SB3's ``target_entropy="auto"`` reads ``env.action_space`` in
+    ``_setup_model``, and there is no env here: it is computed from the action space instead (SB3's formula,
+    ``-prod(action shape)``)."""
+    ent_coef = data.get("ent_coef", "auto")
+    if not (isinstance(ent_coef, str) and ent_coef.startswith("auto") and len(ent_coef) <= 64) and not (
+        is_number(ent_coef) and math.isfinite(ent_coef)
+    ):
+        ent_coef = "auto"  # SB3 writes "auto", "auto_<init>" or a number; anything else: the default
+    target = data.get("target_entropy", "auto")
+    if not (is_number(target) and math.isfinite(target)):
+        target = float(-np.prod(act_space.shape).astype(np.float32))
+    return {"buffer_size": 1, "learning_starts": 0, "ent_coef": ent_coef, "target_entropy": float(target)}
+
+
+def load_weights(model: BaseAlgorithm, model_zip: str) -> None:
     """Put the weights (and optimiser states, SAC's entropy coefficient) of ``model_zip`` into ``model``.
 
     Reads only the zip's ``.pth`` entries, with ``torch.load(weights_only=True)``; nothing
@@ -204,5 +228,6 @@ def load_weights(model, model_zip: str) -> None:
     for name in variables:
         if tensors and tensors.get(name) is not None:
             recursive_getattr(model, name).data = tensors[name].data
-    if getattr(model, "use_sde", False):
-        model.policy.reset_noise()
+    policy = model.policy
+    if getattr(model, "use_sde", False) and isinstance(policy, ActorCriticPolicy | SACPolicy):  # gSDE's policies
+        policy.reset_noise()
