@@ -32,13 +32,18 @@ from __future__ import annotations
 
 import enum
 import operator
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
 from . import camera, wind
 from .dynamics import CHI, GAMMA, PD, PE, PHI, PN, TD, TE, TN
 from .params import EnvConfig
+
+if TYPE_CHECKING:  # the core imports this module
+    from .core import BatchCore
 
 
 @dataclass(frozen=True)
@@ -109,10 +114,28 @@ INT_COLUMNS = (
 )
 """Rows of ``BatchCore.intsT``."""
 
-F = enum.IntEnum("F", [c.name.upper() for c in FLOAT_COLUMNS], start=0)
-"""Row of ``fsT`` by name (``F.RANGE``)."""
-I = enum.IntEnum("I", [c.name.upper() for c in INT_COLUMNS], start=0)  # noqa: E741
-"""Row of ``intsT`` by name (``I.FRAME``)."""
+if TYPE_CHECKING:
+    # The index enums are built by the functional API from the tables (the one list of their names), so mypy
+    # sees no members. For the type checker alone, each is declared as an IntEnum whose metaclass answers any
+    # attribute with a member of that enum: ``F.RANGE`` is typed ``F`` (an ``int``), a misspelt name is caught by
+    # the tests, not by mypy. Spelling the members out a second time (a class body, or a stub) would be a second
+    # source of truth; typing the enums ``Any`` would lose ``len(F)``, ``F[name]`` and the int arithmetic.
+    _E = TypeVar("_E")
+
+    class _NamedRows(enum.EnumMeta):
+        def __getattr__(cls: type[_E], name: str) -> _E: ...
+
+    class F(enum.IntEnum, metaclass=_NamedRows):
+        """Row of ``fsT`` by name (``F.RANGE``)."""
+
+    class I(enum.IntEnum, metaclass=_NamedRows):  # noqa: E742
+        """Row of ``intsT`` by name (``I.FRAME``)."""
+
+else:
+    F = enum.IntEnum("F", [c.name.upper() for c in FLOAT_COLUMNS], start=0)
+    """Row of ``fsT`` by name (``F.RANGE``)."""
+    I = enum.IntEnum("I", [c.name.upper() for c in INT_COLUMNS], start=0)  # noqa: E741
+    """Row of ``intsT`` by name (``I.FRAME``)."""
 
 REWARD_TERMS = tuple(c.name for c in FLOAT_COLUMNS if c.kind == "reward")
 """Reward-term names, in the order :func:`uavtrack_env.task.reward_terms_e` returns them."""
@@ -161,8 +184,14 @@ PARAMS = (
 """Slots of ``P``: (name, attribute path in :class:`EnvConfig`); the mount entries come
 from :func:`uavtrack_env.camera.mount_e`, the gust filters' from :func:`uavtrack_env.wind.coefficients`."""
 
-P = enum.IntEnum("P", [name.upper() for name, _ in PARAMS], start=0)
-"""Slot of ``P`` by name (``P.DT``)."""
+if TYPE_CHECKING:  # as F and I above
+
+    class P(enum.IntEnum, metaclass=_NamedRows):
+        """Slot of ``P`` by name (``P.DT``)."""
+
+else:
+    P = enum.IntEnum("P", [name.upper() for name, _ in PARAMS], start=0)
+    """Slot of ``P`` by name (``P.DT``)."""
 
 
 def parameter_vector(config: EnvConfig) -> np.ndarray:
@@ -239,14 +268,14 @@ _PLAN = tuple((k.name, k.source, _index(k.rows), k.kind is bool) for k in INFO_K
 _TERMS = tuple(zip(REWARD_TERMS, REWARD_ROWS, strict=True))
 
 
-def info_batch(core, stepped: bool, rows=None) -> dict:
+def info_batch(core: BatchCore, stepped: bool, rows: Sequence[int] | np.ndarray | None = None) -> dict[str, Any]:
     """The info of envs ``rows`` (default all) of ``core`` as arrays with a leading env
     axis (copies): :data:`INFO_KEYS` (float64 or bool) and ``reward_terms`` (a dict of float64
     arrays: the step's terms if ``stepped``, zeros after a reset). ``end_reason`` is the front
     ends' (it needs the step's end code)."""
     cols = slice(None) if rows is None else np.asarray(rows, dtype=np.int64)
-    srcs = {"s": core.sT, "f": core.fsT, "obs": core.obsT}
-    out = {}
+    srcs: dict[str, np.ndarray] = {"s": core.sT, "f": core.fsT, "obs": core.obsT}
+    out: dict[str, Any] = {}
     for name, source, idx, is_bool in _PLAN:
         if source == "time":
             v = core.intsT[I.FRAME, cols] * core.dt
@@ -271,7 +300,7 @@ _TIME_KEYS = tuple(n for n, src, i, b in _PLAN if src == "time")
 _FRAME = int(I.FRAME)
 
 
-def info_single(core, i: int, stepped: bool) -> dict:
+def info_single(core: BatchCore, i: int, stepped: bool) -> dict[str, Any]:
     """The info of env ``i`` alone, every key at every step: float64 arrays (views of fresh copies)
     for vector keys, numpy scalars (``np.float64``, ``np.bool_``) otherwise, and ``reward_terms``
     (``np.float64``; zeros after a reset). The single env's hot path: the plan split by kind once,
