@@ -7,6 +7,8 @@ imports it first.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import gymnasium as gym
 
 from .overrides import make_config
@@ -21,6 +23,10 @@ from .params import (
     WindParams,
 )
 from .presets import preset_config
+
+if TYPE_CHECKING:  # imported lazily at run time (the module __getattr__ below)
+    from .env import UAVTrackEnv
+    from .vector_env import UAVTrackVectorEnv
 
 __version__ = "0.1.0"
 
@@ -47,7 +53,7 @@ def preset_of(env_id: str) -> str:
     return ENV_IDS[name]
 
 
-def config_of(env_id: str, **overrides) -> EnvConfig:
+def config_of(env_id: str, **overrides: Any) -> EnvConfig:
     """The :class:`EnvConfig` of a registered id with parameter ``overrides`` applied, as
     ``gymnasium.make(env_id, **overrides).unwrapped.config`` would give it, but pure: no env is
     built. ValueError naming an unknown id (listing the ids) or a bad or unknown parameter."""
@@ -68,7 +74,7 @@ for _id, _preset in ENV_IDS.items():
         )
 
 
-def __getattr__(name):
+def __getattr__(name: str) -> type:
     # heavy classes are imported lazily so that `import uavtrack_env` stays light
     if name == "UAVTrackEnv":
         from .env import UAVTrackEnv

@@ -21,6 +21,7 @@ variable, no numba config): the cache directory is given to its own functions on
 from __future__ import annotations
 
 import hashlib
+from types import FunctionType
 
 import numba
 import numpy as np
@@ -92,12 +93,12 @@ class _UserCacheLocator(caching._SourceFileBackedLocatorMixin, caching._CacheLoc
     """numba's user-provided-directory locator, with :func:`~uavtrack_env.cache.numba_cache_dir` as the
     directory (numba reads its ``NUMBA_CACHE_DIR`` once, at import; this one is ours alone)."""
 
-    def __init__(self, py_func, py_file):
+    def __init__(self, py_func: FunctionType, py_file: str) -> None:
         self._py_file = py_file
         self._lineno = py_func.__code__.co_firstlineno
         self._cache_path = str(numba_cache_dir() / self.get_suitable_cache_subpath(py_file))
 
-    def get_cache_path(self):
+    def get_cache_path(self) -> str:
         return self._cache_path
 
 
@@ -123,7 +124,9 @@ def _cached(dispatcher):
 def _source_hash():
     h = hashlib.sha256()
     for m in (*_MODULES, __import__(__name__, fromlist=["_"])):
-        with open(m.__file__, "rb") as fh:
+        path = m.__file__
+        assert path is not None  # a source module
+        with open(path, "rb") as fh:
             h.update(fh.read())
     return int(h.hexdigest()[:15], 16)
 
@@ -136,7 +139,16 @@ def _drivers(stamp):
 
     @_cached
     @numba.njit(error_model="numpy")
-    def step_all(U, s, fs, ints, buf, noise, obs, prm):
+    def step_all(
+        U: np.ndarray,
+        s: np.ndarray,
+        fs: np.ndarray,
+        ints: np.ndarray,
+        buf: np.ndarray,
+        noise: np.ndarray,
+        obs: np.ndarray,
+        prm: np.ndarray,
+    ) -> int:
         # BAD_ACTION: a NaN/inf action (nothing moved); NOT_FINITE: a state is not finite after
         # the step; else the number of envs whose next frame needs draws
         n = s.shape[1]
@@ -155,13 +167,23 @@ def _drivers(stamp):
 
     @_cached
     @numba.njit(error_model="numpy")
-    def sense_all(rows, reset, s, fs, ints, buf, noise, obs, prm):
+    def sense_all(
+        rows: np.ndarray,
+        reset: bool,
+        s: np.ndarray,
+        fs: np.ndarray,
+        ints: np.ndarray,
+        buf: np.ndarray,
+        noise: np.ndarray,
+        obs: np.ndarray,
+        prm: np.ndarray,
+    ) -> None:
         for j in range(rows.shape[0] + 0 * stamp):
             sense_rows(rows[j], rows[j], reset, s, fs, ints, buf, noise, obs, prm)
 
     @_cached
     @numba.njit(error_model="numpy")
-    def view_all(rows, s, prm):
+    def view_all(rows: np.ndarray, s: np.ndarray, prm: np.ndarray) -> np.ndarray:
         out = np.empty(rows.shape[0] + 0 * stamp, dtype=np.bool_)
         for j in range(rows.shape[0]):
             out[j] = view_rows(rows[j], s, prm)

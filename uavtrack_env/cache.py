@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
+from collections.abc import Sequence
 from pathlib import Path
 
 
@@ -41,7 +42,7 @@ def _size(path: Path) -> int:
     return sum(p.stat().st_size for p in path.rglob("*") if p.is_file()) if path.is_dir() else 0
 
 
-def main(argv=None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m uavtrack_env.cache", description=__doc__.split("\n\n")[0])
     ap.add_argument("--clear", action="store_true", help="remove uavtrack's numba cache directory")
     a = ap.parse_args(argv)

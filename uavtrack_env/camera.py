@@ -8,22 +8,23 @@ optical axis; ``p^c = lambda (eps_x, eps_y, f)``.
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 
-from ._ops import stack_last, where
+from ._ops import Comps, Elem, Mask, Vec3, stack_last, where
 from .frames import R_G_C_E, R_b_g_e, R_v1_c, R_v1_v2_e, R_v2_b_e, matmul_e, matvec_e, transpose
 
 
-def focal_length(M, fov):
+def focal_length(M: float, fov: npt.ArrayLike) -> np.ndarray:
     """Sec III-C: f = M / (2 tan(nu / 2)) [px], ``fov`` = nu in radians."""
     return M / (2.0 * np.tan(0.5 * np.asarray(fov)))
 
 
-def mount_e(az, el):
+def mount_e(az: Elem, el: Elem) -> tuple[Elem, ...]:
     """Entries (row-major 9-tuple) of the fixed mount rotation R_g^c R_b^g(az, el), eqs (1)-(2)."""
     return matmul_e(R_G_C_E, R_b_g_e(az, el))
 
 
-def camera_from_v1_e(d1, d2, d3, gamma, phi, mount):
+def camera_from_v1_e(d1: Elem, d2: Elem, d3: Elem, gamma: Elem, phi: Elem, mount: Comps) -> Vec3:
     """Camera-frame coordinates of a vehicle-1 vector, elementwise (see :func:`camera_from_v1`).
 
     ``p^c = [R_g^c R_b^g] R_v2^b(phi) R_v1^v2(theta = gamma) p^v1`` with ``mount`` the
@@ -34,7 +35,9 @@ def camera_from_v1_e(d1, d2, d3, gamma, phi, mount):
     return matvec_e(mount, x, y, z)
 
 
-def camera_from_v1(d_v1, gamma, phi, az=0.0, el=0.0):
+def camera_from_v1(
+    d_v1: npt.ArrayLike, gamma: npt.ArrayLike, phi: npt.ArrayLike, az: float = 0.0, el: float = 0.0
+) -> np.ndarray:
     """Coordinates in the camera frame of a vehicle-1 vector ``d_v1`` (..., 3).
 
     ``p^c = R_g^c R_b^g(az, el) R_v2^b(phi) R_v1^v2(theta = gamma) p^v1`` (Sec II).
@@ -44,7 +47,7 @@ def camera_from_v1(d_v1, gamma, phi, az=0.0, el=0.0):
     return stack_last(camera_from_v1_e(d[..., 0], d[..., 1], d[..., 2], gamma, phi, mount_e(az, el)))
 
 
-def project_e(d1, d2, d3, gamma, phi, f, mount):
+def project_e(d1: Elem, d2: Elem, d3: Elem, gamma: Elem, phi: Elem, f: float, mount: Comps) -> Vec3:
     """Pinhole projection, elementwise: (eps_x, eps_y, z_c) (see :func:`project`).
 
     .. math::
@@ -55,7 +58,9 @@ def project_e(d1, d2, d3, gamma, phi, f, mount):
     return f * x / safe, f * y / safe, z
 
 
-def project(d_v1, gamma, phi, f, az=0.0, el=0.0):
+def project(
+    d_v1: npt.ArrayLike, gamma: npt.ArrayLike, phi: npt.ArrayLike, f: float, az: float = 0.0, el: float = 0.0
+) -> Vec3:
     """Pinhole projection of the target into pixels (Sec III-C, forward map).
 
     Parameters
@@ -80,13 +85,21 @@ def project(d_v1, gamma, phi, f, az=0.0, el=0.0):
     return project_e(d[..., 0], d[..., 1], d[..., 2], gamma, phi, f, mount_e(az, el))
 
 
-def in_view(eps_x, eps_y, z_c, M):
+def in_view(eps_x: Elem, eps_y: Elem, z_c: Elem, M: float) -> Mask:
     """The target is inside the M x M image and in front of the camera."""
     half = 0.5 * M
     return (z_c > 0.0) & (np.abs(eps_x) <= half) & (np.abs(eps_y) <= half)
 
 
-def pixels_to_angles(eps_x, eps_y, phi, gamma, f, az=0.0, el=0.0):
+def pixels_to_angles(
+    eps_x: npt.ArrayLike,
+    eps_y: npt.ArrayLike,
+    phi: npt.ArrayLike,
+    gamma: npt.ArrayLike,
+    f: float,
+    az: float = 0.0,
+    el: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
     """Inverse map of Sec III-C: pixels and attitude -> (eta, xi).
 
     .. math::
@@ -104,7 +117,15 @@ def pixels_to_angles(eps_x, eps_y, phi, gamma, f, az=0.0, el=0.0):
     return np.arctan2(p[..., 1], p[..., 0]), -np.arctan2(p[..., 2], rh)
 
 
-def angles_to_pixels(eta, xi, phi, gamma, f, az=0.0, el=0.0):
+def angles_to_pixels(
+    eta: npt.ArrayLike,
+    xi: npt.ArrayLike,
+    phi: npt.ArrayLike,
+    gamma: npt.ArrayLike,
+    f: float,
+    az: float = 0.0,
+    el: float = 0.0,
+) -> Vec3:
     """Forward map from bearing angles: pixels of a unit vector at (eta, xi).
 
     The inverse of :func:`pixels_to_angles`; returns (eps_x, eps_y, z_c).
@@ -114,7 +135,9 @@ def angles_to_pixels(eta, xi, phi, gamma, f, az=0.0, el=0.0):
     return project(d, gamma, phi, f, az, el)
 
 
-def measure_e(eps_x, eps_y, visible, n_x, n_y, u, sigma_px, p_miss):
+def measure_e(
+    eps_x: Elem, eps_y: Elem, visible: Mask, n_x: Elem, n_y: Elem, u: Elem, sigma_px: float, p_miss: float
+) -> tuple[Elem, Elem, Mask]:
     """Sensor model, elementwise (see :func:`measure`): (z_x, z_y, detected).
 
     .. math::
@@ -124,7 +147,15 @@ def measure_e(eps_x, eps_y, visible, n_x, n_y, u, sigma_px, p_miss):
     return eps_x + sigma_px * n_x, eps_y + sigma_px * n_y, visible & (u >= p_miss)
 
 
-def measure(eps_x, eps_y, visible, normal_draws, uniform_draw, sigma_px, p_miss):
+def measure(
+    eps_x: npt.ArrayLike,
+    eps_y: npt.ArrayLike,
+    visible: npt.ArrayLike,
+    normal_draws: npt.ArrayLike,
+    uniform_draw: npt.ArrayLike,
+    sigma_px: float,
+    p_miss: float,
+) -> tuple[Elem, Elem, Mask]:
     """Sensor model: Gaussian pixel noise and missed detections.
 
     The random draws come from the caller's noise stream (always drawn, whether or not

@@ -17,8 +17,11 @@ both give the same numbers (to rounding, tested).
 from __future__ import annotations
 
 import os
+from collections.abc import Callable, Iterable
+from typing import Any, Protocol
 
 import numpy as np
+import numpy.typing as npt
 
 from . import dynamics, scenarios, seeding, step, targets, task, wind
 from .dynamics import TN, TV
@@ -30,7 +33,7 @@ _MAX_RESAMPLE = 100
 _STATE_NAMES = ("p_n", "p_e", "p_d", "chi", "gamma", "phi", "V_g", "t_n", "t_e", "t_d", "h", "v")  # dynamics' order
 
 
-def as_actions(actions, n: int, single: bool = False) -> np.ndarray:
+def as_actions(actions: Any, n: int, single: bool = False) -> np.ndarray:  # any input: validated here
     """The actions as a C-contiguous float64 array (n, 2), or ValueError on a wrong type or shape.
 
     ``single``: ``actions`` is one env's action, shape (2,) (returned as (1, 2)). NaN/inf are
@@ -47,6 +50,23 @@ def as_actions(actions, n: int, single: bool = False) -> np.ndarray:
     return a.reshape(1, 2) if single else a
 
 
+class Backend(Protocol):
+    """A step back end, a class (:class:`_NumpyKernels`, :class:`uavtrack_env._numba.Kernels`): its
+    ``name``, the step of every env, the sensing and the in-view test of some, the compiled
+    SeedSequence hash (or None). Read-only members: a class object matches it."""
+
+    @property
+    def name(self) -> str: ...
+    @property
+    def step_all(self) -> Callable[..., int]: ...
+    @property
+    def sense_rows(self) -> Callable[..., None]: ...
+    @property
+    def view_rows(self) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]: ...
+    @property
+    def spawn_words(self) -> Callable[[int, np.ndarray], np.ndarray] | None: ...
+
+
 class _NumpyKernels:
     """The numpy back end: :mod:`uavtrack_env.step` on all envs at once."""
 
@@ -61,7 +81,7 @@ def _numba_disabled() -> bool:
     return os.environ.get("UAVTRACK_NO_NUMBA", "").strip().lower() not in ("", "0", "false", "no")
 
 
-def backend(name: str | None = None):
+def backend(name: str | None = None) -> Backend:
     """The step back end: ``"numba"`` (compiled), ``"numpy"`` or None (numba if available).
 
     ``UAVTRACK_NO_NUMBA=1`` (or ``true``/``yes``) in the environment makes None mean numpy.
@@ -95,7 +115,7 @@ class BatchCore:
         The step implementation (None: numba when installed, see :func:`backend`).
     """
 
-    def __init__(self, config: EnvConfig, n: int, backend_name: str | None = None):
+    def __init__(self, config: EnvConfig, n: int, backend_name: str | None = None) -> None:
         if not isinstance(config, EnvConfig):
             raise ValueError(f"config must be an EnvConfig, got {type(config).__name__}")
         if int(n) != n or n < 1:
@@ -117,7 +137,7 @@ class BatchCore:
         self.noise = np.zeros((n, NOISE_BLOCK, 3 + wind.GUST_STATES * self.has_wind))
         self.obsT = np.zeros((task.OBS_ROWS, n), dtype=np.float32)  # every entry; front ends show obs_dim
         self.obs_dim = len(task.obs_names(config))
-        self._rngs: list[tuple | None] = [None] * n  # seeding.STREAMS per env
+        self._rngs: list[tuple[np.random.Generator, ...] | None] = [None] * n  # seeding.STREAMS per env
         self._words = np.zeros((len(seeding.STREAMS), 8), dtype=np.int64)
         self._argt = (self.sT, self.fsT, self.intsT, self.buf, self.noise, self.obsT, self.P)  # the step's arrays
 
@@ -128,27 +148,28 @@ class BatchCore:
     def _args(self):
         return self._argt
 
-    def __getstate__(self):
+    def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         state["_kern"] = self._kern.name
         del state["_argt"]
         return state
 
-    def __setstate__(self, state):
+    def __setstate__(self, state: dict[str, Any]) -> None:
         state["_kern"] = backend(state["_kern"])
         self.__dict__.update(state)
         self._argt = (self.sT, self.fsT, self.intsT, self.buf, self.noise, self.obsT, self.P)
 
     # ------------------------------------------------------------------ reset
-    def reset_envs(self, idx, episode_seeds) -> None:
+    def reset_envs(self, idx: Iterable[int], episode_seeds: Iterable[int]) -> None:
         """Start new episodes in envs ``idx`` (sequence of ints) from ``episode_seeds``."""
         idx = [int(i) for i in idx]
         spawn = self._kern.spawn_words
         for i, seed in zip(idx, episode_seeds, strict=True):
             seed = int(seed)
-            if spawn is not None and 0 <= seed < 2**63 and self._rngs[i] is not None:
+            gens = self._rngs[i]
+            if spawn is not None and 0 <= seed < 2**63 and gens is not None:
                 # compiled SeedSequence hash, reusing the env's generator objects (same streams)
-                seeding.set_streams(self._rngs[i], spawn(seed, self._words))
+                seeding.set_streams(gens, spawn(seed, self._words))
             else:
                 self._rngs[i] = seeding.spawn_streams(seed)
         rows = np.asarray(idx, dtype=np.int64)
@@ -156,7 +177,7 @@ class BatchCore:
         pending = idx
         for _ in range(_MAX_RESAMPLE):
             for i in pending:
-                self.sT[:, i] = scenarios.initial_state(self.config, self._rngs[i][0])
+                self.sT[:, i] = scenarios.initial_state(self.config, self._streams(i)[0])
             ok = self._kern.view_rows(np.asarray(pending, dtype=np.int64), self.sT, self.P)
             pending = [i for i, v in zip(pending, ok, strict=True) if not v]
             if not pending:
@@ -175,7 +196,7 @@ class BatchCore:
         model = self.target_model
         for i in idx:
             if model.new_data is not None:
-                self.target_data[i] = model.new_data(self.config.target, self._rngs[i][1])
+                self.target_data[i] = model.new_data(self.config.target, self._streams(i)[1])
             self._set_segment(i, model.first)
             if self.has_wind:
                 self._start_wind(i)
@@ -183,6 +204,12 @@ class BatchCore:
         if self.has_wind:
             step.wind_rows(rows, self.fsT, self.P)
         self._kern.sense_rows(rows, True, *self._argt)
+
+    def _streams(self, i: int) -> tuple[np.random.Generator, ...]:
+        """Env ``i``'s :data:`~uavtrack_env.seeding.STREAMS` (made at its first reset)."""
+        gens = self._rngs[i]
+        assert gens is not None, f"env {i} was never reset"
+        return gens
 
     def _start_wind(self, i):
         """The steady wind and the stationary gust states of env ``i``'s episode, from its wind stream."""
@@ -243,7 +270,9 @@ class BatchCore:
             "the configuration passed validation, so please report it with its parameters"
         )
 
-    def step(self, actions):
+    def step(
+        self, actions: npt.ArrayLike
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
         """Advance every env one frame with ``actions`` (N, 2) (validated and clipped).
 
         Returns (obs, reward, terminated, truncated, end_code, terms) with ``terms`` the

@@ -28,9 +28,15 @@ terms add 0).
 
 from __future__ import annotations
 
-import numpy as np
+from typing import TYPE_CHECKING
 
-from ._ops import clip, cos, sin, stack_last, tan, where
+import numpy as np
+import numpy.typing as npt
+
+from ._ops import Comps, Elem, clip, cos, sin, stack_last, tan, where
+
+if TYPE_CHECKING:  # params imports this module (through targets)
+    from .params import TargetParams
 
 PN, PE, PD, CHI, GAMMA, PHI, VG, TN, TE, TD, TH, TV = range(12)
 N_STATE = 12
@@ -38,7 +44,9 @@ UAV = slice(0, 7)
 TARGET = slice(7, 12)
 
 
-def uav_rates_e(x, phi_c, gamma_dot, alpha_phi, g, gamma_max, wn, we, wd):
+def uav_rates_e(
+    x: Comps, phi_c: Elem, gamma_dot: Elem, alpha_phi: float, g: float, gamma_max: float, wn: Elem, we: Elem, wd: Elem
+) -> tuple[Elem, ...]:
     """Eqs (3)-(9), elementwise: the UAV rates as a 7-tuple (see :func:`uav_rates`).
 
     ``x`` is component-first: ``x[CHI]``, ``x[GAMMA]`` ... are scalars (compiled path)
@@ -59,7 +67,15 @@ def uav_rates_e(x, phi_c, gamma_dot, alpha_phi, g, gamma_max, wn, we, wd):
     )
 
 
-def uav_rates(x, phi_c, gamma_dot, alpha_phi, g, gamma_max=np.inf, wind=(0.0, 0.0, 0.0)):
+def uav_rates(
+    x: npt.ArrayLike,
+    phi_c: npt.ArrayLike,
+    gamma_dot: npt.ArrayLike,
+    alpha_phi: float,
+    g: float,
+    gamma_max: float = np.inf,
+    wind: npt.ArrayLike = (0.0, 0.0, 0.0),
+) -> np.ndarray:
     """Time derivative of the UAV state (p_n, p_e, p_d, chi, gamma, phi, V_g).
 
     Eqs (3)-(5) position, eq (6) with ERRATA 3 ``chi_dot = g / V_g tan(phi)``, eq (9)
@@ -87,12 +103,12 @@ def uav_rates(x, phi_c, gamma_dot, alpha_phi, g, gamma_max=np.inf, wind=(0.0, 0.
     return stack_last(out)
 
 
-def target_rates_e(h, v, omega, v_c, tau_speed):
+def target_rates_e(h: Elem, v: Elem, omega: Elem, v_c: Elem, tau_speed: float) -> tuple[Elem, ...]:
     """Ground-target unicycle rates, elementwise: (t_n', t_e', t_d', h', v') (see :func:`target_rates`)."""
     return (v * cos(h), v * sin(h), 0.0, omega, (v_c - v) / tau_speed)
 
 
-def target_rates(y, omega, v_c, tau_speed):
+def target_rates(y: npt.ArrayLike, omega: npt.ArrayLike, v_c: npt.ArrayLike, tau_speed: float) -> np.ndarray:
     """Time derivative of the ground target (t_n, t_e, t_d, h, v).
 
     Planar unicycle: ``t_n' = v cos h``, ``t_e' = v sin h``, ``t_d' = 0``,
@@ -112,14 +128,36 @@ def target_rates(y, omega, v_c, tau_speed):
     return stack_last(target_rates_e(y[..., 3], y[..., 4], np.asarray(omega), np.asarray(v_c), tau_speed))
 
 
-def joint_rates_e(s, u0, u1, w0, w1, alpha_phi, g, gamma_max, tau_speed, wn, we, wd):
+def joint_rates_e(
+    s: Comps,
+    u0: Elem,
+    u1: Elem,
+    w0: Elem,
+    w1: Elem,
+    alpha_phi: float,
+    g: float,
+    gamma_max: float,
+    tau_speed: float,
+    wn: Elem,
+    we: Elem,
+    wd: Elem,
+) -> tuple[Elem, ...]:
     """Rates of the component-first joint state ``s`` (12 components), as a 12-tuple."""
     a = uav_rates_e(s, u0, u1, alpha_phi, g, gamma_max, wn, we, wd)
     b = target_rates_e(s[TH], s[TV], w0, w1, tau_speed)
     return (a[0], a[1], a[2], a[3], a[4], a[5], a[6], b[0], b[1], b[2], b[3], b[4])
 
 
-def joint_rates(s, u, w, alpha_phi, g, gamma_max, tau_speed, wind=(0.0, 0.0, 0.0)):
+def joint_rates(
+    s: npt.ArrayLike,
+    u: npt.ArrayLike,
+    w: npt.ArrayLike,
+    alpha_phi: float,
+    g: float,
+    gamma_max: float,
+    tau_speed: float,
+    wind: npt.ArrayLike = (0.0, 0.0, 0.0),
+) -> np.ndarray:
     """Derivative of the joint state ``s`` (..., 12) under inputs ``u`` (..., 2), ``w`` (..., 2) and the
     wind (..., 3)."""
     s, u, w, wind = (np.asarray(v, dtype=float) for v in (s, u, w, wind))
@@ -140,7 +178,21 @@ def _axpy(a, x, y):
     )  # fmt: skip
 
 
-def rk4_step_e(s, u0, u1, w0, w1, dt, alpha_phi, g, gamma_max, tau_speed, wn, we, wd):
+def rk4_step_e(
+    s: Comps,
+    u0: Elem,
+    u1: Elem,
+    w0: Elem,
+    w1: Elem,
+    dt: float,
+    alpha_phi: float,
+    g: float,
+    gamma_max: float,
+    tau_speed: float,
+    wn: Elem,
+    we: Elem,
+    wd: Elem,
+) -> tuple[Elem, ...]:
     """One classical RK4 step of :func:`joint_rates_e` (12-tuples, elementwise); see :func:`rk4_step`.
 
     .. math::
@@ -168,7 +220,17 @@ def rk4_step_e(s, u0, u1, w0, w1, dt, alpha_phi, g, gamma_max, tau_speed, wn, we
     )
 
 
-def rk4_step(s, u, w, dt, alpha_phi, g, gamma_max, tau_speed, wind=(0.0, 0.0, 0.0)):
+def rk4_step(
+    s: npt.ArrayLike,
+    u: npt.ArrayLike,
+    w: npt.ArrayLike,
+    dt: float,
+    alpha_phi: float,
+    g: float,
+    gamma_max: float,
+    tau_speed: float,
+    wind: npt.ArrayLike = (0.0, 0.0, 0.0),
+) -> np.ndarray:
     """One classical Runge-Kutta (RK4) step of :func:`joint_rates` with ``u, w`` and the wind held.
 
     After the step gamma is clipped to ``[-gamma_max, gamma_max]`` (:func:`rk4_step_e`).
@@ -181,7 +243,22 @@ def rk4_step(s, u, w, dt, alpha_phi, g, gamma_max, tau_speed, wind=(0.0, 0.0, 0.
     return stack_last(out)
 
 
-def integrate_frame_e(s, u0, u1, w0, w1, frame_dt, substeps, alpha_phi, g, gamma_max, tau_speed, wn, we, wd):
+def integrate_frame_e(
+    s: Comps,
+    u0: Elem,
+    u1: Elem,
+    w0: Elem,
+    w1: Elem,
+    frame_dt: float,
+    substeps: int,
+    alpha_phi: float,
+    g: float,
+    gamma_max: float,
+    tau_speed: float,
+    wn: Elem,
+    we: Elem,
+    wd: Elem,
+) -> tuple[Elem, ...]:
     """:func:`integrate_frame` on a component-first 12-tuple (elementwise)."""
     h = frame_dt / substeps
     s = rk4_step_e(s, u0, u1, w0, w1, h, alpha_phi, g, gamma_max, tau_speed, wn, we, wd)
@@ -191,7 +268,18 @@ def integrate_frame_e(s, u0, u1, w0, w1, frame_dt, substeps, alpha_phi, g, gamma
     return s
 
 
-def integrate_frame(s, u, w, frame_dt, substeps, alpha_phi, g, gamma_max, tau_speed, wind=(0.0, 0.0, 0.0)):
+def integrate_frame(
+    s: npt.ArrayLike,
+    u: npt.ArrayLike,
+    w: npt.ArrayLike,
+    frame_dt: float,
+    substeps: int,
+    alpha_phi: float,
+    g: float,
+    gamma_max: float,
+    tau_speed: float,
+    wind: npt.ArrayLike = (0.0, 0.0, 0.0),
+) -> np.ndarray:
     """Advance the truth over one frame of length ``frame_dt`` in ``substeps`` RK4 steps (the wind
     (..., 3) NED held over the frame)."""
     s, u, w, wind = (np.asarray(v, dtype=float) for v in (s, u, w, wind))
@@ -202,7 +290,7 @@ def integrate_frame(s, u, w, frame_dt, substeps, alpha_phi, g, gamma_max, tau_sp
     return stack_last(out)
 
 
-def wrap_angle(a):
+def wrap_angle(a: npt.ArrayLike) -> np.ndarray:
     """Wrap angles to [-pi, pi)."""
     return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
 
@@ -213,7 +301,9 @@ def wrap_angle(a):
 # ---------------------------------------------------------------------------
 
 
-def maneuver_segment(rng, target_params, frame_rate, size=None):
+def maneuver_segment(
+    rng: np.random.Generator, target_params: TargetParams, frame_rate: float, size: int | tuple[int, ...] | None = None
+) -> tuple[np.ndarray, float | np.ndarray, float | np.ndarray]:
     """Draw one manoeuvre segment: (frames it lasts, turn rate omega, commanded speed v_c).
 
     Segment length uniform in [segment_min_s, segment_max_s] (at least one frame),

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
+import numpy.typing as npt
 
 from . import state
 from .core import BatchCore, as_actions
@@ -13,6 +14,9 @@ from .frontend import CameraConstants, action_space, build_config, episode_seeds
 from .params import EnvConfig
 from .state import F, I
 from .task import END_REASONS, end_flags
+
+if TYPE_CHECKING:  # the renderer (and matplotlib) is imported lazily, when rendering
+    from .render import Renderer
 
 _CODE, _REWARD = int(I.CODE), int(F.REWARD)  # plain ints on the hot path
 
@@ -163,8 +167,12 @@ class UAVTrackEnv(CameraConstants, gym.Env):
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
 
     def __init__(
-        self, render_mode: str | None = None, config: EnvConfig | None = None, preset: str | None = None, **overrides
-    ):
+        self,
+        render_mode: str | None = None,
+        config: EnvConfig | None = None,
+        preset: str | None = None,
+        **overrides: Any,
+    ) -> None:
         self.config = build_config(preset, config, overrides)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode = {render_mode!r} must be one of {self.metadata['render_modes']} or None")
@@ -174,10 +182,12 @@ class UAVTrackEnv(CameraConstants, gym.Env):
         self.action_space = action_space(self.config)
         self.core = BatchCore(self.config, 1)
         self._history: list[np.ndarray] | None = None  # truth states since reset, for render()
-        self._renderer = None
+        self._renderer: Renderer | None = None
         self._needs_reset = True
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         self.core.reset_envs([0], episode_seeds([self.np_random], [0]))
         self._needs_reset = False
@@ -189,7 +199,7 @@ class UAVTrackEnv(CameraConstants, gym.Env):
             self.render()
         return self.core.obs[0].copy(), info
 
-    def step(self, action):
+    def step(self, action: npt.ArrayLike) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
             raise RuntimeError("call reset() before step() (and after an episode ends)")
         core = self.core
@@ -206,7 +216,7 @@ class UAVTrackEnv(CameraConstants, gym.Env):
             self.render()
         return core.obsT[: core.obs_dim, 0].copy(), float(core.fsT[_REWARD, 0]), terminated, truncated, info
 
-    def render(self):
+    def render(self) -> np.ndarray | None:
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
             return None
@@ -228,12 +238,12 @@ class UAVTrackEnv(CameraConstants, gym.Env):
             return None
         return frame
 
-    def close(self):
+    def close(self) -> None:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
 
-    def __getstate__(self):
+    def __getstate__(self) -> dict[str, Any]:
         d = self.__dict__.copy()
         d["_renderer"] = None
         return d

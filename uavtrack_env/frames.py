@@ -10,6 +10,9 @@ from __future__ import annotations
 import functools
 
 import numpy as np
+import numpy.typing as npt
+
+from ._ops import Comps, Elem, Vec3
 
 
 def _matrix(entries):
@@ -22,7 +25,7 @@ def _matrix(entries):
     return out.reshape(shape + (3, 3))
 
 
-def matvec_e(R, x, y, z):
+def matvec_e(R: Comps, x: Elem, y: Elem, z: Elem) -> Vec3:
     """``R (x, y, z)^T`` for a row-major 9-tuple ``R``, elementwise (numpy or compiled)."""
     return (
         R[0] * x + R[1] * y + R[2] * z,
@@ -31,7 +34,7 @@ def matvec_e(R, x, y, z):
     )
 
 
-def matmul_e(A, B):
+def matmul_e(A: Comps, B: Comps) -> tuple[Elem, ...]:
     """Product ``A B`` of two row-major 9-tuples, elementwise."""
     return (
         A[0] * B[0] + A[1] * B[3] + A[2] * B[6],
@@ -46,46 +49,46 @@ def matmul_e(A, B):
     )
 
 
-def R_v_v1_e(psi):
+def R_v_v1_e(psi: Elem) -> tuple[Elem, ...]:
     """Entries (row-major 9-tuple) of R_v^v1(psi): yaw about k^v (Sec II-C)."""
     c, s = np.cos(psi), np.sin(psi)
     return (c, s, 0.0, -s, c, 0.0, 0.0, 0.0, 1.0)
 
 
-def R_v1_v2_e(theta):
+def R_v1_v2_e(theta: Elem) -> tuple[Elem, ...]:
     """Entries of R_v1^v2(theta): pitch about j^v1 (Sec II-D, ERRATA 1)."""
     c, s = np.cos(theta), np.sin(theta)
     return (c, 0.0, -s, 0.0, 1.0, 0.0, s, 0.0, c)
 
 
-def R_v2_b_e(phi):
+def R_v2_b_e(phi: Elem) -> tuple[Elem, ...]:
     """Entries of R_v2^b(phi): roll about i^v2 (Sec II-E, ERRATA 1)."""
     c, s = np.cos(phi), np.sin(phi)
     return (1.0, 0.0, 0.0, 0.0, c, s, 0.0, -s, c)
 
 
-def R_b_g_e(az, el):
+def R_b_g_e(az: Elem, el: Elem) -> tuple[Elem, ...]:
     """Entries of R_b^g(az, el), eq (1) with ERRATA 2 (entry (3,2) is s_el s_az)."""
     ca, sa, ce, se = np.cos(az), np.sin(az), np.cos(el), np.sin(el)
     return (ce * ca, ce * sa, -se, -sa, ca, 0.0, se * ca, se * sa, ce)
 
 
-def R_v_v1(psi):
+def R_v_v1(psi: npt.ArrayLike) -> np.ndarray:
     """Vehicle -> vehicle-1 frame: yaw ``psi`` about k^v (Sec II-C)."""
     return _matrix(R_v_v1_e(np.asarray(psi, dtype=float)))
 
 
-def R_v1_v2(theta):
+def R_v1_v2(theta: npt.ArrayLike) -> np.ndarray:
     """Vehicle-1 -> vehicle-2 frame: pitch ``theta`` about j^v1 (Sec II-D, ERRATA 1)."""
     return _matrix(R_v1_v2_e(np.asarray(theta, dtype=float)))
 
 
-def R_v2_b(phi):
+def R_v2_b(phi: npt.ArrayLike) -> np.ndarray:
     """Vehicle-2 -> body frame: roll ``phi`` about i^v2 (Sec II-E, ERRATA 1)."""
     return _matrix(R_v2_b_e(np.asarray(phi, dtype=float)))
 
 
-def R_b_g(az, el):
+def R_b_g(az: npt.ArrayLike, el: npt.ArrayLike) -> np.ndarray:
     """Body -> gimbal (camera mount) frame, eq (1) with ERRATA 2 (entry (3,2) is s_el s_az).
 
     ``az``, ``el`` [rad] are the fixed mount angles; (0, 0) gives the identity.
@@ -99,17 +102,19 @@ R_G_C_E = tuple(float(v) for v in R_G_C.ravel())
 """Entries (row-major 9-tuple) of :data:`R_G_C`."""
 
 
-def R_g_c():
+def R_g_c() -> np.ndarray:
     """Gimbal -> camera frame, eq (2) (a constant; returns a copy of :data:`R_G_C`)."""
     return R_G_C.copy()
 
 
-def transpose(R):
+def transpose(R: np.ndarray) -> np.ndarray:
     """Inverse of a batch of rotation matrices (their transpose over the last two axes)."""
     return np.swapaxes(R, -1, -2)
 
 
-def R_v1_c(theta, phi, az=0.0, el=0.0):
+def R_v1_c(
+    theta: npt.ArrayLike, phi: npt.ArrayLike, az: float | np.ndarray = 0.0, el: float | np.ndarray = 0.0
+) -> np.ndarray:
     """Vehicle-1 -> camera frame: R_g^c R_b^g(az, el) R_v2^b(phi) R_v1^v2(theta)."""
     if np.ndim(az) == 0 and np.ndim(el) == 0:  # a fixed mount: R_g^c R_b^g computed once per (az, el)
         mount = _mount_c(float(az), float(el))
@@ -126,6 +131,12 @@ def _mount_c(az, el):
     return out
 
 
-def R_v_c(psi, theta, phi, az=0.0, el=0.0):
+def R_v_c(
+    psi: npt.ArrayLike,
+    theta: npt.ArrayLike,
+    phi: npt.ArrayLike,
+    az: float | np.ndarray = 0.0,
+    el: float | np.ndarray = 0.0,
+) -> np.ndarray:
     """Vehicle (NED axes) -> camera frame: :func:`R_v1_c` times R_v^v1(psi)."""
     return R_v1_c(theta, phi, az, el) @ R_v_v1(psi)

@@ -9,6 +9,8 @@ dicts come from :mod:`uavtrack_env.state` (one schema for every front end).
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
+
 import numpy as np
 from gymnasium import spaces
 
@@ -63,10 +65,15 @@ def action_space(config: EnvConfig) -> spaces.Box:
     return spaces.Box(-high, high, dtype=np.float32)
 
 
-def episode_seeds(rngs, idx) -> list[int]:
+def episode_seeds(rngs: Sequence[np.random.Generator | None], idx: Iterable[int]) -> list[int]:
     """One 63-bit episode seed per env of ``idx``, drawn from that env's own ``np_random``
     (as ``gymnasium.Env.reset`` makes it), so env i of a batch equals a single env."""
-    return [int(rngs[i].integers(0, 2**63 - 1)) for i in idx]
+    seeds = []
+    for i in idx:
+        rng = rngs[i]
+        assert rng is not None, f"env {i} has no np_random"  # the front ends make it before the first reset
+        seeds.append(int(rng.integers(0, 2**63 - 1)))
+    return seeds
 
 
 class CameraConstants:

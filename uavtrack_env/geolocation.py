@@ -25,8 +25,9 @@ height of the aircraft above it is ``h = t_d - p_d = -p_d``.
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 
-from ._ops import stack_last, where
+from ._ops import Comps, Elem, Mask, Vec3, stack_last, where
 from .camera import mount_e
 from .frames import R_v1_v2_e, R_v2_b_e, R_v_v1_e
 
@@ -35,7 +36,7 @@ from .frames import R_v1_v2_e, R_v2_b_e, R_v_v1_e
 # ---------------------------------------------------------------------------
 
 
-def tmatvec_e(R, x, y, z):
+def tmatvec_e(R: Comps, x: Elem, y: Elem, z: Elem) -> Vec3:
     """``R^T (x, y, z)^T`` for a row-major 9-tuple ``R``: the inverse rotation, elementwise."""
     return (
         R[0] * x + R[3] * y + R[6] * z,
@@ -44,7 +45,7 @@ def tmatvec_e(R, x, y, z):
     )
 
 
-def ned_from_camera_e(cx, cy, cz, phi, gamma, chi, mount):
+def ned_from_camera_e(cx: Elem, cy: Elem, cz: Elem, phi: Elem, gamma: Elem, chi: Elem, mount: Comps) -> Vec3:
     """NED (vehicle-frame) coordinates of a camera-frame vector, elementwise.
 
     .. math::
@@ -61,7 +62,9 @@ def ned_from_camera_e(cx, cy, cz, phi, gamma, chi, mount):
     return tmatvec_e(R_v_v1_e(chi), x, y, z)  # vehicle-1 -> vehicle (NED)
 
 
-def geolocate_e(eps_x, eps_y, phi, gamma, chi, h, f, mount):
+def geolocate_e(
+    eps_x: Elem, eps_y: Elem, phi: Elem, gamma: Elem, chi: Elem, h: Elem, f: float, mount: Comps
+) -> tuple[Elem, Elem, Mask]:
     """Flat-earth geolocation, elementwise: (d_n, d_e, valid) (Beard & McLain Sec 13.3).
 
     .. math::
@@ -90,7 +93,9 @@ def geolocate_e(eps_x, eps_y, phi, gamma, chi, h, f, mount):
     return where(valid, lam * qn, np.nan), where(valid, lam * qe, np.nan), valid
 
 
-def geolocate(pixel, attitude, altitude, f, az=0.0, el=0.0):
+def geolocate(
+    pixel: npt.ArrayLike, attitude: npt.ArrayLike, altitude: npt.ArrayLike, f: float, az: float = 0.0, el: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
     """Batched :func:`geolocate_e`: ground offsets of detections (Beard & McLain Sec 13.3).
 
     Parameters
@@ -124,7 +129,7 @@ def geolocate(pixel, attitude, altitude, f, az=0.0, el=0.0):
 # ---------------------------------------------------------------------------
 
 
-def geolocation_sigma_e(dn, de, h, f, sigma_px):
+def geolocation_sigma_e(dn: Elem, de: Elem, h: Elem, f: float, sigma_px: float) -> tuple[Elem, Elem]:
     """Bound on the 1-sigma ground error of a fix, elementwise: (sigma_along, sigma_cross) [m].
 
     Derivation (first order). Pixel noise ``sigma`` [px] on each axis turns the line of
@@ -153,7 +158,7 @@ def geolocation_sigma_e(dn, de, h, f, sigma_px):
     return s_cross * R / h, s_cross
 
 
-def along_cross_to_ne_e(dn, de, s_along, s_cross):
+def along_cross_to_ne_e(dn: Elem, de: Elem, s_along: Elem, s_cross: Elem) -> Vec3:
     """NE covariance entries ``(P_nn, P_ne, P_ee)`` of along/cross standard deviations, elementwise.
 
     .. math::
@@ -170,7 +175,9 @@ def along_cross_to_ne_e(dn, de, s_along, s_cross):
     return a2 * cn * cn + c2 * ce * ce, (a2 - c2) * cn * ce, a2 * ce * ce + c2 * cn * cn
 
 
-def geolocation_covariance_e(eps_x, eps_y, phi, gamma, chi, h, f, mount, sigma_px):
+def geolocation_covariance_e(
+    eps_x: Elem, eps_y: Elem, phi: Elem, gamma: Elem, chi: Elem, h: Elem, f: float, mount: Comps, sigma_px: float
+) -> Vec3:
     """First-order NE covariance of a fix for pixel noise ``sigma_px``, elementwise: (P_nn, P_ne, P_ee).
 
     Differentiating :func:`geolocate_e`, ``d = h q_h / q_d`` with ``dq/d eps_j = c_j``
@@ -205,7 +212,9 @@ def _matrix2(entries):
     return out
 
 
-def geolocation_sigma(d, altitude, f, sigma_px=1.0):
+def geolocation_sigma(
+    d: npt.ArrayLike, altitude: npt.ArrayLike, f: float, sigma_px: float = 1.0
+) -> tuple[Elem, Elem, np.ndarray]:
     """Batched :func:`geolocation_sigma_e`: the along/cross 1-sigma bound [m] of fixes ``d`` (..., 2).
 
     Returns ``(sigma_along, sigma_cross)`` and the NE covariance (..., 2, 2) they give
@@ -217,7 +226,15 @@ def geolocation_sigma(d, altitude, f, sigma_px=1.0):
     return s_a, s_c, _matrix2(along_cross_to_ne_e(dn, de, s_a, s_c))
 
 
-def geolocation_covariance(pixel, attitude, altitude, f, sigma_px=1.0, az=0.0, el=0.0):
+def geolocation_covariance(
+    pixel: npt.ArrayLike,
+    attitude: npt.ArrayLike,
+    altitude: npt.ArrayLike,
+    f: float,
+    sigma_px: float = 1.0,
+    az: float = 0.0,
+    el: float = 0.0,
+) -> np.ndarray:
     """Batched :func:`geolocation_covariance_e`: first-order NE covariance (..., 2, 2) of fixes.
 
     Arguments as :func:`geolocate`; ``sigma_px`` the pixel noise on each axis [px].

@@ -8,12 +8,13 @@ its elevation, POSITIVE UP (ERRATA conventions: a target below has ``xi < 0``),
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 
-from ._ops import cos, sin, stack_last
+from ._ops import Comps, Elem, Vec3, cos, sin, stack_last
 from .dynamics import CHI, PD, PE, PN, TD, TE, TH, TN, TV, VG
 
 
-def relative_v1_e(s):
+def relative_v1_e(s: Comps) -> Vec3:
     """``d^v1 = R_v^v1(chi) (t - p)`` (Sec II-C, psi = chi with no wind), elementwise.
 
     ``s`` is the component-first joint state (``s[PN]`` ... scalars or arrays); returns
@@ -26,7 +27,7 @@ def relative_v1_e(s):
     return c * dn + sn * de, -sn * dn + c * de, dd
 
 
-def relative_v1(s):
+def relative_v1(s: npt.ArrayLike) -> np.ndarray:
     """Target position relative to the UAV in the vehicle-1 frame, (..., 3).
 
     ``d^v1 = R_v^v1(chi) (t - p)`` (Sec II-C, psi = chi with no wind); see :func:`relative_v1_e`.
@@ -35,14 +36,14 @@ def relative_v1(s):
     return stack_last(relative_v1_e(np.moveaxis(s, -1, 0)))
 
 
-def spherical_e(d1, d2, d3):
+def spherical_e(d1: Elem, d2: Elem, d3: Elem) -> Vec3:
     """(r, eta, xi) of a vehicle-1 vector, elementwise (Sec III-C); see :func:`spherical`."""
     rh = np.hypot(d1, d2)
     r = np.sqrt(rh * rh + d3 * d3)
     return r, np.arctan2(d2, d1), -np.arctan2(d3, rh)
 
 
-def spherical(d):
+def spherical(d: npt.ArrayLike) -> Vec3:
     """(r, eta, xi) of a vehicle-1 vector ``d`` (..., 3) (Sec III-C).
 
     ``eta = atan2(d2, d1)``, ``xi = -atan(d3 / sqrt(d1^2 + d2^2))``.
@@ -51,19 +52,19 @@ def spherical(d):
     return spherical_e(d[..., 0], d[..., 1], d[..., 2])
 
 
-def rho_e(V_g, r):
+def rho_e(V_g: Elem, r: Elem) -> Elem:
     """``rho = V_g / r`` (Sec III-B), elementwise."""
     return V_g / r
 
 
-def relative_geometry(s):
+def relative_geometry(s: npt.ArrayLike) -> tuple[Elem, Elem, Elem, Elem]:
     """(r, eta, xi, rho) from the joint inertial state ``s`` (..., 12) (Sec III-B)."""
     s = np.asarray(s, dtype=float)
     r, eta, xi = spherical(relative_v1(s))
     return r, eta, xi, rho_e(s[..., VG], r)
 
 
-def target_velocity_v1(s):
+def target_velocity_v1(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Target's horizontal velocity (v1, v2) in the vehicle-1 frame (ERRATA 13)."""
     vn = s[..., TV] * np.cos(s[..., TH])
     ve = s[..., TV] * np.sin(s[..., TH])
@@ -71,7 +72,7 @@ def target_velocity_v1(s):
     return c * vn + sn * ve, -sn * vn + c * ve
 
 
-def range_model_rates(r, eta, xi, gamma, chi_dot, V_g):
+def range_model_rates(r: Elem, eta: Elem, xi: Elem, gamma: Elem, chi_dot: Elem, V_g: Elem) -> Vec3:
     """Eqs (10)-(12): (r_dot, eta_dot, xi_dot) for a STATIONARY target.
 
     .. math::
@@ -85,7 +86,7 @@ def range_model_rates(r, eta, xi, gamma, chi_dot, V_g):
     return r_dot, eta_dot, xi_dot
 
 
-def bearing_model_rates(rho, eta, xi, gamma, chi_dot):
+def bearing_model_rates(rho: Elem, eta: Elem, xi: Elem, gamma: Elem, chi_dot: Elem) -> tuple[Elem, Elem]:
     """Eqs (14)-(15): (eta_dot, xi_dot) in terms of rho = V_g / r (stationary target).
 
     .. math::
@@ -98,12 +99,14 @@ def bearing_model_rates(rho, eta, xi, gamma, chi_dot):
     return rho * cg * se / cx - chi_dot, rho * (cg * ce * sx - sg * cx)
 
 
-def rho_model_rate(rho, eta, xi, gamma):
+def rho_model_rate(rho: Elem, eta: Elem, xi: Elem, gamma: Elem) -> Elem:
     """Eq (13): rho_dot = rho^2 (c_gamma c_eta c_xi + s_gamma s_xi) (stationary target)."""
     return rho * rho * (np.cos(gamma) * np.cos(eta) * np.cos(xi) + np.sin(gamma) * np.sin(xi))
 
 
-def moving_target_rates(r, eta, xi, gamma, chi_dot, V_g, v1, v2):
+def moving_target_rates(
+    r: Elem, eta: Elem, xi: Elem, gamma: Elem, chi_dot: Elem, V_g: Elem, v1: Elem, v2: Elem
+) -> Vec3:
     """ERRATA 13: (r_dot, eta_dot, xi_dot) for a target moving at (v1, v2) in the v1 frame.
 
     .. math::

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import difflib
 from dataclasses import fields, replace
+from typing import Any
 
 from .params import SECTIONS, EnvConfig
 
@@ -50,7 +51,7 @@ def _unknown(key: str, group: str | None = None) -> UnknownParameterError:
     )
 
 
-def make_config(config: EnvConfig | None = None, **overrides) -> EnvConfig:
+def make_config(config: EnvConfig | None = None, **overrides: Any) -> EnvConfig:
     """Build an :class:`EnvConfig` from ``config`` and keyword overrides.
 
     Overrides are either whole sub-configs (``camera=CameraParams(...)``), dicts of
@@ -65,7 +66,8 @@ def make_config(config: EnvConfig | None = None, **overrides) -> EnvConfig:
             if isinstance(value, dict):
                 groups.setdefault(key, {}).update(value)
             elif isinstance(value, SECTIONS[key]):
-                config = replace(config, **{key: value})
+                section: dict[str, Any] = {key: value}
+                config = replace(config, **section)
             else:
                 raise ValueError(f"{key} must be a {SECTIONS[key].__name__} or a dict, got {value!r}")
             continue

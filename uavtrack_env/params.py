@@ -31,8 +31,8 @@ from __future__ import annotations
 
 import math
 import numbers
-from dataclasses import dataclass, field, fields, replace
-from typing import Any
+from dataclasses import Field, dataclass, field, fields, replace
+from typing import TYPE_CHECKING, Any, ClassVar, Self
 
 from . import targets
 
@@ -93,8 +93,10 @@ class _Validated:
     """Mixin: ``_ranges`` maps field name -> (lo, hi, lo_open, hi_open)."""
 
     _ranges: dict[str, tuple] = {}
+    if TYPE_CHECKING:  # every subclass is a dataclass (so fields() and replace() apply to self)
+        __dataclass_fields__: ClassVar[dict[str, Field[Any]]]
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for f in fields(self):
             if f.name in self._ranges:
                 lo, hi, lo_open, hi_open = self._ranges[f.name]
@@ -104,7 +106,7 @@ class _Validated:
     def _validate_more(self):
         pass
 
-    def replace(self, **changes):
+    def replace(self, **changes: Any) -> Self:
         """A copy with ``changes`` applied (validated again)."""
         return replace(self, **changes)
 
@@ -416,7 +418,7 @@ class TaskParams(_Validated):
                 f"altitude_floor = {self.altitude_floor!r}"
             )
 
-    def replace(self, **changes) -> TaskParams:
+    def replace(self, **changes: Any) -> TaskParams:
         """A copy with ``changes`` applied (validated again); a threshold of :data:`END_THRESHOLDS`
         changed without its flag turns its end on."""
         for threshold, flag in END_THRESHOLDS.items():
@@ -500,7 +502,7 @@ class EnvConfig:
     task: TaskParams = field(default_factory=TaskParams)
     wind: WindParams = field(default_factory=WindParams)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
             if not isinstance(v, SECTIONS[f.name]):
@@ -568,7 +570,7 @@ class EnvConfig:
         """Number of frames in the time limit."""
         return int(round(self.task.time_limit_s * self.camera.frame_rate))
 
-    def replace(self, **changes) -> EnvConfig:
+    def replace(self, **changes: Any) -> EnvConfig:
         return replace(self, **changes)
 
 

@@ -22,14 +22,19 @@ import math
 import os
 import sys
 import warnings
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 from PIL import Image, ImageDraw, ImageFont
 
 from . import camera, geometry
 from .dynamics import CHI, GAMMA, PD, PE, PHI, PN, TE, TH, TN, TV
 from .frames import R_v1_c
 from .params import EnvConfig
+
+if TYPE_CHECKING:  # matplotlib is imported lazily, for a window only
+    from matplotlib.figure import Figure
 
 PANEL = 420
 """Side of each square panel [px]."""
@@ -88,7 +93,7 @@ class Renderer:
         The env's configuration (camera size, focal length and mount angles).
     """
 
-    def __init__(self, config: EnvConfig):
+    def __init__(self, config: EnvConfig) -> None:
         if not isinstance(config, EnvConfig):
             raise ValueError(f"config must be an EnvConfig, got {type(config).__name__}")
         self.config = config
@@ -99,10 +104,10 @@ class Renderer:
         self.scale = PANEL / self.M  # camera px -> panel px
         self._font = _font(13)
         self._small = _font(11)
-        self._fig = None
+        self._fig: Figure | None = None
         self._warned = False
-        self._text_cache = {}
-        self._glyphs = {}
+        self._text_cache: dict[tuple[str, tuple[int, int, int], int], Image.Image] = {}  # (text, fill, font id)
+        self._glyphs: dict[tuple[str, int], tuple[Image.Image | None, float]] = {}  # (char, font id)
 
     # ------------------------------------------------------------------ public
     def draw(self, states: np.ndarray, obs: np.ndarray, truth: dict, ended: bool = False) -> np.ndarray:
@@ -228,7 +233,10 @@ class Renderer:
         # horizon line: rays with zero elevation, eta across the view
         s = states[-1]
         eta = np.linspace(-math.pi, math.pi, 361)
-        hx, hy, hz = camera.angles_to_pixels(eta, np.zeros_like(eta), s[PHI], s[GAMMA], self.f, self.az, self.el)
+        # (arrays here: the kernels' results are typed float or array)
+        hx, hy, hz = map(
+            np.asarray, camera.angles_to_pixels(eta, np.zeros_like(eta), s[PHI], s[GAMMA], self.f, self.az, self.el)
+        )
         ok = (hz > 1e-6) & (np.abs(hx) < 4 * M) & (np.abs(hy) < 4 * M)
         if ok.sum() >= 2:
             px, py = self._to_panel(hx[ok], hy[ok], x0, y0)
@@ -238,7 +246,7 @@ class Renderer:
         tail = states[-TRAIL:]
         dv = geometry.relative_v1(tail)
         tx, ty, tz = camera.project(dv, tail[:, GAMMA], tail[:, PHI], self.f, self.az, self.el)
-        vis = camera.in_view(tx, ty, tz, M)
+        vis = np.asarray(camera.in_view(tx, ty, tz, M))
         px, py = self._to_panel(tx, ty, x0, y0)
         for k in np.flatnonzero(vis[:-1]):
             r = 1.5
@@ -288,7 +296,7 @@ class Renderer:
         ce, cn = 0.5 * (es.max() + es.min()), 0.5 * (ns.max() + ns.min())
         k = PANEL / span  # panel px per metre
 
-        def to_px(e, n):
+        def to_px(e: npt.ArrayLike, n: npt.ArrayLike) -> tuple[Any, Any]:  # floats or arrays, as (e, n)
             return x0 + PANEL / 2 + (np.asarray(e) - ce) * k, y0 + PANEL / 2 - (np.asarray(n) - cn) * k
 
         # grid
@@ -324,7 +332,7 @@ class Renderer:
         # UAV now: a triangle along its course
         c, sn = math.cos(s[CHI]), math.sin(s[CHI])
 
-        def rot(f, r):  # forward / right body offsets [px] -> panel
+        def rot(f: float, r: float) -> tuple[float, float]:  # forward / right body offsets [px] -> panel
             return ux + f * sn + r * c, uy - f * c + r * sn
 
         d.polygon([rot(11, 0), rot(-7, 7), rot(-4, 0), rot(-7, -7)], fill=UAV_C, outline=(255, 255, 255))

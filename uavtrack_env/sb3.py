@@ -26,9 +26,11 @@ import functools
 from collections.abc import Sequence
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
 from . import preset_of, state
 from .core import BatchCore, as_actions
@@ -41,6 +43,7 @@ from .frontend import (
     episode_seeds,
     observation_space,
 )
+from .params import EnvConfig
 from .state import F, I
 from .task import TIME_LIMIT
 
@@ -58,8 +61,13 @@ class UAVTrackSB3VecEnv(CameraConstants, VecEnv):
     """
 
     def __init__(
-        self, n_envs: int = 1, config=None, preset: str | None = None, backend: str | None = None, **overrides
-    ):
+        self,
+        n_envs: int = 1,
+        config: EnvConfig | None = None,
+        preset: str | None = None,
+        backend: str | None = None,
+        **overrides: Any,
+    ) -> None:
         self.config = build_config(preset, config, overrides)
         self.core = BatchCore(self.config, n_envs, backend)
         self.render_mode = None
@@ -69,14 +77,14 @@ class UAVTrackSB3VecEnv(CameraConstants, VecEnv):
         """``"all"``: every env's info at every step (SB3's protocol); ``"ended"``: only the envs whose
         episode ended this step get theirs (the others ``{}``), for a wrapper that reads no other row's
         info on that step (``agents.interface.decision`` holding an action over frames): it skips building them."""
-        self._actions = None
+        self._actions: np.ndarray | None = None
         self._started = False
 
     # ------------------------------------------------------------------ reset / step
     def _reset_envs(self, idx):
         self.core.reset_envs(idx, episode_seeds(self.env_rngs, idx))
 
-    def reset(self):
+    def reset(self) -> np.ndarray:
         for i in range(self.num_envs):
             if self._seeds[i] is not None or self.env_rngs[i] is None:
                 self.env_rngs[i], _ = seeding.np_random(self._seeds[i])
@@ -90,7 +98,7 @@ class UAVTrackSB3VecEnv(CameraConstants, VecEnv):
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = actions
 
-    def step_wait(self):
+    def step_wait(self) -> VecEnvStepReturn:
         if not self._started:
             raise RuntimeError("call reset() before step()")
         c = self.core
@@ -149,25 +157,27 @@ class UAVTrackSB3VecEnv(CameraConstants, VecEnv):
             return [indices]
         return indices
 
-    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         if not hasattr(self, attr_name):
             raise AttributeError(f"UAVTrackSB3VecEnv envs have no attribute {attr_name!r}")
         value = getattr(self, attr_name)
         return [value for _ in self._indices(indices)]
 
-    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
         raise AttributeError(
             f"set_attr({attr_name!r}) is not supported: the {self.num_envs} envs share one configuration; "
             "build a new UAVTrackSB3VecEnv instead"
         )
 
-    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
+    ) -> list[Any]:
         raise AttributeError(f"env_method({method_name!r}) is not supported by UAVTrackSB3VecEnv")
 
-    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
         return [False for _ in self._indices(indices)]
 
-    def get_images(self):
+    def get_images(self) -> Sequence[np.ndarray | None]:
         raise NotImplementedError("UAVTrackSB3VecEnv does not render; render a single UAVTrackEnv")
 
 
@@ -197,7 +207,7 @@ def make_sb3_vec_env(
     seed: int | None = None,
     vectorized: bool = True,
     monitor: bool = True,
-    **overrides,
+    **overrides: Any,
 ) -> VecEnv:
     """An SB3 VecEnv of ``n_envs`` envs of ``env_id`` (a registered UAVTrack id).
 
@@ -219,7 +229,7 @@ def make_sb3_vec_env(
     """
     preset = preset_of(env_id)
     if vectorized:
-        venv = UAVTrackSB3VecEnv(n_envs, preset=preset, **overrides)
+        venv: VecEnv = UAVTrackSB3VecEnv(n_envs, preset=preset, **overrides)
     else:
         venv = DummyVecEnv([lambda: UAVTrackEnv(preset=preset, **overrides) for _ in range(n_envs)])
     if seed is not None:

@@ -17,6 +17,8 @@ Both are tested equal to numpy's own ``SeedSequence`` for thousands of seeds.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 NOISE_BLOCK = 64
@@ -27,7 +29,7 @@ STREAMS = ("geometry", "target", "noise", "wind")
 """The per-episode streams, in spawn order (index k: spawn key ``(k,)``)."""
 
 
-def spawn_streams(seed):
+def spawn_streams(seed: int) -> tuple[np.random.Generator, ...]:
     """The :data:`STREAMS` generators of one episode seed (numpy's reference)."""
     return tuple(np.random.Generator(np.random.PCG64(c)) for c in np.random.SeedSequence(seed).spawn(len(STREAMS)))
 
@@ -37,7 +39,7 @@ _PCG_MULT = (2549297995355413924 << 64) + 4865540595714422341
 _M128 = (1 << 128) - 1
 
 
-def spawn_words(seed, out):
+def spawn_words(seed: int, out: np.ndarray) -> np.ndarray:
     """``SeedSequence(seed).spawn(K)[k].generate_state(8, uint32)`` into ``out`` (K, 8) int64.
 
     numpy's SeedSequence hash (``numpy/random/bit_generator.pyx``: hashmix, mix, pool of
@@ -84,7 +86,7 @@ def spawn_words(seed, out):
     return out
 
 
-def set_streams(gens, words):
+def set_streams(gens: Sequence[np.random.Generator], words: np.ndarray) -> Sequence[np.random.Generator]:
     """Seed the PCG64 generators ``gens`` from :func:`spawn_words` (``pcg64_set_seed``), in place."""
     for g, w in zip(gens, words.tolist(), strict=True):
         initstate = (w[1] << 96) | (w[0] << 64) | (w[3] << 32) | w[2]

@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import camera, dynamics, geolocation, geometry, task, wind
-from ._ops import clip, where
+from ._ops import Comps, Elem, Mask, Rows, clip, where
 from .dynamics import CHI, GAMMA, PD, PE, PHI, PN, VG
 from .seeding import NOISE_BLOCK
 from .state import REWARD_ROWS, F, I, P
@@ -35,7 +35,7 @@ NOT_FINITE = -3
 """Step return code: a state is not finite after the step (the core raises, naming the env)."""
 
 
-def state_of(s, r):
+def state_of(s: np.ndarray, r: Rows) -> tuple[Elem, ...]:
     """The component-first joint state of envs ``r``: a 12-tuple of ``s[k, r]``."""
     return (
         s[0, r], s[1, r], s[2, r], s[3, r], s[4, r], s[5, r],
@@ -43,13 +43,13 @@ def state_of(s, r):
     )  # fmt: skip
 
 
-def store_state(s, r, x):
+def store_state(s: np.ndarray, r: Rows, x: Comps) -> None:
     """Write the 12-tuple ``x`` into envs ``r`` of ``s``."""
     s[0, r], s[1, r], s[2, r], s[3, r], s[4, r], s[5, r] = x[0], x[1], x[2], x[3], x[4], x[5]
     s[6, r], s[7, r], s[8, r], s[9, r], s[10, r], s[11, r] = x[6], x[7], x[8], x[9], x[10], x[11]
 
 
-def mount_of(prm):
+def mount_of(prm: np.ndarray) -> tuple[float, ...]:
     """The camera mount R_g^b (9-tuple, row-major) stored in ``prm``."""
     m = P.MOUNT0
     return (
@@ -57,7 +57,7 @@ def mount_of(prm):
     )  # fmt: skip
 
 
-def view_rows(r, s, prm):
+def view_rows(r: Rows, s: np.ndarray, prm: np.ndarray) -> Mask:
     """Is the target in view of envs ``r`` (the start-state check)."""
     x = state_of(s, r)
     d1, d2, d3 = geometry.relative_v1_e(x)
@@ -65,7 +65,18 @@ def view_rows(r, s, prm):
     return camera.in_view(ex, ey, z, prm[P.M])
 
 
-def sense_rows(r, ri, reset, s, fs, ints, buf, noise, obs, prm):
+def sense_rows(
+    r: Rows,
+    ri: int | np.ndarray,
+    reset: bool,
+    s: np.ndarray,
+    fs: np.ndarray,
+    ints: np.ndarray,
+    buf: np.ndarray,
+    noise: np.ndarray,
+    obs: np.ndarray,
+    prm: np.ndarray,
+) -> None:
     """Geometry, projection, sensor model, delay and observation for envs ``r``."""
     x = state_of(s, r)
     d1, d2, d3 = geometry.relative_v1_e(x)
@@ -157,7 +168,7 @@ def sense_rows(r, ri, reset, s, fs, ints, buf, noise, obs, prm):
     fs[F.CERR, r] = task.centre_error(ex, ey, prm[P.HALF_WIDTH])
 
 
-def wind_rows(r, fs, prm):
+def wind_rows(r: Rows, fs: np.ndarray, prm: np.ndarray) -> None:
     """The wind of envs ``r`` from their steady wind and gust states: ``F.WIND_*`` (ERRATA 16)."""
     g = (fs[F.GUST0, r], fs[F.GUST1, r], fs[F.GUST2, r], fs[F.GUST3, r], fs[F.GUST4, r])
     u_g, v_g, w_g = wind.gusts_e(g, prm, P.GU_PHI)
@@ -166,7 +177,9 @@ def wind_rows(r, fs, prm):
     )
 
 
-def gust_rows(r, ri, fs, ints, noise, prm):
+def gust_rows(
+    r: Rows, ri: int | np.ndarray, fs: np.ndarray, ints: np.ndarray, noise: np.ndarray, prm: np.ndarray
+) -> None:
     """Advance the gust filters of envs ``r`` one frame (ERRATA 17) with the wind draws of the frame's
     row of the noise block, and set the wind of the next frame."""
     cur = ints[I.CURSOR, r]
@@ -178,7 +191,18 @@ def gust_rows(r, ri, fs, ints, noise, prm):
     wind_rows(r, fs, prm)
 
 
-def step_rows(r, ri, U, s, fs, ints, buf, noise, obs, prm):
+def step_rows(
+    r: Rows,
+    ri: int | np.ndarray,
+    U: np.ndarray,
+    s: np.ndarray,
+    fs: np.ndarray,
+    ints: np.ndarray,
+    buf: np.ndarray,
+    noise: np.ndarray,
+    obs: np.ndarray,
+    prm: np.ndarray,
+) -> None:
     """Advance envs ``r`` one frame with the finite actions ``U[:, r]`` ((2, N)); set the
     reward terms, the end code and ``I.NEED`` (the next frame needs random draws)."""
     u0 = clip(U[0, r], -prm[P.PHI_MAX], prm[P.PHI_MAX])
@@ -203,7 +227,7 @@ def step_rows(r, ri, U, s, fs, ints, buf, noise, obs, prm):
     code = task.end_code_e(-s[PD, r], fs[F.RANGE, r], lost, frame, prm)
     seen = where(prm[P.TRACK_DETECTABLE] > 0.5, fs[F.DETECTABLE, r] > 0.5, visible)  # what the track term counts
     terms = task.reward_terms_e(x, seen, fs[F.CERR, r], u0, u1, code, prm)
-    reward = 0.0
+    reward: Elem = 0.0
     for k in range(len(REWARD_ROWS)):
         fs[REWARD_ROWS[k], r] = terms[k]
         reward = reward + terms[k]
@@ -212,7 +236,16 @@ def step_rows(r, ri, U, s, fs, ints, buf, noise, obs, prm):
     ints[I.NEED, r] = 1 * ((ints[I.CURSOR, r] >= NOISE_BLOCK) | (ints[I.SEG, r] <= 0))
 
 
-def step_numpy(U, s, fs, ints, buf, noise, obs, prm):
+def step_numpy(
+    U: np.ndarray,
+    s: np.ndarray,
+    fs: np.ndarray,
+    ints: np.ndarray,
+    buf: np.ndarray,
+    noise: np.ndarray,
+    obs: np.ndarray,
+    prm: np.ndarray,
+) -> int:
     """All envs at once on numpy; ``U`` (N, 2). Returns :data:`BAD_ACTION` on a NaN/inf action
     (nothing moves), :data:`NOT_FINITE` if a state is not finite after the step, else the
     number of envs whose next frame needs random draws."""
@@ -224,11 +257,21 @@ def step_numpy(U, s, fs, ints, buf, noise, obs, prm):
     return int(np.count_nonzero(ints[I.NEED]))
 
 
-def sense_numpy(rows, reset, s, fs, ints, buf, noise, obs, prm):
+def sense_numpy(
+    rows: np.ndarray,
+    reset: bool,
+    s: np.ndarray,
+    fs: np.ndarray,
+    ints: np.ndarray,
+    buf: np.ndarray,
+    noise: np.ndarray,
+    obs: np.ndarray,
+    prm: np.ndarray,
+) -> None:
     """:func:`sense_rows` on the env index array ``rows`` (numpy)."""
     sense_rows(rows, rows, reset, s, fs, ints, buf, noise, obs, prm)
 
 
-def view_numpy(rows, s, prm):
+def view_numpy(rows: np.ndarray, s: np.ndarray, prm: np.ndarray) -> np.ndarray:
     """:func:`view_rows` on the env index array ``rows`` (numpy), as a bool array."""
     return np.asarray(view_rows(rows, s, prm), dtype=bool)

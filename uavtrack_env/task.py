@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+from typing import Any, overload
+
 import numpy as np
 
 from . import dynamics
-from ._ops import clip, where
+from ._ops import Comps, Elem, Mask, clip, where
+from .params import EnvConfig
 from .state import P
 
 OBS_NAMES = (
@@ -40,26 +43,43 @@ END_REASONS = ("", "crashed", "overflight", "target_lost", "time_limit", "ceilin
 CRASHED, OVERFLIGHT, TARGET_LOST, TIME_LIMIT, CEILING = 1, 2, 3, 4, 5
 
 
-def obs_names(config) -> tuple:
+def obs_names(config: EnvConfig) -> tuple[str, ...]:
     """The observation entries of an env with ``config`` (an :class:`~uavtrack_env.params.EnvConfig`)."""
     return (
         OBS_NAMES + (NAV_OBS_NAMES if config.sensor.nav_obs else ()) + (WIND_OBS_NAMES if config.wind.enabled else ())
     )
 
 
-def wind_obs_row(nav_obs):
+def wind_obs_row(nav_obs: float) -> int:
     """The buffer row of the first air-data entry: after the navigation entries when ``nav_obs``
     (a flag as 0/1 or bool), else where they would be."""
     return len(OBS_NAMES) + len(NAV_OBS_NAMES) if nav_obs > 0.5 else len(OBS_NAMES)
 
 
-def end_flags(code):
+@overload
+def end_flags(code: int) -> tuple[bool, bool]: ...
+@overload
+def end_flags(code: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+def end_flags(code: int | np.ndarray) -> tuple[Any, Any]:  # (the overloads above type it)
     """Gymnasium's (terminated, truncated) of end codes: the time limit truncates, every
     other end terminates."""
     return (code > 0) & (code != TIME_LIMIT), code == TIME_LIMIT
 
 
-def observation_e(px_x, px_y, detected, since_det, phi, gamma, V_g, altitude, chi, dn, de, half_width):
+def observation_e(
+    px_x: Elem,
+    px_y: Elem,
+    detected: Mask,
+    since_det: Elem,
+    phi: Elem,
+    gamma: Elem,
+    V_g: Elem,
+    altitude: Elem,
+    chi: Elem,
+    dn: Elem,
+    de: Elem,
+    half_width: float,
+) -> tuple[Elem, ...]:
     """The observation as an :data:`OBS_DIM`-tuple, elementwise (index table in the env docstring).
 
     ``chi`` the course [rad] (reported wrapped to [-pi, pi)), ``(dn, de)`` [m] the ground
@@ -82,12 +102,14 @@ def observation_e(px_x, px_y, detected, since_det, phi, gamma, V_g, altitude, ch
     )
 
 
-def centre_error(eps_x, eps_y, half_width):
+def centre_error(eps_x: Elem, eps_y: Elem, half_width: float) -> Elem:
     """Distance of the pixel from the image centre divided by M/2."""
     return np.hypot(eps_x, eps_y) / half_width
 
 
-def reward_terms_e(x, seen, e, phi_c, gamma_dot, end_code, prm):
+def reward_terms_e(
+    x: Comps, seen: Mask, e: Elem, phi_c: Elem, gamma_dot: Elem, end_code: Elem, prm: np.ndarray
+) -> tuple[Elem, Elem, Elem, Elem]:
     """Reward terms (track, effort, end, band), elementwise; ``seen`` the frames the track term
     counts (the target in the image, or, with ``task.track_detectable``, detectable: in the image
     and within the detection range, the persistent v1 score); ``x`` the joint state after the step
@@ -118,7 +140,7 @@ def reward_terms_e(x, seen, e, phi_c, gamma_dot, end_code, prm):
     return track, effort, -penalty, band
 
 
-def end_code_e(altitude, r, lost_count, frame, prm):
+def end_code_e(altitude: Elem, r: Elem, lost_count: Elem, frame: Elem, prm: np.ndarray) -> Elem:
     """Episode-end code, elementwise, by priority: crashed, ceiling, overflight, target_lost, time_limit.
 
     ``crashed``: altitude below ``altitude_floor``; ``ceiling``: above ``altitude_ceiling``; ``overflight``: range below

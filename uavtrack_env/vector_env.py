@@ -11,9 +11,10 @@ infos equal those of N independent single envs.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, TypeGuard
 
 import numpy as np
+import numpy.typing as npt
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
@@ -28,6 +29,7 @@ from .frontend import (
     episode_seeds,
     observation_space,
 )
+from .params import EnvConfig
 from .state import REWARD_TERMS, F, I
 from .task import end_flags
 
@@ -46,9 +48,9 @@ def _autoreset_mode(mode) -> AutoresetMode:
     raise ValueError(f"autoreset_mode = {mode!r} must be AutoresetMode.NEXT_STEP or AutoresetMode.SAME_STEP")
 
 
-def _is_seed(v) -> bool:
+def _is_seed(v: object) -> TypeGuard[int | np.integer]:
     """A seed Gymnasium accepts: a non-negative integer (not a bool)."""
-    return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_)) and v >= 0
+    return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_)) and bool(v >= 0)
 
 
 class UAVTrackVectorEnv(CameraConstants, VectorEnv):
@@ -87,13 +89,13 @@ class UAVTrackVectorEnv(CameraConstants, VectorEnv):
         self,
         num_envs: int = 1,
         render_mode: str | None = None,
-        config=None,
+        config: EnvConfig | None = None,
         preset: str | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         backend: str | None = None,
         max_episode_steps: int | None = None,
-        **overrides,
-    ):
+        **overrides: Any,
+    ) -> None:
         if render_mode is not None:
             raise ValueError(
                 f"render_mode = {render_mode!r}: UAVTrackVectorEnv does not render; use None "
@@ -123,7 +125,9 @@ class UAVTrackVectorEnv(CameraConstants, VectorEnv):
         self._started = False
 
     # ------------------------------------------------------------------ reset
-    def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
+    def reset(
+        self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         """Reset every env (or those in ``options["reset_mask"]``); env ``i`` gets ``seed + i``.
 
         ``seed``: a non-negative int, None, or a list of num_envs ints/None (ValueError
@@ -132,7 +136,7 @@ class UAVTrackVectorEnv(CameraConstants, VectorEnv):
         """
         n = self.num_envs
         if seed is None:
-            seeds = [None] * n
+            seeds: list[int | None] = [None] * n
         elif _is_seed(seed):
             seeds = [int(seed) + i for i in range(n)]
         elif isinstance(seed, (list, tuple, np.ndarray)) and all(v is None or _is_seed(v) for v in seed):
@@ -167,7 +171,7 @@ class UAVTrackVectorEnv(CameraConstants, VectorEnv):
         self.core.reset_envs(idx, episode_seeds(self.env_rngs, idx))
 
     # ------------------------------------------------------------------ step
-    def step(self, actions):
+    def step(self, actions: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if not self._started:
             raise RuntimeError("call reset() before step()")
         c = self.core
@@ -237,5 +241,5 @@ class UAVTrackVectorEnv(CameraConstants, VectorEnv):
         for k in REWARD_TERMS:
             rt[k][rows] = 0.0
 
-    def close_extras(self, **kwargs):
+    def close_extras(self, **kwargs: Any) -> None:
         pass

@@ -39,7 +39,8 @@ import math
 
 import numpy as np
 
-from ._ops import cos, sin
+from ._ops import Comps, Elem, Vec3, cos, sin
+from .params import WindParams
 
 COEFFICIENTS = (
     "gu_phi", "gu_q", "gu_k",
@@ -85,7 +86,7 @@ def _second_order(a: float, dt: float, sigma: float):
     return e, e * dt, q11, q21, q22, k, k * (a / math.sqrt(3.0) - a)
 
 
-def coefficients(wind, V_a: float, dt: float) -> tuple[float, ...]:
+def coefficients(wind: WindParams, V_a: float, dt: float) -> tuple[float, ...]:
     """The :data:`COEFFICIENTS` of ``wind`` (a :class:`~uavtrack_env.params.WindParams`) for an
     airspeed ``V_a`` [m/s] and frame period ``dt`` [s] (ERRATA 17)."""
     a_u = V_a / wind.L_u
@@ -99,7 +100,7 @@ def coefficients(wind, V_a: float, dt: float) -> tuple[float, ...]:
     return u + v + w
 
 
-def stationary_states(rng: np.random.Generator, wind, V_a: float) -> np.ndarray:
+def stationary_states(rng: np.random.Generator, wind: WindParams, V_a: float) -> np.ndarray:
     """Five gust states drawn from the filters' stationary distribution (five normals from ``rng``).
 
     u: variance ``1 / (2a)``; v, w: covariance ``[[1/(4a^3), 1/(4a^2)], [1/(4a^2), 1/(2a)]]``,
@@ -117,7 +118,7 @@ def stationary_states(rng: np.random.Generator, wind, V_a: float) -> np.ndarray:
     return out
 
 
-def steady_draw(rng: np.random.Generator, wind) -> tuple[float, float, float, float]:
+def steady_draw(rng: np.random.Generator, wind: WindParams) -> tuple[float, float, float, float]:
     """The steady wind of one episode: (w_n, w_e, cos delta, sin delta), ``delta`` the direction it
     blows towards. Speed uniform in ``[steady_min, steady_max]``; the direction it blows from is
     ``from_deg`` or, when None, uniform on the circle (in that order: one or two draws)."""
@@ -127,7 +128,7 @@ def steady_draw(rng: np.random.Generator, wind) -> tuple[float, float, float, fl
     return speed * c, speed * s, c, s
 
 
-def gust_step_e(g, n, prm, base):
+def gust_step_e(g: Comps, n: Comps, prm: np.ndarray, base: int) -> tuple[Elem, Elem, Elem, Elem, Elem]:
     """One frame of the three Dryden filters (ERRATA 17), elementwise: the new 5-tuple of states.
 
     ``g`` the states ``(u, v_z1, v_z2, w_z1, w_z2)``, ``n`` five standard normals (the frame's
@@ -146,21 +147,21 @@ def gust_step_e(g, n, prm, base):
     return u, v1, v2, w1, w2
 
 
-def gusts_e(g, prm, base):
+def gusts_e(g: Comps, prm: np.ndarray, base: int) -> Vec3:
     """The gust velocities (u_g, v_g, w_g) [m/s] of the filter states ``g``, elementwise:
     ``u_g = K_u z``, ``v_g = K c z1 + K z2`` (and w alike)."""
     b = base
     return prm[b + 2] * g[0], prm[b + 9] * g[1] + prm[b + 8] * g[2], prm[b + 16] * g[3] + prm[b + 15] * g[4]
 
 
-def total_e(ws_n, ws_e, c, s, u_g, v_g, w_g):
+def total_e(ws_n: Elem, ws_e: Elem, c: Elem, s: Elem, u_g: Elem, v_g: Elem, w_g: Elem) -> Vec3:
     """The wind ``w = w_s + R(delta) (u_g, v_g, w_g)`` in NED [m/s], elementwise (ERRATA 16):
     ``u_g`` along the steady direction ``(c, s) = (cos delta, sin delta)``, ``v_g`` to its right,
     ``w_g`` down."""
     return ws_n + c * u_g - s * v_g, ws_e + s * u_g + c * v_g, w_g
 
 
-def ground_velocity_e(psi, gamma_a, V_a, w_n, w_e, w_d):
+def ground_velocity_e(psi: Elem, gamma_a: Elem, V_a: Elem, w_n: Elem, w_e: Elem, w_d: Elem) -> Vec3:
     """The wind triangle (ERRATA 15; Beard & McLain Sec 2.3), elementwise: the ground velocity
     ``V_a (cos psi cos gamma_a, sin psi cos gamma_a, -sin gamma_a) + w`` in NED [m/s]."""
     cg = cos(gamma_a)
