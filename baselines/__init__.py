@@ -14,7 +14,7 @@ from .backstepping import BacksteppingPolicy, backstepping_command
 from .ekf import RangeEKF
 from .excitation import ExcitationPolicy
 from .geo_range import GeoRange
-from .policy import GuidancePolicy
+from .policy import GuidancePolicy, PolicyFactory
 from .privileged import RacetrackPlanner
 from .privileged_weave import WeavePlanner
 from .sliding_mode import SlidingModePolicy, gl_sliding_wind, sliding_mode_command
@@ -22,7 +22,7 @@ from .supervised import SupervisedGLRange, SupervisedGLSliding
 from .supervised_clock import SupervisedGLSlidingClock, preset
 from .target_ekf import TargetEKF
 
-POLICIES = {
+POLICIES: dict[str, PolicyFactory] = {
     "gl_range": BacksteppingPolicy,
     "gl_sliding": SlidingModePolicy,
     "gl_sliding_wind": gl_sliding_wind,  # GL_sliding, wind-aware (ERRATA 19)

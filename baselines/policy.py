@@ -34,13 +34,19 @@ The policy protocol (what the benchmark harness, :mod:`agents.harness.episodes`,
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Any, Protocol, TypeAlias
 
 import numpy as np
+import numpy.typing as npt
 
 from uavtrack_env import camera, task
 from uavtrack_env.params import EnvConfig
+
+if TYPE_CHECKING:  # annotations only: the baselines import neither gymnasium nor stable-baselines3
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import VecEnv
 
 OBS_PX_X, OBS_PX_Y, OBS_DETECTED, OBS_SINCE, OBS_PHI, OBS_GAMMA, OBS_VG, OBS_ALT = range(len(task.OBS_NAMES))
 """Observation indices (see :data:`uavtrack_env.task.OBS_NAMES`)."""
@@ -58,12 +64,12 @@ OBS_CRAB = -1
 """Index of the crab angle psi - chi in an observation with the air data (:func:`has_air_data`)."""
 
 
-def has_navigation(obs) -> bool:
+def has_navigation(obs: np.ndarray) -> bool:
     """Whether the batch ``obs`` (n, d), d in :data:`OBS_LAYOUTS`, carries the navigation entries (persistent ids)."""
     return task.NAV_OBS_NAMES[0] in OBS_LAYOUTS[obs.shape[1]]
 
 
-def has_air_data(obs) -> bool:
+def has_air_data(obs: np.ndarray) -> bool:
     """Whether the batch ``obs`` (n, d), d in :data:`OBS_LAYOUTS`, carries the air data (the wind ids): airspeed and
     crab are then the last two."""
     return task.WIND_OBS_NAMES[0] in OBS_LAYOUTS[obs.shape[1]]
@@ -72,11 +78,14 @@ def has_air_data(obs) -> bool:
 HISTORY_FRAMES = 100
 """Frames of observed attitude a policy keeps to pair stale pixels with their image's attitude."""
 
-RecurrentState = tuple[np.ndarray, ...] | None
+RecurrentState: TypeAlias = tuple[np.ndarray, ...] | None
 """The ``state`` of SB3's ``predict`` protocol (the baselines pass it through unchanged)."""
+EnvSource: TypeAlias = "EnvConfig | gym.Env[Any, Any] | gym.vector.VectorEnv[Any, Any, Any] | VecEnv"
+"""What a baseline is built from (:func:`resolve_config`): an env config, a gymnasium ``Env`` (wrapped or
+not), a gymnasium ``VectorEnv`` or a stable-baselines3 ``VecEnv``."""
 
 
-def batch_observations(observation) -> tuple[np.ndarray, bool]:
+def batch_observations(observation: npt.ArrayLike) -> tuple[np.ndarray, bool]:
     """``observation`` (d,) or (n, d) as a float64 batch (n, d), and whether it was one row.
 
     ``d`` is one of :data:`OBS_LAYOUTS` (8: the pursuit ids, 11: with the navigation entries, 10 and
@@ -111,7 +120,7 @@ OBS_MAX_ABS = 1e9
 """Largest magnitude of an observation entry the baselines accept (the envs' are below 1e6)."""
 
 
-def episode_starts(n_before: int | None, n: int, episode_start) -> np.ndarray:
+def episode_starts(n_before: int | None, n: int, episode_start: npt.ArrayLike | None) -> np.ndarray:
     """The rows (n,) that start an episode: all of them on the first call or when the batch size
     changes from ``n_before``; else ``episode_start`` (None: none). ValueError on a wrong shape."""
     if n_before != n:
@@ -136,7 +145,11 @@ class Policy(Protocol):
     ) -> tuple[np.ndarray, RecurrentState]: ...
 
 
-def resolve_config(env) -> EnvConfig:
+PolicyFactory: TypeAlias = Callable[[EnvSource], Policy]
+"""``env -> policy``: a policy class or a factory function (the values of :data:`baselines.POLICIES`)."""
+
+
+def resolve_config(env: EnvSource) -> EnvConfig:
     """The :class:`EnvConfig` behind ``env``.
 
     ``env`` may be an ``EnvConfig``, a gymnasium ``Env`` (wrapped or not: its
@@ -231,7 +244,9 @@ class Constants:
         return np.array([self.phi_max, self.gamma_dot_max])
 
 
-def observation_angles(obs, k: Constants, attitude=None):
+def observation_angles(
+    obs: np.ndarray, k: Constants, attitude: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """(eta, xi) [rad] from the observed pixels and attitude, Sec III-C.
 
     ``eps = obs[..., 0:2] * M / 2`` and ``(phi, gamma)`` through
@@ -250,7 +265,7 @@ def observation_angles(obs, k: Constants, attitude=None):
     return camera.pixels_to_angles(obs[..., OBS_PX_X] * half, obs[..., OBS_PX_Y] * half, phi, gamma, k.f, k.az, k.el)
 
 
-def roll_for_course_rate(chi_dot, V_g, g):
+def roll_for_course_rate(chi_dot: npt.ArrayLike, V_g: float | np.ndarray, g: float) -> np.ndarray:
     """The roll that gives the course rate ``chi_dot`` in eq (6): ``phi = atan(V_g chi_dot / g)``.
 
     The outer ``tan^{-1}(V_g / g (...))`` of eqs (16) and (21).
@@ -258,7 +273,7 @@ def roll_for_course_rate(chi_dot, V_g, g):
     return np.arctan(V_g / g * np.asarray(chi_dot, dtype=float))
 
 
-def sat(mu):
+def sat(mu: npt.ArrayLike) -> np.ndarray:
     """The paper's saturation (Theorem 2): ``sgn(mu)`` where ``|mu| > 1``, else ``mu``.
 
     .. math::
@@ -288,13 +303,14 @@ class GuidancePolicy:
         Angles used by the law at the last call [rad].
     """
 
-    def __init__(self, env):
+    def __init__(self, env: EnvSource) -> None:
         self.config = resolve_config(env)
         self.k = Constants.from_config(self.config)
         self.delay = int(self.config.sensor.delay_frames)
-        self.n = None
-        self.eta = self.xi = None
-        self._hist = None  # (n, H, 2) ring of observed (phi, gamma), newest at self._ptr
+        self.n: int | None = None
+        self.eta: np.ndarray | None = None
+        self.xi: np.ndarray | None = None
+        self._hist: np.ndarray | None = None  # (n, H, 2) ring of observed (phi, gamma), newest at self._ptr
         self._ptr = 0
 
     # ------------------------------------------------------------------ protocol
@@ -345,7 +361,7 @@ class GuidancePolicy:
         RuntimeError
             Before the first :meth:`predict` call.
         """
-        if self.n is None:
+        if self.n is None or self.eta is None or self.xi is None:
             raise RuntimeError(f"{type(self).__name__}.diagnostics() before the first predict()")
         return {"range_hat": np.full(self.n, np.nan), "eta": self.eta.copy(), "xi": self.xi.copy()}
 
