@@ -2,15 +2,35 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 
 from uavtrack_env.geometry import bearing_model_rates
 
-from .ekf import RANGE_GUESS, VAR_RHO_MAX, RangeEKF
-from .policy import OBS_DETECTED, OBS_GAMMA, OBS_PHI, GuidancePolicy, RecurrentState, roll_for_course_rate
+from .ekf import RANGE_GUESS, VAR_RHO_MAX, RangeEKF, RangeEstimator
+from .policy import (
+    OBS_DETECTED,
+    OBS_GAMMA,
+    OBS_PHI,
+    EnvSource,
+    GuidancePolicy,
+    RecurrentState,
+    roll_for_course_rate,
+)
 
 
-def backstepping_command(eta, xi, gamma, rho, V_g, g, k1=1.0, k2=1.0):
+def backstepping_command(
+    eta: float | np.ndarray,
+    xi: float | np.ndarray,
+    gamma: float | np.ndarray,
+    rho: float | np.ndarray,
+    V_g: float,
+    g: float,
+    k1: float = 1.0,
+    k2: float = 1.0,
+) -> tuple[np.ndarray, np.ndarray]:
     """Eqs (16)-(17) (Theorem 1), used as commands (ERRATA 5: ``phi_c := (16)``).
 
     .. math::
@@ -94,24 +114,24 @@ class BacksteppingPolicy(GuidancePolicy):
 
     def __init__(
         self,
-        env,
+        env: EnvSource,
         k1: float = 1.0,
         k2: float = 1.0,
-        P0=None,
-        Q=None,
-        R=None,
+        P0: np.ndarray | None = None,
+        Q: np.ndarray | None = None,
+        R: np.ndarray | None = None,
         range_guess: float = RANGE_GUESS,
-        rho_bounds=None,
+        rho_bounds: tuple[float, float] | None = None,
         var_rho_max: float = VAR_RHO_MAX,
         ekf_substeps: int = 1,
-        estimator=None,
-    ):
+        estimator: Callable[[int], RangeEstimator] | None = None,
+    ) -> None:
         super().__init__(env)
         for name, v in (("k1", k1), ("k2", k2)):
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"BacksteppingPolicy.{name} = {v!r} must be finite and > 0")
         self.k1, self.k2 = float(k1), float(k2)
-        self._ekf_kwargs = dict(
+        self._ekf_kwargs: dict[str, Any] = dict(
             V_g=self.k.V_g,
             f=self.k.f,
             frame_dt=self.k.frame_dt,
@@ -126,9 +146,9 @@ class BacksteppingPolicy(GuidancePolicy):
         )
         if estimator is not None and not callable(estimator):
             raise ValueError(f"BacksteppingPolicy.estimator must be a callable n -> filter, got {estimator!r}")
-        self._make_estimator = estimator or (lambda n: RangeEKF(n, **self._ekf_kwargs))
-        self.ekf = self._make_estimator(1)  # validates the options now
-        self._u_prev = None  # observed (phi, gamma) of the last call (n, 2)
+        self._make_estimator: Callable[[int], RangeEstimator] = estimator or (lambda n: RangeEKF(n, **self._ekf_kwargs))
+        self.ekf: RangeEstimator = self._make_estimator(1)  # validates the options now
+        self._u_prev: np.ndarray | None = None  # observed (phi, gamma) of the last call (n, 2)
 
     def predict(
         self,
@@ -176,6 +196,7 @@ class BacksteppingPolicy(GuidancePolicy):
         detected = obs[:, OBS_DETECTED] > 0.5
         run = ~starts
         if run.any():
+            assert self._u_prev is not None  # set by every call; the first one (and a new batch size) starts all rows
             self.ekf.predict(self._u_prev, u)  # continuous: x_hat, P over the last frame
             self.ekf.update(z, detected & run)  # discrete: only with a fresh detection
         if starts.any():

@@ -18,6 +18,7 @@ Defaults and safeguards are ERRATA's ("Parameters the paper does not give").
 from __future__ import annotations
 
 import warnings
+from typing import Protocol
 
 import numpy as np
 
@@ -41,6 +42,25 @@ RANGE_GUESS = 1000.0
 VAR_RHO_MAX = 0.05**2
 
 
+class RangeEstimator(Protocol):
+    """The interface of a batch of range estimators that drives GL_range (``BacksteppingPolicy(env,
+    estimator=...)``): :class:`RangeEKF`'s, also :class:`~baselines.target_ekf.TargetEKF`'s and
+    :class:`~baselines.geo_range.GeoRange`'s. ``x[:, :3]`` is ``(rho_hat, eta_hat, xi_hat)`` (n rows); an
+    estimator may also have ``observe(obs)``, which GL_range then calls with the raw observation batch first."""
+
+    @property
+    def n(self) -> int: ...
+    @property
+    def x(self) -> np.ndarray: ...
+    @property
+    def range(self) -> np.ndarray: ...
+    @property
+    def range_std(self) -> np.ndarray: ...
+    def reset(self, y: np.ndarray, rows: np.ndarray | None = None) -> None: ...
+    def predict(self, u0: np.ndarray, u1: np.ndarray | None = None, dt: float | None = None) -> None: ...
+    def update(self, z: np.ndarray, mask: np.ndarray | None = None) -> None: ...
+
+
 def resolve_assumed_sigma_px(value: float | None, old: float | None, old_name: str, who: str) -> float:
     """The assumed pixel noise of a filter's constructor: ``value`` (the keyword ``assumed_sigma_px``;
     None: :data:`ASSUMED_SIGMA_PX`), or ``old``, the same under its former keyword ``old_name``
@@ -53,7 +73,7 @@ def resolve_assumed_sigma_px(value: float | None, old: float | None, old_name: s
     return old
 
 
-def model_rates(x, u, V_g, g=G):
+def model_rates(x: np.ndarray, u: np.ndarray, V_g: float, g: float = G) -> np.ndarray:
     """EKF process model ``f(x, u)`` of eq (19) with ERRATA 7 (stationary target).
 
     .. math::
@@ -83,14 +103,15 @@ def model_rates(x, u, V_g, g=G):
     phi, gamma = u[..., 0], u[..., 1]
     out = np.empty(np.broadcast_shapes(x.shape, u.shape[:-1] + (3,)))
     out[..., 0] = rho_model_rate(rho, eta, xi, gamma)
-    uav = [0.0] * 7  # component-first UAV state for the env's kinematics: chi_dot needs only phi and V_g
+    # component-first UAV state for the env's kinematics: chi_dot needs only phi and V_g
+    uav: list[float | np.ndarray] = [0.0] * 7
     uav[PHI], uav[VG] = phi, V_g
     chi_dot = uav_rates_e(uav, phi, 0.0, 1.0, g, np.inf, 0.0, 0.0, 0.0)[CHI] + np.zeros_like(phi)  # eq (6), ERRATA 3
     out[..., 1], out[..., 2] = bearing_model_rates(rho, eta, xi, gamma, chi_dot)
     return out
 
 
-def jacobian(x, u):
+def jacobian(x: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Jacobian ``A = df/dx`` of the EKF model (Sec IV-B, ERRATA 8: A23 has cos^2 xi).
 
     .. math::

@@ -31,9 +31,14 @@ The default estimator is the bearings-only :class:`~baselines.target_ekf.TargetE
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 
 from .backstepping import BacksteppingPolicy, backstepping_command
+from .ekf import RangeEstimator
+from .policy import EnvSource
 from .target_ekf import TargetEKF
 
 GAIN_DEG = 3.0
@@ -81,16 +86,16 @@ class ExcitationPolicy(BacksteppingPolicy):
 
     def __init__(
         self,
-        env,
+        env: EnvSource,
         gain_deg: float = GAIN_DEG,
         period_s: float = PERIOD_S,
         waveform: str = "sine",
         sigma_on: float = SIGMA_ON,
         sigma_off: float = SIGMA_OFF,
         tau_s: float = TAU_S,
-        estimator=None,
-        **kwargs,
-    ):
+        estimator: Callable[[int], RangeEstimator] | None = None,
+        **kwargs: Any,
+    ) -> None:
         super().__init__(env, estimator=estimator or TargetEKF.factory(env), **kwargs)
         if not (np.isfinite(gain_deg) and 0 <= gain_deg < 90):
             raise ValueError(f"ExcitationPolicy.gain_deg = {gain_deg!r} must be in [0, 90)")
@@ -105,11 +110,14 @@ class ExcitationPolicy(BacksteppingPolicy):
         self.gain = np.radians(gain_deg)
         self.period_s, self.waveform = float(period_s), waveform
         self.sigma_on, self.sigma_off, self.tau_s = float(sigma_on), float(sigma_off), float(tau_s)
-        self.level = self.eta_ref = self._t = None
+        self.level: np.ndarray | None = None
+        self.eta_ref: np.ndarray | None = None
+        self._t: np.ndarray | None = None
 
     def diagnostics(self) -> dict[str, np.ndarray]:
         """:meth:`BacksteppingPolicy.diagnostics` plus ``"eta_ref"`` [rad] and ``"excitation_level"``."""
         out = super().diagnostics()
+        assert self.eta_ref is not None and self.level is not None  # set by every predict (super() raised before one)
         out["eta_ref"] = self.eta_ref.copy()
         out["excitation_level"] = self.level.copy()
         return out
@@ -117,7 +125,7 @@ class ExcitationPolicy(BacksteppingPolicy):
     def _command(self, obs, starts, eta_m, xi_m, rho=None):
         n = obs.shape[0]
         eta, xi, rho_law, gamma = self._estimate(obs, starts, eta_m, xi_m, rho)
-        if self._t is None or self._t.shape[0] != n:
+        if self._t is None or self.level is None or self._t.shape[0] != n:  # (set together)
             self._t, self.level = np.zeros(n), np.zeros(n)
         dt = self.k.frame_dt
         self._t = np.where(starts, 0.0, self._t + dt)

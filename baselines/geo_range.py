@@ -28,6 +28,9 @@ re-projected to pixels at the current attitude (:func:`uavtrack_env.camera.angle
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any, Self
+
 import numpy as np
 
 from uavtrack_env import camera
@@ -36,7 +39,7 @@ from uavtrack_env.params import CameraParams, G
 
 from .ekf import RANGE_GUESS, resolve_assumed_sigma_px
 from .geolocation import GATE_CHI2, Q_DENSITY_CV, REINIT_AFTER, SIGMA_V0, TargetTracker, dead_reckon_step
-from .policy import OBS_ALT, OBS_DETECTED, OBS_GAMMA, OBS_PHI, Constants, resolve_config
+from .policy import OBS_ALT, OBS_DETECTED, OBS_GAMMA, OBS_PHI, Constants, EnvSource, resolve_config
 
 MAX_FIX_REL_SIGMA = 0.1
 """Fixes whose first-order along-line-of-sight standard deviation (at the track's predicted
@@ -135,10 +138,10 @@ class GeoRange:
         self._std = np.full(self.n, np.nan)
 
     @classmethod
-    def factory(cls, env, **kwargs):
+    def factory(cls, env: EnvSource, **kwargs: Any) -> Callable[[int], Self]:
         """``n -> GeoRange(n, ...)`` with the constants of ``env`` (the ``estimator=`` of GL_range)."""
         k = Constants.from_config(resolve_config(env))
-        base = dict(V_g=k.V_g, f=k.f, frame_dt=k.frame_dt, g=k.g, az=k.az, el=k.el)
+        base: dict[str, Any] = dict(V_g=k.V_g, f=k.f, frame_dt=k.frame_dt, g=k.g, az=k.az, el=k.el)
         base.update(kwargs)
         return lambda n: cls(n, **base)
 

@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import numpy.typing as npt
 
 from uavtrack_env.dynamics import wrap_angle
 
@@ -60,7 +61,7 @@ REINIT_AFTER = 10
 20 Hz): the target has done something the model does not cover (or the track is wrong)."""
 
 
-def transition(dt):
+def transition(dt: npt.ArrayLike) -> np.ndarray:
     """CWNA transition ``F(dt)`` (..., 4, 4) (Bar-Shalom et al. 2001, Sec 6.2.2)."""
     dt = np.asarray(dt, dtype=float)
     F = np.broadcast_to(np.eye(4), dt.shape + (4, 4)).copy()
@@ -68,7 +69,7 @@ def transition(dt):
     return F
 
 
-def process_noise(dt, q):
+def process_noise(dt: npt.ArrayLike, q: npt.ArrayLike) -> np.ndarray:
     """CWNA process noise ``Q(dt)`` (..., 4, 4) for density ``q`` [m^2/s^3] (Bar-Shalom et al. 2001, Sec 6.2.2).
 
     ``Q = q [[dt^3/3 I, dt^2/2 I], [dt^2/2 I, dt I]]``.
@@ -83,7 +84,14 @@ def process_noise(dt, q):
     return Q
 
 
-def dead_reckon_step(V_g, gamma0, gamma1, chi0, chi1, dt):
+def dead_reckon_step(
+    V_g: float | np.ndarray,
+    gamma0: npt.ArrayLike,
+    gamma1: npt.ArrayLike,
+    chi0: npt.ArrayLike,
+    chi1: npt.ArrayLike,
+    dt: float,
+) -> tuple[np.ndarray, np.ndarray]:
     """The aircraft's ground displacement (dn, de) [m] over one frame, from its own state.
 
     Trapezoid rule on the course and the flight-path angle over the frame (eqs 3-4 of the
@@ -127,7 +135,7 @@ def _transposed(A):
     return np.ascontiguousarray(np.swapaxes(A, -1, -2))
 
 
-def _as_rows(v, n, shape, name):
+def _as_rows(v: npt.ArrayLike, n: int, shape: tuple[int, ...], name: str) -> np.ndarray:
     """``v`` broadcast to (n,) + shape as float (a copy)."""
     a = np.asarray(v, dtype=float)
     try:
@@ -177,7 +185,14 @@ class TargetTracker:
         Consecutive gated fixes per row.
     """
 
-    def __init__(self, n=1, q=Q_DENSITY, sigma_v0=SIGMA_V0, gate=GATE_CHI2, reinit_after=REINIT_AFTER):
+    def __init__(
+        self,
+        n: int = 1,
+        q: npt.ArrayLike = Q_DENSITY,
+        sigma_v0: float = SIGMA_V0,
+        gate: float = GATE_CHI2,
+        reinit_after: int = REINIT_AFTER,
+    ) -> None:
         if int(n) != n or n < 1:
             raise ValueError(f"TargetTracker.n = {n!r} must be an integer >= 1")
         self.n = int(n)
@@ -208,7 +223,7 @@ class TargetTracker:
             raise ValueError(f"TargetTracker: mask of shape {m.shape} must be ({self.n},)")
         return m
 
-    def reset(self, mask, z, R):
+    def reset(self, mask: np.ndarray | None, z: npt.ArrayLike, R: npt.ArrayLike) -> None:
         """Start tracks in the rows of ``mask`` on fixes ``z`` (n, 2) with covariance ``R`` (n, 2, 2).
 
         ``x = (z, 0, 0)``, ``P = blockdiag(R, sigma_v0^2 I)``.
@@ -222,7 +237,7 @@ class TargetTracker:
         self.initialised[m] = True
         self.misses[m] = 0
 
-    def predict(self, dt, mask=None):
+    def predict(self, dt: npt.ArrayLike, mask: np.ndarray | None = None) -> None:
         """Propagate the rows of ``mask`` (default all) by ``dt`` [s] (scalar or (n,)).
 
         ``x = F x``, ``P = F P F^T + Q`` (CWNA, :func:`transition`, :func:`process_noise`).
@@ -236,7 +251,7 @@ class TargetTracker:
         P = F @ self.P[m] @ _transposed(F) + process_noise(dt, self.q[m])  # P = F P F^T + Q
         self.P[m] = 0.5 * (P + np.swapaxes(P, -1, -2))
 
-    def update(self, z, R, mask=None):
+    def update(self, z: npt.ArrayLike, R: npt.ArrayLike, mask: np.ndarray | None = None) -> np.ndarray:
         """Fold in fixes ``z`` (n, 2) with covariance ``R`` (n, 2, 2) where ``mask`` (rows with a fix).
 
         Rows without a track start one on their fix (:meth:`reset`). Elsewhere the fix is
@@ -293,7 +308,7 @@ class TargetTracker:
             self.gated[new] = False
         return self.accepted.copy()
 
-    def predict_position(self, tau):
+    def predict_position(self, tau: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """Predicted position (n, 2) and its covariance (n, 2, 2) ``tau`` [s] ahead (scalar or (n,)).
 
         ``H F(tau) x`` and ``H (F P F^T + Q(tau)) H^T``; the filter is not changed.

@@ -21,7 +21,11 @@ moving-target truth allows):
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Literal
+
 import numpy as np
+import numpy.typing as npt
 
 from .ekf import C as C_PAPER
 from .ekf import jacobian, model_rates
@@ -29,7 +33,13 @@ from .ekf import jacobian, model_rates
 _paper_jacobian = jacobian
 
 
-def lemma1_condition(eta, xi, gamma, phi, atol=1e-3):
+def lemma1_condition(
+    eta: float | np.ndarray,
+    xi: float | np.ndarray,
+    gamma: float | np.ndarray,
+    phi: float | np.ndarray,
+    atol: float = 1e-3,
+) -> np.ndarray:
     """Lemma 1 (sufficient, ERRATA 12): ``|eta| > atol or |xi - gamma| > atol or |phi| > atol``.
 
     Parameters
@@ -47,7 +57,9 @@ def lemma1_condition(eta, xi, gamma, phi, atol=1e-3):
     return lemma1_margin(eta, xi, gamma, phi) > atol
 
 
-def lemma1_margin(eta, xi, gamma, phi):
+def lemma1_margin(
+    eta: float | np.ndarray, xi: float | np.ndarray, gamma: float | np.ndarray, phi: float | np.ndarray
+) -> np.ndarray:
     """Distance from Lemma 1's unobservable set: ``max(|eta|, |xi - gamma|, |phi|)`` [rad]."""
     return np.maximum(np.maximum(np.abs(eta), np.abs(np.asarray(xi) - gamma)), np.abs(phi))
 
@@ -66,7 +78,15 @@ def _output_derivatives(x, u, u_dot, V_g, g, h_u=1e-6):
     return np.concatenate([x[..., 1:], f[..., 1:], xdd[..., 1:]], axis=-1)
 
 
-def lie_observability_matrix(x, u, u_dot, V_g, g, T=1.0, rel_step=1e-5):
+def lie_observability_matrix(
+    x: npt.ArrayLike,
+    u: npt.ArrayLike,
+    u_dot: npt.ArrayLike,
+    V_g: float,
+    g: float,
+    T: float = 1.0,
+    rel_step: float = 1e-5,
+) -> np.ndarray:
     """Scaled local observability matrix ``O S`` (..., 6, 3) of eqs (19)-(20).
 
     ``O = d(y, T y_dot, T^2 y_ddot)/dx`` by central differences of
@@ -97,12 +117,23 @@ def lie_observability_matrix(x, u, u_dot, V_g, g, T=1.0, rel_step=1e-5):
     return np.stack(cols, axis=-1)
 
 
-def lie_observability(x, u, u_dot, V_g, g, T=1.0):
+def lie_observability(
+    x: npt.ArrayLike, u: npt.ArrayLike, u_dot: npt.ArrayLike, V_g: float, g: float, T: float = 1.0
+) -> np.ndarray:
     """Smallest singular value of :func:`lie_observability_matrix` (...) (0: unobservable)."""
     return np.linalg.svd(lie_observability_matrix(x, u, u_dot, V_g, g, T), compute_uv=False)[..., -1]
 
 
-def windowed_gramian(x, u, dt, window, R, jacobian=None, C=None, at="start"):
+def windowed_gramian(
+    x: npt.ArrayLike,
+    u: npt.ArrayLike,
+    dt: float,
+    window: int,
+    R: np.ndarray,
+    jacobian: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+    C: npt.ArrayLike | None = None,
+    at: Literal["start", "end"] = "start",
+) -> np.ndarray:
     """Observability Gramians of the linearised model over sliding windows of a trajectory.
 
     For each frame ``k >= window``: ``W_k = sum_{j=k-window}^{k} Phi_j^T C^T R^-1 C Phi_j``
@@ -172,7 +203,7 @@ def windowed_gramian(x, u, dt, window, R, jacobian=None, C=None, at="start"):
     return out
 
 
-def range_crlb(W):
+def range_crlb(W: npt.ArrayLike) -> np.ndarray:
     """Cramer-Rao bound on the relative error of ``rho`` (= of the range, to first order).
 
     ``sqrt((W^-1)_00)`` for Gramians ``W`` (..., 3, 3) from :func:`windowed_gramian`

@@ -50,14 +50,18 @@ Batched: ``n`` independent filters, ``x`` (n, 5), ``P`` (n, 5, 5), the interface
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any, Literal, Self
+
 import numpy as np
+import numpy.typing as npt
 
 from uavtrack_env.dynamics import wrap_angle
 from uavtrack_env.params import CameraParams, G
 
 from . import observability
 from .ekf import RANGE_GUESS, VAR_RHO_MAX, resolve_assumed_sigma_px
-from .policy import OBS_ALT, Constants, resolve_config
+from .policy import OBS_ALT, Constants, EnvSource, resolve_config
 
 N_X = 5
 RHO, ETA, XI, V1, V2 = range(N_X)
@@ -78,7 +82,7 @@ the parallax that carries the range. The model is exact for a constant-velocity 
 attitude is measured), so 1e-8 (0.3 mrad in 10 s) only covers the inputs' interpolation."""
 
 
-def model_rates(x, u, V_g, g=G):
+def model_rates(x: npt.ArrayLike, u: npt.ArrayLike, V_g: float, g: float = G) -> np.ndarray:
     """Process model ``f(x, u)`` (n..., 5): ERRATA 13's moving-target kinematics in rho (module docstring).
 
     Parameters
@@ -105,7 +109,7 @@ def model_rates(x, u, V_g, g=G):
     return out
 
 
-def jacobian(x, u, V_g, g=G):
+def jacobian(x: npt.ArrayLike, u: npt.ArrayLike, V_g: float, g: float = G) -> np.ndarray:
     """Analytic ``A = df/dx`` (..., 5, 5) of :func:`model_rates`.
 
     With ``da/deta = b``, ``db/deta = -a``, ``da/dv = (c_eta, s_eta)``, ``db/dv = (-s_eta, c_eta)``
@@ -145,13 +149,13 @@ def jacobian(x, u, V_g, g=G):
     return A
 
 
-def altitude_of(x, V_g):
+def altitude_of(x: npt.ArrayLike, V_g: float) -> np.ndarray:
     """Flat-ground altitude of the UAV above the target, ``h = -r sin(xi) = -V_g sin(xi) / rho`` (...)."""
     x = np.asarray(x, dtype=float)
     return -V_g * np.sin(x[..., XI]) / x[..., RHO]
 
 
-def measurement_matrix(x, V_g, with_altitude):
+def measurement_matrix(x: npt.ArrayLike, V_g: float, with_altitude: bool) -> np.ndarray:
     """``H = dh/dx`` (..., m, 5): ``[I 0]`` on (eta, xi), and the altitude row
     ``dh/drho = V_g sin(xi) / rho^2``, ``dh/dxi = -V_g cos(xi) / rho`` if ``with_altitude``."""
     x = np.asarray(x, dtype=float)
@@ -265,7 +269,7 @@ class TargetEKF:
         self.Q = np.diag([q_rho, q_angles, q_angles, q_v, q_v])
         self.with_altitude = altitude_sigma is not None
         bearing_var = (assumed_sigma_px / f) ** 2
-        diag = [bearing_var, bearing_var] + ([float(altitude_sigma) ** 2] if self.with_altitude else [])
+        diag = [bearing_var, bearing_var] + ([float(altitude_sigma) ** 2] if altitude_sigma is not None else [])
         self.R = np.diag(diag)
         lo, hi = (self.V_g / 2000.0, self.V_g / 10.0) if rho_bounds is None else map(float, rho_bounds)
         if not (0 < lo < hi < np.inf):
@@ -281,12 +285,12 @@ class TargetEKF:
         self.altitude = np.full(self.n, np.nan)  # the latest observed altitude (observe())
 
     @classmethod
-    def factory(cls, env, **kwargs):
+    def factory(cls, env: EnvSource, **kwargs: Any) -> Callable[[int], Self]:
         """``n -> TargetEKF(n, ...)`` with ``V_g``, ``f``, ``frame_dt``, ``g`` from ``env``
         (anything :func:`baselines.policy.resolve_config` takes): the ``estimator=`` of
         :class:`~baselines.backstepping.BacksteppingPolicy`."""
         k = Constants.from_config(resolve_config(env))
-        base = dict(V_g=k.V_g, f=k.f, frame_dt=k.frame_dt, g=k.g)
+        base: dict[str, Any] = dict(V_g=k.V_g, f=k.f, frame_dt=k.frame_dt, g=k.g)
         base.update(kwargs)
         return lambda n: cls(n, **base)
 
@@ -392,7 +396,17 @@ class TargetEKF:
         self._safeguard()
 
 
-def gramian(x, u, dt, window, sigma_bearing, V_g, g=G, sigma_altitude=None, at="end"):
+def gramian(
+    x: npt.ArrayLike,
+    u: npt.ArrayLike,
+    dt: float,
+    window: int,
+    sigma_bearing: float,
+    V_g: float,
+    g: float = G,
+    sigma_altitude: float | None = None,
+    at: Literal["start", "end"] = "end",
+) -> np.ndarray:
     """Windowed observability Gramians of the TargetEKF's model along a logged trajectory.
 
     :func:`baselines.observability.windowed_gramian` with this model's Jacobian and
@@ -428,7 +442,9 @@ def gramian(x, u, dt, window, sigma_bearing, V_g, g=G, sigma_altitude=None, at="
     )
 
 
-def true_state(info_rho, info_eta, info_xi, target_velocity_v1):
+def true_state(
+    info_rho: npt.ArrayLike, info_eta: npt.ArrayLike, info_xi: npt.ArrayLike, target_velocity_v1: npt.ArrayLike
+) -> np.ndarray:
     """Stack the env's logged truth into the TargetEKF state (..., 5): ``(rho, eta, xi, v1, v2)``."""
     v = np.asarray(target_velocity_v1, dtype=float)
     return np.stack([np.asarray(info_rho), np.asarray(info_eta), np.asarray(info_xi), v[..., 0], v[..., 1]], axis=-1)
