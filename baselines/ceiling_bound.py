@@ -23,9 +23,12 @@ holding the target in an image corner can exceed.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
+import numpy.typing as npt
 
+from uavtrack_env.params import EnvConfig
 from uavtrack_env.presets import persistent_config
 
 SPEED_BINS = ((0.0, 3.0), (3.0, 6.0), (6.0, 9.0), (9.0, 12.0))
@@ -39,7 +42,16 @@ def view_angle(fov_deg: float, corner: bool = True) -> float:
     return math.atan(math.sqrt(2.0) * math.tan(half)) if corner else half
 
 
-def kinematic_bound(v_mean, r0, *, V: float, fov_deg: float, horizon: float, r_min: float, corner: bool = True):
+def kinematic_bound(
+    v_mean: npt.ArrayLike,
+    r0: npt.ArrayLike,
+    *,
+    V: float,
+    fov_deg: float,
+    horizon: float,
+    r_min: float,
+    corner: bool = True,
+) -> np.ndarray:
     """``min(1, (r0 - r_min + (V + v_mean) T) / (V (1 + cos theta) T))`` (module docstring), elementwise.
 
     ``v_mean``: episode-mean target speed [m/s]; ``r0``: the initial 3-D range [m]; ``V``: the UAV's
@@ -61,12 +73,14 @@ def _constants(config):
     }
 
 
-def episode_bound(v_mean, r0, corner: bool = True, config=None):
+def episode_bound(
+    v_mean: npt.ArrayLike, r0: npt.ArrayLike, corner: bool = True, config: EnvConfig | None = None
+) -> np.ndarray:
     """:func:`kinematic_bound` with the constants of ``config`` (default: ``UAVTrack-Persistent-v0``'s)."""
     return kinematic_bound(v_mean, r0, corner=corner, **_constants(config))
 
 
-def start_ranges(config=None, n: int = 41) -> np.ndarray:
+def start_ranges(config: EnvConfig | None = None, n: int = 41) -> np.ndarray:
     """A grid over the start's 3-D ranges: horizontal range and altitude each uniform in the scenario's
     ranges (:class:`uavtrack_env.params.ScenarioParams`), as the env draws them; (n * n,) [m]."""
     sc = (config if config is not None else persistent_config()).scenario
@@ -75,19 +89,21 @@ def start_ranges(config=None, n: int = 41) -> np.ndarray:
     return np.hypot(*np.meshgrid(d, h)).ravel()
 
 
-def edge_bound(v_t, config=None, corner: bool = False) -> float:
+def edge_bound(v_t: float, config: EnvConfig | None = None, corner: bool = False) -> float:
     """The bound at target speed ``v_t`` [m/s], averaged over the start's ranges (:func:`start_ranges`).
     ``corner=False`` (the default): issue 19's edge model (closing at ``V cos(fov/2) - v_t`` in view);
     ``corner=True``: the rigorous bound."""
     return float(np.mean(episode_bound(v_t, start_ranges(config), corner, config)))
 
 
-def corner_bound(v_t, config=None) -> float:
+def corner_bound(v_t: float, config: EnvConfig | None = None) -> float:
     """:func:`edge_bound` with the image's corner: the rigorous upper bound."""
     return edge_bound(v_t, config, corner=True)
 
 
-def bin_bounds(bins=SPEED_BINS, config=None, corner: bool = False, n: int = 61) -> list[float]:
+def bin_bounds(
+    bins: Sequence[tuple[float, float]] = SPEED_BINS, config: EnvConfig | None = None, corner: bool = False, n: int = 61
+) -> list[float]:
     """The bound averaged over each speed bin (mean speed uniform in it, as the constant-velocity id draws
     it) and the start's ranges: one value per bin."""
     return [float(np.mean([edge_bound(v, config, corner) for v in np.linspace(lo, hi, n)])) for lo, hi in bins]

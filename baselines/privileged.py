@@ -46,13 +46,15 @@ Tuned on the training seeds 0-49 of ``UAVTrack-Persistent-v0`` (``h_ref``, ``leg
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 
 import numpy as np
+import numpy.typing as npt
 
 from uavtrack_env.dynamics import wrap_angle
 
-from .policy import GuidancePolicy, RecurrentState
+from .policy import EnvSource, GuidancePolicy, RecurrentState
 from .supervisor import guard_band
 
 TRUTH_USED = ("uav_ned", "uav_attitude", "target_ned", "time")
@@ -100,7 +102,7 @@ class RacetrackParams:
     gamma_margin_deg: float = 2.0
     """Commanded flight-path angles stay this far inside gamma_max."""
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
             if not (math.isfinite(v) and v >= 0):
@@ -128,7 +130,7 @@ class RacetrackPlanner(GuidancePolicy):
 
     privileged = True
 
-    def __init__(self, env, params: RacetrackParams | None = None, **overrides):
+    def __init__(self, env: EnvSource, params: RacetrackParams | None = None, **overrides: float) -> None:
         super().__init__(env)
         p = params if params is not None else RacetrackParams()
         # type(p): a subclass's params class keeps its own fields
@@ -143,11 +145,11 @@ class RacetrackPlanner(GuidancePolicy):
         self.horizon = tk.time_limit_s
         self.offset = math.radians(p.offset_deg)
         self.t_turn = math.pi * ac.V_g / (ac.g * math.tan(ac.phi_max))  # a half turn at full bank [s]
-        self._truth = None
-        self.mode = None
+        self._truth: dict[str, np.ndarray] | None = None
+        self.mode: np.ndarray | None = None
 
     # ------------------------------------------------------------------ the privileged input
-    def observe_truth(self, truth) -> None:
+    def observe_truth(self, truth: Mapping[str, npt.ArrayLike]) -> None:
         """Hand over the ground truth of the frame the next :meth:`predict` acts on.
 
         ``truth``: a mapping with (at least) :data:`TRUTH_USED`, as the env's ``info``:
@@ -233,7 +235,7 @@ class RacetrackPlanner(GuidancePolicy):
         p, V = self.params, self.k.V_g
         q = p.pullout_frac * self.k.gamma_dot_max
 
-        def recover(depth):  # outside the margin, `depth` metres out: steer back in
+        def recover(depth: np.ndarray) -> np.ndarray:  # outside the margin, `depth` metres out: steer back in
             return self.gamma_lim * np.clip(depth / max(p.guard_blend, 1e-9), 0.0, 1.0)
 
         gam, _ = guard_band(h, self.h_lo, self.h_hi, V, q, self.gamma_lim, recover)
@@ -265,6 +267,7 @@ class RacetrackPlanner(GuidancePolicy):
         p, k = self.params, self.k
         n = obs.shape[0]
         self._reset_rows(n, starts, truth)
+        assert self.mode is not None  # (n,): set by _reset_rows
         v_t = self._target_velocity(truth)
         uav, tgt = truth["uav_ned"], truth["target_ned"]
         _, gamma, chi = truth["uav_attitude"].T

@@ -46,6 +46,7 @@ import numpy as np
 
 from uavtrack_env.dynamics import wrap_angle
 
+from .policy import EnvSource
 from .privileged import RacetrackParams, RacetrackPlanner
 
 
@@ -94,7 +95,7 @@ class WeaveParams(RacetrackParams):
     range_margin: float = 6.2
     """The return turn ends this far inside the detection range [m]."""
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         super().__post_init__()
         if self.v_fast < self.v_slow:
             raise ValueError(f"WeaveParams.v_fast = {self.v_fast} must be >= v_slow = {self.v_slow}")
@@ -117,8 +118,9 @@ class WeavePlanner(RacetrackPlanner):
     """
 
     privileged = True
+    params: WeaveParams  # checked in __init__
 
-    def __init__(self, env, params: WeaveParams | None = None, **overrides):
+    def __init__(self, env: EnvSource, params: WeaveParams | None = None, **overrides: float) -> None:
         super().__init__(env, params if params is not None else WeaveParams(), **overrides)
         p = self.params
         if not isinstance(p, WeaveParams):
@@ -126,7 +128,7 @@ class WeavePlanner(RacetrackPlanner):
         ac = self.config.aircraft
         self.r_turn = ac.V_g**2 / (ac.g * math.tan(ac.phi_max))  # turn radius at full bank [m]
         self.r_det = self.config.sensor.detection_range
-        self.side = None
+        self.side: np.ndarray | None = None
 
     # ------------------------------------------------------------------ per-row state
     def _reset_rows(self, n, starts, truth):
@@ -138,7 +140,7 @@ class WeavePlanner(RacetrackPlanner):
             self.side[starts] = 1.0
 
     # ------------------------------------------------------------------ the hooks
-    def offset_for(self, speed):
+    def offset_for(self, speed: float | np.ndarray) -> np.ndarray:
         """The approach offset [rad] for target speeds ``speed`` (n,) [m/s] (the EDGE schedule)."""
         p = self.params
         span = max(p.v_fast - p.v_slow, 1e-9)
@@ -153,6 +155,7 @@ class WeavePlanner(RacetrackPlanner):
 
     def _approach_course(self, bearing, rel, v_t, speed, v_hat, moving, dep):
         p, V = self.params, self.k.V_g
+        assert self.side is not None  # (n,): set by _reset_rows
         off = self.offset_for(speed)
         pos = -rel  # the UAV relative to the target
         back = -v_hat  # the target's backward track (0 at rest)

@@ -2,17 +2,31 @@
 
 from __future__ import annotations
 
+from typing import TypedDict
+
 import numpy as np
 
 from uavtrack_env.geometry import bearing_model_rates
 
-from .policy import OBS_ALT, OBS_CRAB, OBS_GAMMA, OBS_VG, GuidancePolicy, has_air_data, roll_for_course_rate, sat
+from .policy import (
+    OBS_ALT,
+    OBS_CRAB,
+    OBS_GAMMA,
+    OBS_VG,
+    EnvSource,
+    GuidancePolicy,
+    has_air_data,
+    roll_for_course_rate,
+    sat,
+)
 
 
 def sliding_mode_command(
-    eta, xi, gamma, V_g, g, rho_max=0.3, B_phi=0.1, B_gamma=0.1, delta_eta=0.1, delta_gamma=0.1,
-    eta_ref=0.0, xi_ref=0.0, crab=0.0, rho_scale=1.0, gamma_path=None,
-):  # fmt: skip
+    eta: float | np.ndarray, xi: float | np.ndarray, gamma: float | np.ndarray, V_g: float, g: float,
+    rho_max: float = 0.3, B_phi: float = 0.1, B_gamma: float = 0.1, delta_eta: float = 0.1, delta_gamma: float = 0.1,
+    eta_ref: float = 0.0, xi_ref: float = 0.0, crab: float | np.ndarray = 0.0, rho_scale: float | np.ndarray = 1.0,
+    gamma_path: float | np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """Eqs (21)-(22) with ERRATA 9, used as commands (ERRATA 5: ``phi_c := (21)``).
 
     .. math::
@@ -69,6 +83,14 @@ def sliding_mode_command(
     return phi_c, gamma_dot
 
 
+class _WindInputs(TypedDict, total=False):
+    """The wind-aware keyword inputs of :func:`sliding_mode_command` (ERRATA 19), per row (n,)."""
+
+    crab: np.ndarray
+    rho_scale: np.ndarray
+    gamma_path: np.ndarray
+
+
 class SlidingModePolicy(GuidancePolicy):
     """GL_sliding (Sec V): eqs (21)-(22) (ERRATA 9) from the observed bearing angles.
 
@@ -110,15 +132,23 @@ class SlidingModePolicy(GuidancePolicy):
     """
 
     _GAIN_NAMES = ("rho_max", "B_phi", "B_gamma", "delta_eta", "delta_gamma")
+    # the gains and setpoints, set by name in __init__ (validated)
+    rho_max: float
+    B_phi: float
+    B_gamma: float
+    delta_eta: float
+    delta_gamma: float
+    eta_ref: float
+    xi_ref: float
 
     def __init__(
-        self, env, rho_max=0.3, B_phi=0.1, B_gamma=0.1, delta_eta=0.1, delta_gamma=0.1, eta_ref=0.0, xi_ref=0.0,
-        wind_aware=False,
-    ):  # fmt: skip
+        self, env: EnvSource, rho_max: float = 0.3, B_phi: float = 0.1, B_gamma: float = 0.1, delta_eta: float = 0.1,
+        delta_gamma: float = 0.1, eta_ref: float = 0.0, xi_ref: float = 0.0, wind_aware: bool = False,
+    ) -> None:  # fmt: skip
         super().__init__(env)
         self.wind_aware = bool(wind_aware)
-        self._h_prev = None  # (n,) the last frame's altitude (wind_aware: the flight path over the ground)
-        self.gamma_path = None  # (n,) wind_aware: the flight path over the ground the last call aimed [rad]
+        self._h_prev: np.ndarray | None = None  # (n,) the last frame's altitude (wind_aware: the path over the ground)
+        self.gamma_path: np.ndarray | None = None  # (n,) wind_aware: the path over the ground the last call aimed [rad]
         for name, v in zip(self._GAIN_NAMES, (rho_max, B_phi, B_gamma, delta_eta, delta_gamma), strict=True):
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"SlidingModePolicy.{name} = {v!r} must be finite and > 0")
@@ -129,12 +159,12 @@ class SlidingModePolicy(GuidancePolicy):
             setattr(self, name, float(v))
 
     @property
-    def gains(self):
+    def gains(self) -> dict[str, float]:
         """The gain attributes as keyword arguments of :func:`sliding_mode_command`."""
         return {name: getattr(self, name) for name in self._GAIN_NAMES}
 
     def _command(self, obs, starts, eta, xi):
-        wind = {}
+        wind: _WindInputs = {}
         if self.wind_aware and has_air_data(obs):  # ERRATA 19
             h, V_g, gamma = obs[:, OBS_ALT], obs[:, OBS_VG], obs[:, OBS_GAMMA]
             if self._h_prev is None or len(self._h_prev) != len(h):
@@ -152,6 +182,6 @@ class SlidingModePolicy(GuidancePolicy):
         return np.stack([phi_c, gamma_dot], axis=-1)
 
 
-def gl_sliding_wind(env) -> SlidingModePolicy:
+def gl_sliding_wind(env: EnvSource) -> SlidingModePolicy:
     """``gl_sliding_wind`` (``baselines.POLICIES``): :class:`SlidingModePolicy` with ``wind_aware=True`` (ERRATA 19)."""
     return SlidingModePolicy(env, wind_aware=True)

@@ -61,10 +61,20 @@ first detection starts a new track. The altitude guard bounds every mode's ``gam
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from .backstepping import BacksteppingPolicy
-from .policy import RecurrentState, batch_observations, episode_starts, has_navigation, resolve_config
+from .policy import (
+    EnvSource,
+    GuidancePolicy,
+    RecurrentState,
+    batch_observations,
+    episode_starts,
+    has_navigation,
+    resolve_config,
+)
 from .sliding_mode import SlidingModePolicy
 from .supervisor import MODE_NAMES, TRACK, Supervisor, SupervisorParams
 
@@ -90,13 +100,16 @@ class SupervisedPolicy:
         Modes (``supervisor.mode``), navigation (``supervisor.nav``), counters.
     """
 
-    law_class = None
+    law_class: type[GuidancePolicy] | None = None
+    law: GuidancePolicy
 
-    def __init__(self, env, params: SupervisorParams | None = None, **law_kwargs):
+    def __init__(self, env: EnvSource, params: SupervisorParams | None = None, **law_kwargs: Any) -> None:
         self.config = resolve_config(env)
+        if self.law_class is None:
+            raise TypeError(f"{type(self).__name__} has no law_class (SupervisedGLSliding, SupervisedGLRange have one)")
         self.law = self.law_class(self.config, **law_kwargs)
         self.supervisor = Supervisor(self.config, params)
-        self.n = None
+        self.n: int | None = None
 
     @property
     def params(self) -> SupervisorParams:
@@ -174,12 +187,14 @@ class SupervisedGLRange(SupervisedPolicy):
     """
 
     law_class = BacksteppingPolicy
+    law: BacksteppingPolicy
 
     def _law(self, obs, restart, entering):
         action, _ = self.law.predict(obs, episode_start=restart)
         if entering.any():  # the restarted rows' EKF starts from the track's range instead of the law's guess
             r = self.supervisor.track_range()
             seed = entering & np.isfinite(r)
-            lo, hi = self.law.ekf.rho_bounds
+            # the default RangeEKF's safeguard bounds (TargetEKF has them too; not part of the RangeEstimator protocol)
+            lo, hi = self.law.ekf.rho_bounds  # type: ignore[attr-defined]
             self.law.ekf.x[seed, 0] = np.clip(self.law.k.V_g / r[seed], lo, hi)
         return np.asarray(action, dtype=np.float64)

@@ -31,10 +31,13 @@ class with all its parameters learned by policy search (it was called ``turnback
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
+from .policy import EnvSource
 from .privileged import RacetrackParams
 from .supervised import SupervisedGLSliding
 from .supervisor import SupervisorParams
@@ -66,8 +69,14 @@ class SupervisedGLSlidingClock(SupervisedGLSliding):
     """
 
     def __init__(
-        self, env, a: float = HAND_A, b: float = HAND_B, eta_ref: float = 0.0, xi_ref: float = 0.0, **supervisor
-    ):
+        self,
+        env: EnvSource,
+        a: float = HAND_A,
+        b: float = HAND_B,
+        eta_ref: float = 0.0,
+        xi_ref: float = 0.0,
+        **supervisor: Any,
+    ) -> None:
         if not (math.isfinite(a) or a == -math.inf) or not (math.isfinite(b) and b >= 0):
             raise ValueError(f"turn-back rule: a = {a!r} must be finite (or -inf: never), b = {b!r} finite and >= 0")
         clash = {"clock", "turn_back_a", "turn_back_b"} & set(supervisor)
@@ -102,11 +111,11 @@ PRESETS = {
 privileged planner's ``offset_deg`` (20 deg) right of the course."""
 
 
-def preset(name: str):
+def preset(name: str) -> Callable[[EnvSource], SupervisedGLSlidingClock]:
     """The factory ``env -> SupervisedGLSlidingClock(env, **PRESETS[name])`` (``baselines.POLICIES``' entry)."""
     kwargs = PRESETS[name]
 
-    def build(env) -> SupervisedGLSlidingClock:
+    def build(env: EnvSource) -> SupervisedGLSlidingClock:
         return SupervisedGLSlidingClock(env, **kwargs)
 
     build.__name__ = build.__qualname__ = name

@@ -25,12 +25,14 @@ is the mirror image.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from uavtrack_env.dynamics import wrap_angle
 from uavtrack_env.geolocation import geolocation_sigma
+from uavtrack_env.params import EnvConfig
 
 from .ekf import ASSUMED_SIGMA_PX
 from .geolocation import Q_DENSITY, TargetTracker, dead_reckon_step
@@ -98,7 +100,7 @@ class SupervisorParams:
     air_data: bool = False
     gust_margin: float = 0.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name, v in self.__dict__.items():
             if not (np.isfinite(v) and v >= 0):
                 raise ValueError(f"SupervisorParams.{name} = {v!r} must be finite and >= 0")
@@ -107,7 +109,7 @@ class SupervisorParams:
 
 
 # --------------------------------------------------------------------------- guidance primitives
-def pullout_angle(room, V, q, gamma_max):
+def pullout_angle(room: float | np.ndarray, V: float, q: float, gamma_max: float) -> np.ndarray:
     """The steepest |gamma| [rad] whose pull-out, at pitch rate ``q`` [rad/s] and speed ``V``, loses at
     most ``room`` [m] of altitude (``room`` < 0 counts as 0), capped at ``gamma_max``.
 
@@ -121,7 +123,15 @@ _EDGE_SIGNS = np.array([-1.0, 1.0])
 """The sign of the admissible angle at each edge of the band: a dive toward the floor, a climb toward the ceiling."""
 
 
-def guard_band(h, floor, ceiling, V, q, gamma_max, recover):
+def guard_band(
+    h: float | np.ndarray,
+    floor: float,
+    ceiling: float,
+    V: float,
+    q: float,
+    gamma_max: float,
+    recover: Callable[[np.ndarray], np.ndarray],
+) -> tuple[np.ndarray, np.ndarray]:
     """The altitude guard: the flight-path angles [rad] admissible at altitude ``h`` [m] in the protected
     band [``floor``, ``ceiling``], the one rule of the supervisor's and the privileged planner's guards.
 
@@ -140,19 +150,26 @@ def guard_band(h, floor, ceiling, V, q, gamma_max, recover):
     return signs * mag, room
 
 
-def safe_band_angles(h, c: Constants, rate=0.9):
+def safe_band_angles(h: float | np.ndarray, c: Constants, rate: float = 0.9) -> tuple[np.ndarray, np.ndarray]:
     """The supervisor's :func:`guard_band` at altitude ``h``: the env's safe band shrunk by
     :attr:`~baselines.policy.Constants.guard_margin` at each edge, pull-outs at ``rate`` of the
     pitch-rate limit and, beyond an edge, the angle back in within ~2 s. Returns ``(gamma, room)``."""
     m = c.guard_margin
 
-    def back_in(depth):  # the angle whose climb (or descent) covers `depth` metres in ~2 s
+    def back_in(depth: np.ndarray) -> np.ndarray:  # the angle whose climb (or descent) covers `depth` metres in ~2 s
         return np.arcsin(np.clip(depth / (c.V_g * 2.0), 0.0, math.sin(c.gamma_max)))
 
     return guard_band(h, c.floor + m, c.ceiling - m, c.V_g, rate * c.gamma_dot_max, c.gamma_max, back_in)
 
 
-def altitude_guard(gamma_dot, h, gamma, c: Constants, rate=0.9, gain=2.0):
+def altitude_guard(
+    gamma_dot: float | np.ndarray,
+    h: float | np.ndarray,
+    gamma: float | np.ndarray,
+    c: Constants,
+    rate: float = 0.9,
+    gain: float = 2.0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``gamma_dot`` [rad/s] bounded so that the aircraft never leaves the safe band (module docstring).
 
     Returns ``(gamma_dot, gamma_lo, gamma_hi)``: the guarded rate and the admissible
@@ -175,7 +192,14 @@ def altitude_guard(gamma_dot, h, gamma, c: Constants, rate=0.9, gain=2.0):
     return np.maximum(np.minimum(gamma_dot, gd[1]), gd[0]), gamma_lo, gamma_hi  # the floor wins a conflict
 
 
-def roll_toward(bearing, phi, c: Constants, k_heading, V=None, cos_crab=1.0):
+def roll_toward(
+    bearing: float | np.ndarray,
+    phi: float | np.ndarray,
+    c: Constants,
+    k_heading: float,
+    V: float | np.ndarray | None = None,
+    cos_crab: float | np.ndarray = 1.0,
+) -> np.ndarray:
     """Roll command [rad] turning the course toward a relative ``bearing`` [rad] (right +).
 
     ``phi_c = atan(V k_heading wrap(bearing) / g)`` (eq 6: course rate ``k_heading`` times the
@@ -191,7 +215,9 @@ def roll_toward(bearing, phi, c: Constants, k_heading, V=None, cos_crab=1.0):
     return np.clip(np.arctan(V * k_heading * b / (c.g * cos_crab)), -c.phi_max, c.phi_max)
 
 
-def gamma_for_altitude(h_ref, h, c: Constants, k_altitude, climb):
+def gamma_for_altitude(
+    h_ref: float, h: float | np.ndarray, c: Constants, k_altitude: float, climb: float
+) -> np.ndarray:
     """Gamma [rad] of a first-order altitude hold: ``V sin(gamma) = k (h_ref - h)``, ``|gamma| <= climb``."""
     return np.arcsin(np.clip(k_altitude * (h_ref - h) / c.V_g, -math.sin(climb), math.sin(climb)))
 
@@ -211,9 +237,9 @@ class Navigator:
     being the course over the ground already.
     """
 
-    def __init__(self, c: Constants, q: float, air_data: bool = False):
+    def __init__(self, c: Constants, q: float, air_data: bool = False) -> None:
         self.c, self.q, self.air_data = c, float(q), bool(air_data)
-        self.n = None
+        self.n: int | None = None
 
     def _allocate(self, n):
         self.n = n
@@ -222,7 +248,7 @@ class Navigator:
         self.last_fix = np.full((n, 2), np.nan)
         self.tracker = TargetTracker(n, q=self.q)
 
-    def step(self, obs, starts, restart=None):
+    def step(self, obs: np.ndarray, starts: np.ndarray, restart: np.ndarray | None = None) -> np.ndarray:
         """Advance with the observation batch ``obs`` (n, 11); ``starts`` (n,) new episodes; a fresh fix in
         the rows ``restart`` (n,) starts a new track instead of updating the old one."""
         n = obs.shape[0]
@@ -259,7 +285,7 @@ class Navigator:
             tr.update(fix, R, mask=fresh)
         return fresh
 
-    def relative(self, h):
+    def relative(self, h: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The track relative to the aircraft: (rel (n, 2) [m], horizontal distance, bearing from North [rad],
         depression [rad]); NaN rows without a track."""
         rel = self.tracker.x[:, :2] - self.pos
@@ -276,11 +302,11 @@ class Supervisor:
     law's in TRACK, all through :func:`altitude_guard`).
     """
 
-    def __init__(self, config, params: SupervisorParams | None = None):
+    def __init__(self, config: EnvConfig, params: SupervisorParams | None = None) -> None:
         self.p = SupervisorParams() if params is None else params
         self.c = replace(Constants.from_config(config), gust_margin=self.p.gust_margin)
         self.nav = Navigator(self.c, self.p.tracker_q, self.p.air_data)
-        self.n = None
+        self.n: int | None = None
 
     def _allocate(self, n):
         self.n = n
@@ -292,15 +318,16 @@ class Supervisor:
         self.breakoffs = np.zeros(n, dtype=np.int64)
         self.searches = np.zeros(n, dtype=np.int64)
         self.frames = np.zeros(n, dtype=np.int64)  # the clock: frames since each row's episode start
-        self._geom = None  # the navigation geometry of the last step (none yet)
+        # the navigation geometry of the last step, Navigator.relative's (none yet)
+        self._geom: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
 
-    def hold_limit(self, h):
+    def hold_limit(self, h: np.ndarray) -> np.ndarray:
         """The deepest depression [rad] the camera can hold at altitude ``h``: the guard's steepest dive + FOV/2."""
         c = self.c
         gam, _ = safe_band_angles(h, c, self.p.guard_rate)  # the guard's own band: -gamma_lo of altitude_guard
         return np.minimum(-gam[0], c.gamma_max) + c.half_fov
 
-    def step(self, obs, starts):
+    def step(self, obs: np.ndarray, starts: np.ndarray) -> np.ndarray:
         """Navigation and mode transitions for ``obs`` (n, 11); returns the bool rows entering TRACK."""
         n = obs.shape[0]
         if self.n != n:
@@ -382,7 +409,7 @@ class Supervisor:
         r_hat = np.nan_to_num(self.track_range(), nan=0.0)
         return left < p.turn_back_a + p.turn_back_b * r_hat / c.V_g
 
-    def guarded_law(self, obs, starts, law_action):
+    def guarded_law(self, obs: np.ndarray, starts: np.ndarray, law_action: np.ndarray) -> np.ndarray:
         """(n, 2): ``law_action`` with the altitude guard, for observations without the navigation entries
         (every row in TRACK, no track)."""
         n = obs.shape[0]
@@ -397,14 +424,16 @@ class Supervisor:
         )
         return np.stack([law_action[:, 0], gamma_dot], axis=-1)
 
-    def track_range(self):
+    def track_range(self) -> np.ndarray:
         """Slant range [m] from the aircraft to the tracked target at the last :meth:`step` (NaN without a track)."""
+        assert self._geom is not None, "Supervisor.track_range() before the first step"
         return np.hypot(self._geom[1], self._h)  # NaN rows without a track (NaN geometry)
 
-    def command(self, obs, law_action):
+    def command(self, obs: np.ndarray, law_action: np.ndarray) -> np.ndarray:
         """(n, 2) unclipped (phi_c, gamma_dot): the law's ``law_action`` in TRACK, the mode's elsewhere, guarded."""
         p, c = self.p, self.c
         phi, gamma, h, chi = obs[:, OBS_PHI], obs[:, OBS_GAMMA], obs[:, OBS_ALT], obs[:, OBS_CHI]
+        assert self._geom is not None, "Supervisor.command() before its step()"
         rel, d, brg, dep = self._geom
         has = self.nav.tracker.initialised
         mode = self.mode
