@@ -29,11 +29,15 @@ no such frames (each episode's first decision is at its first frame).
 
 from __future__ import annotations
 
+from typing import Any, cast
+
 import numpy as np
 from gymnasium import spaces
-from stable_baselines3.common.vec_env import VecEnvWrapper
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from baselines.policy import resolve_config
+from uavtrack_env.params import EnvConfig
+from uavtrack_env.sb3 import UAVTrackSB3VecEnv
 
 from ..wrappers import find_wrapper
 from .onboard import N_TRACKER, OnboardTracker, tracker_space
@@ -47,7 +51,7 @@ DEFAULT = {"frames": 1, "stack": 1}
 KEYS = (*DEFAULT, "tracker")
 
 
-def check_decision(spec, where: str = "decision") -> dict:
+def check_decision(spec: object, where: str = "decision") -> dict:
     """``spec`` (a dict with ``frames``, ``stack`` and/or ``tracker``, or None) as a validated
     ``{"frames", "stack"}`` (plus ``"tracker": True`` when on); ValueError naming ``where``, the field and
     its range."""
@@ -98,7 +102,7 @@ def stacked_space(box: spaces.Box, stack: int) -> spaces.Box:
     return spaces.Box(np.tile(box.low, stack), np.tile(box.high, stack), dtype=box.dtype)
 
 
-def find_decision(venv) -> dict | None:
+def find_decision(venv: VecEnv | None) -> dict | None:
     """The decision spec of the first :class:`DecisionVecWrapper` in an SB3 wrapper stack (None: none)."""
     found = find_wrapper(venv, DecisionVecWrapper)
     return None if found is None else dict(found.spec)
@@ -112,17 +116,18 @@ class DecisionVecWrapper(VecEnvWrapper):
     the frame its episode ended on (with ``terminal_observation`` stacked like the observations).
     """
 
-    def __init__(self, venv, frames: int = 1, stack: int = 1, tracker: bool = False):
+    def __init__(self, venv: VecEnv, frames: int = 1, stack: int = 1, tracker: bool = False) -> None:
         self.spec = check_decision({"frames": frames, "stack": stack, "tracker": tracker})
         self.k, self.m = self.spec["frames"], self.spec["stack"]
-        super().__init__(venv, observation_space=agent_space(venv.observation_space, self.spec))
-        self._dim = int(self.observation_space.shape[0]) // self.m
+        space = agent_space(cast(spaces.Box, venv.observation_space), self.spec)  # raw observations: a Box
+        super().__init__(venv, observation_space=space)
+        self._dim = int(space.shape[0]) // self.m
         self.sparse_infos = True  # False: every frame's infos built (the reference the fast path is tested against)
-        self.tracker = None
+        self.tracker: OnboardTracker | None = None
         if tracker:
             self.tracker = OnboardTracker(resolve_config(venv))
-        self._stack = None
-        self._actions = None
+        self._stack: np.ndarray | None = None
+        self._actions: np.ndarray | None = None
 
     def _fresh(self, obs):
         """Stacks of one observation repeated: ``(n, m * dim)``."""
@@ -134,29 +139,32 @@ class DecisionVecWrapper(VecEnvWrapper):
             return obs
         return np.concatenate([obs, self.tracker.features(obs, starts).astype(obs.dtype)], axis=1)
 
-    def reset(self):
-        obs = self._observe(self.venv.reset(), np.ones(self.num_envs, bool))
+    def reset(self) -> np.ndarray:
+        raw = cast(np.ndarray, self.venv.reset())  # a Box env's observations
+        obs = self._observe(raw, np.ones(self.num_envs, bool))
         self._stack = self._fresh(obs)
         return self._stack.copy()
 
-    def step_async(self, actions):
+    def step_async(self, actions: np.ndarray) -> None:
         self._actions = actions
 
-    def step_wait(self):
+    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+        assert self._actions is not None  # step_async() first
         n, d = self.num_envs, self._dim
         total = np.zeros(n)
         ended = np.zeros(n, bool)
         out_infos: list = [None] * n
         terminal = {}
         base = self.venv.unwrapped  # the batched adapter can skip the infos of frames nobody reads
-        sparse = self.sparse_infos and getattr(base, "info_rows", None) == "all"
+        sparse = base if self.sparse_infos and isinstance(base, UAVTrackSB3VecEnv) and base.info_rows == "all" else None
         try:
             for j in range(self.k):
-                if sparse:  # before the last frame only the ended rows' infos are read
-                    base.info_rows = "ended" if j < self.k - 1 else "all"
+                if sparse is not None:  # before the last frame only the ended rows' infos are read
+                    sparse.info_rows = "ended" if j < self.k - 1 else "all"
                 self.venv.step_async(self._actions)
                 last = None if self.tracker is None else self.tracker.last
-                obs, rew, dones, infos = self.venv.step_wait()
+                step_obs, rew, dones, infos = self.venv.step_wait()
+                obs = cast(np.ndarray, step_obs)  # a Box env's observations
                 live = ~ended
                 total += np.where(live, rew, 0.0)
                 for i in np.flatnonzero(dones & live):
@@ -172,16 +180,18 @@ class DecisionVecWrapper(VecEnvWrapper):
                     for i in np.flatnonzero(~ended):
                         out_infos[i] = infos[i]
         finally:
-            if sparse:  # SB3's protocol again for anyone else stepping the adapter
-                base.info_rows = "all"
-        stack = self._stack
+            if sparse is not None:  # SB3's protocol again for anyone else stepping the adapter
+                sparse.info_rows = "all"
+        prev = self._stack
         if self.m > 1:
-            stack = np.concatenate([obs, stack[:, : (self.m - 1) * d]], axis=1)  # newest first
+            assert prev is not None  # reset() first
+            stack = np.concatenate([obs, prev[:, : (self.m - 1) * d]], axis=1)  # newest first
         else:
             stack = obs.copy()
         for i, t in terminal.items():
+            assert prev is not None  # reset() first
             info = dict(out_infos[i])
-            info["terminal_observation"] = np.concatenate([t, self._stack[i, : (self.m - 1) * d]])
+            info["terminal_observation"] = np.concatenate([t, prev[i, : (self.m - 1) * d]])
             out_infos[i] = info
         if ended.any():
             stack[ended] = self._fresh(obs[ended])
@@ -193,22 +203,24 @@ class DecisionMemory:
     """The evaluation side of the rule: per row, the held action, the frames since the last decision and
     the observation stack. A :class:`~agents.files.loading.LoadedAgent` returns it as its predict ``state``."""
 
-    def __init__(self, spec: dict, n: int, dim: int, config=None):
+    def __init__(self, spec: dict, n: int, dim: int, config: EnvConfig | None = None) -> None:
         self.k, self.m = spec["frames"], spec["stack"]
         self.n, self.dim = n, dim
         self.count = np.zeros(n, np.int64)
-        self.tracker = None
+        self.tracker: OnboardTracker | None = None
         width = dim
         if spec.get("tracker"):
             if config is None:
                 raise ValueError("decision.tracker: the memory needs the env's config")
             self.tracker, width = OnboardTracker(config), dim + N_TRACKER
         self.stack = np.zeros((n, self.m * width), np.float64)
-        self.held = None  # the actions being held (LoadedAgent's)
+        self.held: np.ndarray | None = None  # the actions being held (LoadedAgent's)
         self.started = False
-        self.recurrent = None  # a recurrent network's hidden state, per row (LoadedAgent's)
+        self.recurrent: tuple[np.ndarray, ...] | None = (
+            None  # a recurrent network's hidden state, per row (LoadedAgent's)
+        )
 
-    def begin(self, obs: np.ndarray, episode_start) -> tuple[np.ndarray, np.ndarray]:
+    def begin(self, obs: np.ndarray, episode_start: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         """Take the frame's raw observations ``(n, dim)``; return the rows that decide now and the rows
         that start afresh (``episode_start``, or all on the first call), as bool masks; the deciding rows'
         stacks then hold this observation first."""

@@ -28,6 +28,7 @@ from gymnasium import spaces
 
 from baselines.policy import OBS_LAYOUTS, Constants, has_navigation
 from baselines.supervisor import OBS_CHI, Navigator, SupervisorParams
+from uavtrack_env.params import EnvConfig
 from uavtrack_env.task import NAV_OBS_NAMES
 
 TRACKER_NAMES = ("track_fwd_km", "track_right_km", "track_v_fwd", "track_v_right", "track_sigma_km", "has_track")
@@ -35,7 +36,7 @@ TRACKER_NAMES = ("track_fwd_km", "track_right_km", "track_v_fwd", "track_v_right
 N_TRACKER = len(TRACKER_NAMES)
 
 
-def check_config(config, where: str = "decision.tracker") -> None:
+def check_config(config: EnvConfig, where: str = "decision.tracker") -> None:
     """ValueError naming ``where`` unless ``config`` gives the navigation entries the tracker needs."""
     if not config.sensor.nav_obs:
         raise ValueError(
@@ -55,11 +56,11 @@ def tracker_space(box: spaces.Box) -> spaces.Box:
 class OnboardTracker:
     """Batched: one :class:`~baselines.supervisor.Navigator` per row, fed every frame."""
 
-    def __init__(self, config):
+    def __init__(self, config: EnvConfig) -> None:
         check_config(config)
         # with the air data (the wind ids) the navigator dead-reckons on the ground speed (ERRATA 18)
         self.nav = Navigator(Constants.from_config(config), SupervisorParams().tracker_q, air_data=True)
-        self.last = None  # (n, N_TRACKER) the features of the last frame
+        self.last: np.ndarray | None = None  # (n, N_TRACKER) the features of the last frame
 
     def features(self, obs: np.ndarray, starts: np.ndarray) -> np.ndarray:
         """Advance the filters by one frame on ``obs`` (n, 11) raw (13 in wind); ``starts`` (n,) bool rows whose
@@ -79,7 +80,7 @@ class OnboardTracker:
         chi = obs[:, OBS_CHI]
         c, s = np.cos(chi), np.sin(chi)
 
-        def along(v):  # (n, e) -> (fwd, right) of the course chi
+        def along(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # (n, e) -> (fwd, right) of the course chi
             return c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1]
 
         fwd, right = along(rel)
