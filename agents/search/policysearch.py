@@ -23,6 +23,7 @@ import os
 import shlex
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -64,7 +65,7 @@ class SearchOptions:
         std = self.std or [SPACE[k].std for k in self.params]
         return np.array(mean, float), np.array(std, float)
 
-    def validate(self):
+    def validate(self) -> None:
         if not self.out:
             raise ValueError("out is required: the result file")
         _refuse_existing(self.out)
@@ -123,7 +124,7 @@ def search(opts: SearchOptions, env_kwargs: dict | None = None) -> dict:
     sd0 = sd.copy()
     lo, hi = (np.array([getattr(SPACE[k], e) for k in opts.params]) for e in ("lo", "hi"))
 
-    def score(x):
+    def score(x: np.ndarray) -> float:
         return float(evaluate_theta(opts.env_id, seeds, dict(zip(opts.params, x, strict=True)), env_kwargs).mean())
 
     t0 = time.perf_counter()
@@ -165,7 +166,7 @@ def record(result: dict, argv: list[str]) -> dict:
     return {result["env_id"]: entry}
 
 
-def main(argv=None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     prog = "python -m agents.search.policysearch"
     argv = sys.argv[1:] if argv is None else list(argv)
     opts = parse_options(SearchOptions, "CEM policy search for the supervised law's parameters.", argv, prog)

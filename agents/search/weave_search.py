@@ -27,11 +27,14 @@ import math
 import os
 import sys
 import time
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from baselines.ceiling_bound import SPEED_BINS, episode_bound
+from baselines.policy import EnvSource, PolicyFactory
 from baselines.privileged import RacetrackPlanner
 from baselines.privileged_weave import WeaveParams, WeavePlanner
 
@@ -68,7 +71,7 @@ SPACE = {
 """Searched :class:`~baselines.privileged_weave.WeaveParams` fields: initial mean and std, range."""
 
 
-def check_seeds(seeds) -> list[int]:
+def check_seeds(seeds: Iterable[int]) -> list[int]:
     """``seeds`` as ints; refuses any outside the train and validation splits
     (``agents.harness.splits.check_selection``)."""
     seeds = [int(s) for s in seeds]
@@ -83,7 +86,9 @@ def seed_range(name: str, n: int) -> list[int]:
     return split_seeds(name, n)
 
 
-def detectable_episodes(factory, env_id: str, seeds, batch: int = 100, geometry: bool = False) -> dict[str, np.ndarray]:
+def detectable_episodes(
+    factory: PolicyFactory, env_id: str, seeds: Iterable[int], batch: int = 100, geometry: bool = False
+) -> dict[str, np.ndarray]:
     """Fly ``factory(env)`` (a privileged policy: the harness gives it the truth before every predict) on
     ``seeds`` through the harness's episode loop (:func:`agents.harness.episodes.run_episodes`).
 
@@ -106,13 +111,13 @@ def detectable_episodes(factory, env_id: str, seeds, batch: int = 100, geometry:
     return out
 
 
-def weave(**params):
+def weave(**params: Any) -> Callable[[EnvSource], WeavePlanner]:
     """A factory ``env -> WeavePlanner(env, **params)``."""
 
     return lambda env: WeavePlanner(env, **params)
 
 
-def racetrack(env):
+def racetrack(env: EnvSource) -> RacetrackPlanner:
     return RacetrackPlanner(env)
 
 
@@ -129,7 +134,7 @@ def paired(a: np.ndarray, b: np.ndarray) -> dict:
             "wins": int((d > 0).sum()), "losses": int((d < 0).sum())}  # fmt: skip
 
 
-def speed_bins(speed, values) -> list[dict]:
+def speed_bins(speed: np.ndarray, values: np.ndarray) -> list[dict]:
     """Per speed bin (:func:`agents.harness.speedbins.bin_of`): count, mean of ``values``."""
 
     bins = np.array([bin_of(float(v)) for v in speed], dtype=object)
@@ -141,7 +146,7 @@ def speed_bins(speed, values) -> list[dict]:
 
 
 # --------------------------------------------------------------------------- the search
-def score(params: dict, seeds: list[int], ids=IDS) -> tuple[float, dict]:
+def score(params: dict, seeds: list[int], ids: Sequence[str] = IDS) -> tuple[float, dict]:
     """The search's objective: mean over ``ids`` of the mean fraction detectable, a crash scoring 0."""
     per = {}
     for env_id in ids:
@@ -151,8 +156,10 @@ def score(params: dict, seeds: list[int], ids=IDS) -> tuple[float, dict]:
     return total, per
 
 
-def cem(episodes=40, population=12, elites=4, generations=5, noise=0.1, seed=0, params=None, log=print,
-        checkpoint=None, ids=IDS, start=None, std_scale=1.0) -> dict:  # fmt: skip
+def cem(episodes: int = 40, population: int = 12, elites: int = 4, generations: int = 5, noise: float = 0.1,
+        seed: int = 0, params: Sequence[str] | None = None, log: Callable[[str], None] = print,
+        checkpoint: Callable[[list[dict]], None] | None = None, ids: Sequence[str] = IDS,
+        start: dict[str, float] | None = None, std_scale: float = 1.0) -> dict:  # fmt: skip
     """Noisy CEM over ``params`` (names of :data:`SPACE`) on the first ``episodes`` train seeds of ``ids``;
     ``checkpoint(flown)`` after every generation (the candidates flown so far); ``start``: the initial mean
     (default SPACE's means; fields outside ``params`` are held at these values), ``std_scale`` times SPACE's std."""
@@ -165,7 +172,7 @@ def cem(episodes=40, population=12, elites=4, generations=5, noise=0.1, seed=0, 
     lo, hi = (np.array([getattr(SPACE[k], e) for k in names]) for e in ("lo", "hi"))
     flown, t0 = [], time.perf_counter()
 
-    def fly(x):
+    def fly(x: np.ndarray) -> float:
         theta = {**fixed, **{k: float(v) for k, v in zip(names, x, strict=True)}}
         if theta.get("v_fast", 1) < theta.get("v_slow", 0):
             theta["v_fast"] = theta["v_slow"]
@@ -173,8 +180,8 @@ def cem(episodes=40, population=12, elites=4, generations=5, noise=0.1, seed=0, 
         flown.append({"theta": theta, "score": s, "per_id": per})
         return s
 
-    start = fly(mu)
-    log(f"start {start:.4f}")
+    start_score = fly(mu)
+    log(f"start {start_score:.4f}")
     for g in range(generations):
         cands = np.clip(mu + sd * rng.standard_normal((population, len(mu))), lo, hi)
         scores = np.array([fly(x) for x in cands])
@@ -227,7 +234,7 @@ def evaluate(params: dict, split: str = "validation", episodes: int = 100) -> di
     return out
 
 
-def main(argv=None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m agents.search.weave_search", description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     s = sub.add_parser("search", help="CEM on train seeds")
@@ -256,7 +263,7 @@ def main(argv=None) -> int:
             raise SystemExit(f"{path} exists: refused")
     if a.cmd == "search":
 
-        def checkpoint(flown):  # the candidates so far (a search cut short can still be validated)
+        def checkpoint(flown: list[dict]) -> None:  # the candidates so far (a search cut short can still be validated)
             with open(a.out + ".partial", "w") as f:
                 json.dump({"flown": flown}, f)
 
