@@ -29,7 +29,7 @@ no such frames (each episode's first decision is at its first frame).
 
 from __future__ import annotations
 
-from typing import Any, cast
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 from gymnasium import spaces
@@ -37,10 +37,12 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from baselines.policy import resolve_config
 from uavtrack_env.params import EnvConfig
-from uavtrack_env.sb3 import UAVTrackSB3VecEnv
 
 from ..wrappers import find_wrapper
 from .onboard import N_TRACKER, OnboardTracker, tracker_space
+
+if TYPE_CHECKING:
+    from uavtrack_env.sb3 import UAVTrackSB3VecEnv
 
 MAX_FRAMES = 100
 """Largest decision interval (5 s at 20 Hz)."""
@@ -156,7 +158,9 @@ class DecisionVecWrapper(VecEnvWrapper):
         out_infos: list = [None] * n
         terminal = {}
         base = self.venv.unwrapped  # the batched adapter can skip the infos of frames nobody reads
-        sparse = base if self.sparse_infos and isinstance(base, UAVTrackSB3VecEnv) and base.info_rows == "all" else None
+        sparse = None  # the env whose info_rows switch is used (uavtrack_env.sb3's adapter has one)
+        if self.sparse_infos and getattr(base, "info_rows", None) == "all":
+            sparse = cast("UAVTrackSB3VecEnv", base)
         try:
             for j in range(self.k):
                 if sparse is not None:  # before the last frame only the ended rows' infos are read
