@@ -49,6 +49,7 @@ import numpy as np
 
 import uavtrack_env  # noqa: F401
 from baselines import POLICIES
+from baselines.policy import PolicyFactory
 from uavtrack_env import config_of, state, task
 
 from ..files.loaders import loader_for
@@ -83,7 +84,7 @@ _Step = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarr
 
 
 # --------------------------------------------------------------------------- policies
-def policy_registry() -> dict[str, type]:
+def policy_registry() -> dict[str, PolicyFactory]:
     return POLICIES
 
 
@@ -274,6 +275,8 @@ def make_policy(
     if callable(target):
         return target(env)
     if is_registered(target):
+        if env is None:
+            raise ValueError(f"the baseline {target!r} is built from an env's config: pass the env")
         return policy_registry()[target](env)
     from ..files.loading import load_agent  # lazy: loading imports SB3 and torch
 

@@ -25,6 +25,7 @@ from baselines.ceiling_bound import (
     SPEED_BINS,  # the bins of the bound and of its tables, written once
     episode_bound,
 )
+from baselines.policy import RecurrentState
 from uavtrack_env import config_of
 
 from .episodes import run_episodes
@@ -39,10 +40,10 @@ class LevelFlight:
     def predict(
         self,
         observation: np.ndarray,
-        state: None = None,
+        state: RecurrentState = None,
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
-    ) -> tuple[np.ndarray, None]:
+    ) -> tuple[np.ndarray, RecurrentState]:
         n = np.asarray(observation).reshape(-1, np.shape(observation)[-1]).shape[0]
         return np.zeros((n, 2)), None
 
