@@ -5,7 +5,7 @@
     python train.py --resume runs/<run>/checkpoints/step_000200000 --timesteps 600000   # continues <run>
 
 The same program as the installed console script ``uavtrack-train`` (:func:`agents.commands.train_main`).
-Options: see ``python train.py --help`` (the dataclass :class:`agents.training.trainer.TrainOptions`).
+Options: see ``python train.py --help`` (the dataclass :class:`agents.training.options.TrainOptions`).
 A non-empty ``--out`` is refused unless resuming into it or with ``--overwrite``; a run
 folder is locked while training. Ctrl-C saves ``<run>/interrupted``, prints the command
 that resumes it and exits with status 130. Bad input prints one line and exits with 2.

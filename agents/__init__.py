@@ -1,6 +1,7 @@
 """Learned agents for uavtrack: PPO training, loading (PPO and SAC agents), and the benchmark harness.
 
-- :mod:`agents.training.trainer`: ``train(TrainOptions(...))``, the loop behind ``python train.py``.
+- :mod:`agents.training.trainer`: ``train(TrainOptions(...))``, the loop behind ``python train.py`` (its options:
+  :mod:`agents.training.options`).
 - :mod:`agents.files.loading`: ``load_agent(path)``, a saved agent as a policy with the
   baselines' ``predict`` protocol (raw observations in, physical-unit actions out).
 - :mod:`agents.harness.benchmark`: ``run_benchmark(BenchmarkOptions(...))``, behind ``python evaluate.py``.

@@ -58,8 +58,9 @@ installed copy of that folder (pyproject.toml ships ``experiments/`` as ``uavtra
 
 # --------------------------------------------------------------------------- train
 def train_main(argv: Sequence[str] | None = None, prog: str = "uavtrack-train") -> int:
-    """``uavtrack-train`` / ``python train.py``: options :class:`agents.training.trainer.TrainOptions`."""
-    from .training.trainer import TrainOptions, train  # lazy: trainer imports SB3 and torch
+    """``uavtrack-train`` / ``python train.py``: options :class:`agents.training.options.TrainOptions`."""
+    from .training.options import TrainOptions  # lazy: as the trainer below
+    from .training.trainer import train  # lazy: trainer imports SB3 and torch
 
     opts = parse_options(TrainOptions, TRAIN_DOC, argv, prog)
 

@@ -90,7 +90,8 @@ def test_the_memory_decides_every_k_frames_and_restarts_at_episode_start():
 
 
 def _train(tmp_path, algo, decision, steps=512):
-    from agents.training.trainer import TrainOptions, train
+    from agents.training.options import TrainOptions
+    from agents.training.trainer import train
 
     hp = {"n_steps": 32, "batch_size": 64, "n_epochs": 1, "decision": decision}
     opts = TrainOptions(

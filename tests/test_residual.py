@@ -12,7 +12,8 @@ import pytest
 from agents.files.loading import load_agent
 from agents.harness.episodes import run_episodes
 from agents.interface.residual import Residual, check_spec
-from agents.training.trainer import TrainOptions, train
+from agents.training.options import TrainOptions
+from agents.training.trainer import train
 from uavtrack_env.presets import preset_config
 from uavtrack_env.vector_env import UAVTrackVectorEnv
 

@@ -33,8 +33,9 @@ from agents.files.hparams import load_hyperparams
 from agents.files.loading import load_agent
 from agents.files.normstats import convert_stats, load_vec_normalize, save_vec_normalize
 from agents.files.saving import save_agent
+from agents.training.options import TrainOptions
 from agents.training.runfolder import LOCK_FILE, RunFolderError, RunLock
-from agents.training.trainer import TrainOptions, train
+from agents.training.trainer import train
 from agents.training.vecenvs import make_train_vec_env
 from agents.wrappers import unit_to_physical
 from uavtrack_env import core

@@ -53,7 +53,8 @@ def local_ray():
 
 def test_two_trial_sweep_writes_train_py_run_folders_the_best_agent_and_a_summary(tmp_path, local_ray, capsys):
     from agents.files.loading import load_agent
-    from agents.training.trainer import TrainOptions, train
+    from agents.training.options import TrainOptions
+    from agents.training.trainer import train
 
     config = tmp_path / "sweep.yml"
     config.write_text(yaml.safe_dump(SPEC))

@@ -15,7 +15,8 @@ import yaml
 from agents.files.hparams import HYPERPARAMS_DIR, load_hyperparams, parse_literal, split_hyperparams
 from agents.files.loading import load_agent
 from agents.files.saving import agent_metadata
-from agents.training.trainer import TrainOptions, train
+from agents.training.options import TrainOptions
+from agents.training.trainer import train
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PY = sys.executable

@@ -11,7 +11,8 @@ import pytest
 
 from agents.files.hparams import hyperparam_names
 from agents.harness.metrics import METRIC_TABLE, METRICS
-from agents.training.trainer import TrainOptions, train
+from agents.training.options import TrainOptions
+from agents.training.trainer import train
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

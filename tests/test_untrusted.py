@@ -314,7 +314,8 @@ def test_item_11_predict_refuses_strings_and_estimators_never_go_nan():
 
 
 def test_item_12_resume_keeps_one_history(tmp_path, tiny_hp):
-    from agents.training.trainer import TrainOptions, train
+    from agents.training.options import TrainOptions
+    from agents.training.trainer import train
 
     run = tmp_path / "run"
     kw = dict(
@@ -437,7 +438,8 @@ def _lib_paths(folder, tmp):
     """The library loading paths: each called on ``folder``."""
     from agents.card import publish
     from agents.files.zoo import export
-    from agents.training.trainer import TrainOptions, train
+    from agents.training.options import TrainOptions
+    from agents.training.trainer import train
 
     def card():
         run = tmp / "cardrun"

@@ -28,15 +28,12 @@ terms add 0).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
 
 from ._ops import Comps, Elem, clip, cos, sin, stack_last, tan, where
-
-if TYPE_CHECKING:  # params imports this module (through targets)
-    from .params import TargetParams
 
 PN, PE, PD, CHI, GAMMA, PHI, VG, TN, TE, TD, TH, TV = range(12)
 N_STATE = 12
@@ -301,8 +298,22 @@ def wrap_angle(a: npt.ArrayLike) -> np.ndarray:
 # ---------------------------------------------------------------------------
 
 
+class ManeuverLimits(Protocol):
+    """What :func:`maneuver_segment` reads of a ``params.TargetParams`` (typed structurally: params imports this
+    module through targets, so naming the class here would close an import cycle)."""
+
+    segment_min_s: float
+    segment_max_s: float
+    turn_rate_max: float
+    speed_min: float
+    speed_max: float
+
+
 def maneuver_segment(
-    rng: np.random.Generator, target_params: TargetParams, frame_rate: float, size: int | tuple[int, ...] | None = None
+    rng: np.random.Generator,
+    target_params: ManeuverLimits,
+    frame_rate: float,
+    size: int | tuple[int, ...] | None = None,
 ) -> tuple[np.ndarray, float | np.ndarray, float | np.ndarray]:
     """Draw one manoeuvre segment: (frames it lasts, turn rate omega, commanded speed v_c).
 

@@ -34,7 +34,7 @@ import enum
 import operator
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import TYPE_CHECKING, Any, Protocol, TypeVar
 
 import numpy as np
 
@@ -42,8 +42,16 @@ from . import camera, wind
 from .dynamics import CHI, GAMMA, PD, PE, PHI, PN, TD, TE, TN
 from .params import EnvConfig
 
-if TYPE_CHECKING:  # the core imports this module
-    from .core import BatchCore
+
+class CoreArrays(Protocol):
+    """What the info builders read of a :class:`~uavtrack_env.core.BatchCore` (typed structurally: the core
+    imports this module, so naming the class here would close an import cycle)."""
+
+    sT: np.ndarray
+    fsT: np.ndarray
+    obsT: np.ndarray
+    intsT: np.ndarray
+    dt: float
 
 
 @dataclass(frozen=True)
@@ -268,7 +276,7 @@ _PLAN = tuple((k.name, k.source, _index(k.rows), k.kind is bool) for k in INFO_K
 _TERMS = tuple(zip(REWARD_TERMS, REWARD_ROWS, strict=True))
 
 
-def info_batch(core: BatchCore, stepped: bool, rows: Sequence[int] | np.ndarray | None = None) -> dict[str, Any]:
+def info_batch(core: CoreArrays, stepped: bool, rows: Sequence[int] | np.ndarray | None = None) -> dict[str, Any]:
     """The info of envs ``rows`` (default all) of ``core`` as arrays with a leading env
     axis (copies): :data:`INFO_KEYS` (float64 or bool) and ``reward_terms`` (a dict of float64
     arrays: the step's terms if ``stepped``, zeros after a reset). ``end_reason`` is the front
@@ -300,7 +308,7 @@ _TIME_KEYS = tuple(n for n, src, i, b in _PLAN if src == "time")
 _FRAME = int(I.FRAME)
 
 
-def info_single(core: BatchCore, i: int, stepped: bool) -> dict[str, Any]:
+def info_single(core: CoreArrays, i: int, stepped: bool) -> dict[str, Any]:
     """The info of env ``i`` alone, every key at every step: float64 arrays (views of fresh copies)
     for vector keys, numpy scalars (``np.float64``, ``np.bool_``) otherwise, and ``reward_terms``
     (``np.float64``; zeros after a reset). The single env's hot path: the plan split by kind once,

@@ -346,7 +346,9 @@ def run_benchmark(opts: BenchmarkOptions) -> dict[str, Any]:
         write_json(os.path.join(out, "selected.json"), {"split": split_of(seeds[0]), "selected": selected})
     results_files = []
     if opts.append_results is not None:
-        results_files = append_results(opts.append_results, summary, kinds, roles, prov, opts, opts.results_note)
+        results_files = append_results(
+            opts.append_results, summary, kinds, roles, prov, opts.seeds()[0], opts.results_note
+        )
     return {
         "episodes": episodes,
         "summary": summary,

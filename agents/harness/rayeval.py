@@ -19,14 +19,13 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 from ..cli import set_torch_threads
 from ..rayutil import init_ray
 from .episodes import is_import_spec, is_registered, run_episodes
 
 if TYPE_CHECKING:
-    from .benchmark import BenchmarkOptions
     from .progress import BenchmarkProgress
 
 
@@ -46,10 +45,22 @@ def _chunk_task(target, env_id, seeds, first, batch, env_kwargs, backend, traj_e
     return run_episodes(target, env_id, seeds, **kw)
 
 
+class RayRunOptions(Protocol):
+    """What :func:`run_jobs_on_ray` reads of the benchmark's options (``benchmark.BenchmarkOptions``, typed
+    structurally: the benchmark imports this module, so naming its class here would close an import cycle)."""
+
+    ray_address: str | None
+    ray_cpus: int | None
+    batch: int
+    env_kwargs: dict[str, Any]
+    backend: str
+    traj_episode: int
+
+
 def run_jobs_on_ray(
     jobs: Sequence[tuple[str, str, Any]],
     seeds: list[int],
-    opts: BenchmarkOptions,
+    opts: RayRunOptions,
     progress: BenchmarkProgress | None = None,
 ) -> dict[tuple[str, str], tuple[list[dict], dict]]:
     """``{(env_id, label): (metrics, series)}`` as :func:`agents.harness.episodes.run_episodes` returns them,
@@ -61,7 +72,7 @@ def run_jobs_on_ray(
         The benchmark's jobs (:func:`agents.harness.benchmark._jobs`).
     seeds : list of int
         The episodes' seeds (episode ``i`` has ``seeds[i]``).
-    opts : BenchmarkOptions
+    opts : RayRunOptions (a BenchmarkOptions)
         ``ray_address``, ``ray_cpus``, ``batch``, ``env_kwargs``, ``backend``, ``traj_episode``.
     progress : agents.harness.progress.BenchmarkProgress or None
         Advanced by a chunk's frames and episodes when it returns; a job finishes with its last chunk.

@@ -21,7 +21,7 @@ import os
 import sys
 import time
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import gymnasium as gym
 
@@ -32,9 +32,6 @@ from ..files.safeio import read_json
 from .episodes import END_REASONS, PRETRAINED_DIR, is_import_spec, is_registered, policy_registry, resolve_import_spec
 from .metrics import COUNT_METRICS, table_metrics
 from .splits import LEGACY_HELDOUT, SPLITS
-
-if TYPE_CHECKING:
-    from .benchmark import BenchmarkOptions
 
 SUMMARY_SCHEMA = "uavtrack-benchmark-summary-1"
 """``summary.json``'s ``provenance.schema`` (docs/results_schema.md)."""
@@ -175,12 +172,13 @@ def _source(origin: dict) -> str:
 
 
 def append_results(
-    folder: str, summary: dict, kinds: dict, roles: dict, prov: dict, opts: BenchmarkOptions, note: str = ""
+    folder: str, summary: dict, kinds: dict, roles: dict, prov: dict, seed_base: int, note: str = ""
 ) -> list[str]:
     """Append one row per (env id, policy) of ``summary`` to ``<folder>/<env_id>.csv``; return the files.
 
-    A new file gets the header of :func:`results_columns`; an existing file must have that header
-    (ValueError otherwise, naming the file). Privileged references are not appended (they read the truth).
+    ``seed_base``: the seed of the benchmark's episode 0 (each row's ``seed_base``). A new file gets the header
+    of :func:`results_columns`; an existing file must have that header (ValueError otherwise, naming the file).
+    Privileged references are not appended (they read the truth).
     """
     os.makedirs(folder, exist_ok=True)
     written = []
@@ -206,7 +204,7 @@ def append_results(
                 "role": roles.get(label, ""),
                 "source": _source(origin),
                 "episodes": s["n"],
-                "seed_base": opts.seeds()[0],
+                "seed_base": seed_base,
                 "uavtrack": prov.get("uavtrack") or "",
                 "git_commit": prov.get("git_commit") or "",
                 "agent_sha256": "",

@@ -137,7 +137,8 @@ def run_trial(config: dict, spec: dict, trials_dir: str) -> None:
     Tune (``ray.tune.report``); the last report carries the final agent's metrics, its benchmark
     means (``benchmark/<metric>``), ``run_dir`` and ``final``. A trial is an entry point: it sets
     its process's torch threads (:func:`agents.cli.set_torch_threads`)."""
-    from ..training.trainer import TrainOptions, train  # lazy: trainer imports SB3 and torch
+    from ..training.options import TrainOptions  # lazy: as the trainer below
+    from ..training.trainer import train  # lazy: trainer imports SB3 and torch
 
     tune = require_module("ray.tune", "uavtrack-sweep")
     set_torch_threads()

@@ -62,7 +62,7 @@ class SweepSpec:
     @property
     def task_episodes(self) -> int:
         """The evaluation episodes the metric is measured on (``train.task_episodes`` or its default)."""
-        from ..training.trainer import TrainOptions  # lazy: trainer imports SB3 and torch
+        from ..training.options import TrainOptions  # lazy: options imports gymnasium and the harness
 
         return int(self.train.get("task_episodes", TrainOptions.task_episodes))
 
@@ -140,7 +140,7 @@ def check_spec(raw: dict, path: str = "<spec>") -> SweepSpec:
         hyperparams_path,
         load_hyperparams,
     )
-    from ..training.trainer import TrainOptions, check_train_env_id  # lazy: trainer imports SB3 and torch
+    from ..training.options import TrainOptions, check_train_env_id  # lazy: options imports gymnasium and the harness
 
     unknown = sorted(set(map(str, raw)) - set(KEYS))
     if unknown:

@@ -33,8 +33,8 @@ from ..wrappers import find_wrapper
 from .vecenvs import make_train_vec_env, resolve_vec_env_kind
 
 if TYPE_CHECKING:
+    from .options import TrainOptions
     from .runfolder import StopRequest
-    from .trainer import TrainOptions
 
 EVAL_SEED_BASE = 500_000
 """First seed of the periodic-evaluation episodes (disjoint from training and held-out seeds)."""

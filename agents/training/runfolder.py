@@ -30,7 +30,7 @@ from ..cli import field_default
 from ..files.safeio import inside
 
 if TYPE_CHECKING:
-    from .trainer import TrainOptions
+    from .options import TrainOptions
 
 try:
     import fcntl
