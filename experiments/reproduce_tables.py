@@ -411,6 +411,12 @@ def report(cmp: dict[str, Any], published: str, new: str, max_rows: int = 10) ->
         lines.append(f"  row counts differ: {cmp['rows'][0]} published, {cmp['rows'][1]} rerun")
     diff = cmp["differing"]
     lines.append(f"  {len(diff)} rows differ; end reasons changed in {cmp['end_reasons_changed']}")
+    per_policy: dict[str, tuple[int, set]] = {}
+    for _, pol, _, cols in diff:
+        n, seen = per_policy.get(pol, (0, set()))
+        per_policy[pol] = (n + 1, seen | set(cols))
+    for pol, (n, seen) in per_policy.items():
+        lines.append(f"  policy {pol}: {n} rows differ, in {', '.join(sorted(seen))}")
     for i, pol, ep, cols in diff[:max_rows]:
         lines.append(f"  row {i} (line {i + 2}; policy {pol}, episode {ep}): {', '.join(cols)}")
     if len(diff) > max_rows:

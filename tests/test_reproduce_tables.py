@@ -105,6 +105,7 @@ def test_check_matches_a_rerun_then_names_an_altered_row_and_column(tiny, tmp_pa
     assert "1 rows differ; end reasons changed in 0" in out
     assert "row 2 (line 4; policy gl_sliding, episode 0): rms_px" in out
     assert "column rms_px: 1 rows" in out and "relative 1e-06" in out
+    assert "policy gl_sliding: 1 rows differ, in rms_px" in out and "policy gl_range" not in out
     with open(record, newline="") as f:
         rows = list(csv.DictReader(f))
     assert [r["match"] for r in rows] == ["yes", "no"]
