@@ -216,7 +216,7 @@ class UAVTrackEnv(CameraConstants, gym.Env):
             self.render()
         return core.obsT[: core.obs_dim, 0].copy(), float(core.fsT[_REWARD, 0]), terminated, truncated, info
 
-    def render(self) -> np.ndarray | None:
+    def render(self) -> np.ndarray | None:  # type: ignore[override, unused-ignore]  # gymnasium 1.2: RenderFrame
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
             return None

@@ -102,7 +102,8 @@ class LoadedAgent:
             box = self.observation_space
             dim = raw_dim(self.decision, box.shape[0], path)
 
-            self.observation_space = spaces.Box(box.low[:dim], box.high[:dim], dtype=box.dtype)
+            # gymnasium 1.2's stub types Box(dtype=) as a scalar type, 1.4's as a dtype: the ignore serves the older one
+            self.observation_space = spaces.Box(box.low[:dim], box.high[:dim], dtype=box.dtype)  # type: ignore[arg-type, unused-ignore]
         self.residual: Residual | None = None
         if meta.get("residual") is not None and self.stateful:
             raise ValueError(f"{path}: a residual agent with a decision interval, stack or memory is not supported")

@@ -101,7 +101,8 @@ def stacked_space(box: spaces.Box, stack: int) -> spaces.Box:
     """The observation space of a stack of ``stack`` observations of ``box`` (bounds tiled)."""
     if stack == 1:
         return box
-    return spaces.Box(np.tile(box.low, stack), np.tile(box.high, stack), dtype=box.dtype)
+    # gymnasium 1.2's stub types Box(dtype=) as a scalar type, 1.4's as a dtype: the ignore serves the older one
+    return spaces.Box(np.tile(box.low, stack), np.tile(box.high, stack), dtype=box.dtype)  # type: ignore[arg-type, unused-ignore]
 
 
 def find_decision(venv: VecEnv | None) -> dict | None:

@@ -50,7 +50,7 @@ def tracker_space(box: spaces.Box) -> spaces.Box:
     ``has_track`` in [0, 1])."""
     low = np.concatenate([box.low, np.full(N_TRACKER - 1, -np.inf), [0.0]]).astype(box.dtype)
     high = np.concatenate([box.high, np.full(N_TRACKER - 1, np.inf), [1.0]]).astype(box.dtype)
-    return spaces.Box(low, high, dtype=box.dtype)
+    return spaces.Box(low, high, dtype=box.dtype)  # type: ignore[arg-type, unused-ignore]  # gymnasium 1.2 stub
 
 
 class OnboardTracker:
