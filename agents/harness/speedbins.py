@@ -44,8 +44,7 @@ class LevelFlight:
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
     ) -> tuple[np.ndarray, RecurrentState]:
-        n = np.asarray(observation).reshape(-1, np.shape(observation)[-1]).shape[0]
-        return np.zeros((n, 2)), None
+        return np.zeros((len(observation), 2)), None  # the harness passes a batch (n, obs_dim)
 
 
 def episode_geometry(env_id: str, seeds: list[int], env_kwargs: dict | None = None) -> dict[int, tuple[float, float]]:
@@ -55,6 +54,7 @@ def episode_geometry(env_id: str, seeds: list[int], env_kwargs: dict | None = No
     the target's ground path frame by frame. RuntimeError if such a flight ends early (then the speed would not
     cover the horizon)."""
     seeds = [int(s) for s in seeds]
+    env_kwargs = dict(env_kwargs or {})
     n = len(seeds)
     path, steps = np.zeros(n), np.zeros(n, dtype=np.int64)
     r0 = np.zeros(n)
@@ -75,14 +75,14 @@ def episode_geometry(env_id: str, seeds: list[int], env_kwargs: dict | None = No
         env_id,
         seeds,
         batch=max(n, 1),
-        env_kwargs=dict(env_kwargs or {}),
+        env_kwargs=env_kwargs,
         backend="vector",
         traj_episodes=(),
         observe=observe,
     )
     if any(m["end_reason"] != "time_limit" for m in metrics):
         raise RuntimeError(f"{env_id}: a level flight left the band; cannot measure the target's speed")
-    dt = config_of(env_id, **dict(env_kwargs or {})).camera.dt
+    dt = config_of(env_id, **env_kwargs).camera.dt
     return {s: (float(p / (k * dt)), float(r)) for s, p, k, r in zip(seeds, path, steps, r0, strict=True)}
 
 
