@@ -116,13 +116,17 @@ def _train(tmp_path, algo, decision, steps=512):
         ("ppo", {"frames": 5, "stack": 2}),
         ("ppo_lstm", {"frames": 5, "stack": 2}),
         ("ppo", {"frames": 5, "stack": 2, "tracker": True}),
+        ("ppo", {"frames": 5, "stack": 2, "critic_truth": True}),
+        ("ppo_lstm", {"frames": 5, "stack": 1, "tracker": True, "critic_truth": True}),
     ],
 )
 def test_a_saved_agent_flies_as_it_trained_and_reloads_bitwise(tmp_path, algo, spec):
     """train.py end to end (a few hundred decisions), then: a second load acts bitwise the same; the loaded
     agent's actions are SB3's own predictions on the training wrapper's stacked observations (to float32
     rounding), held for k frames. With the onboard tracker, the training wrapper's tracker (fed every
-    frame) and the loaded agent's (in its memory) must agree for the actions to."""
+    frame) and the loaded agent's (in its memory) must agree for the actions to. With the critic's truth, the
+    training wrapper's inputs carry the true state and the loaded agent's zeros: the actions agree because the
+    actor never reads those entries."""
     pytest.importorskip("sb3_contrib") if algo == "ppo_lstm" else None
     from agents.files.loading import load_agent
 

@@ -97,8 +97,9 @@ class LoadedAgent:
         self.recurrent = self.algo == "ppo_lstm" or hasattr(getattr(model, "policy", None), "lstm_actor")
         self.stateful = self.recurrent or self.decision != check_decision(None)
         self.config: EnvConfig | None = None  # the env's config, for an agent whose memory runs the onboard tracker
-        if self.decision["stack"] > 1 or self.decision.get("tracker"):
+        if self.decision["stack"] > 1 or self.decision.get("tracker") or self.decision.get("critic_truth"):
             # the agent takes the raw observation; it appends the tracker's entries and stacks them itself
+            # (and zeros for the critic's truth entries, which its actor does not read)
             box = self.observation_space
             dim = raw_dim(self.decision, box.shape[0], path)
 
@@ -198,7 +199,7 @@ class LoadedAgent:
             lstm = None
             if self.recurrent and mem.recurrent is not None:
                 lstm = (mem.recurrent[0][:, idx], mem.recurrent[1][:, idx])
-            a, lstm = self._act(mem.stack[idx], lstm, start[idx], deterministic)
+            a, lstm = self._act(mem.inputs(idx), lstm, start[idx], deterministic)
             if self.recurrent:
                 if mem.recurrent is None:
                     mem.recurrent = tuple(np.zeros((h.shape[0], n, h.shape[2]), h.dtype) for h in lstm)

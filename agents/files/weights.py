@@ -17,6 +17,8 @@ from stable_baselines3.common.save_util import load_from_zip_file, recursive_get
 from stable_baselines3.sac.policies import SACPolicy
 from torch import nn
 
+from ..interface.asymmetric import ASYMMETRIC_OF, N_TRUTH, policy_class
+from ..interface.decision import check_decision
 from .agentfiles import AGENT_FILE, ALGOS, NN_NAMES, POLICIES_OF, algo_class, box_from_json, is_number
 from .safeio import MAX_JSON_DEPTH, MAX_SPACE_SIZE, MAX_ZIP_ENTRY_BYTES, check_shape, json_depth
 
@@ -135,9 +137,14 @@ def load_model_weights_only(
         raise ValueError(f"corrupt model file {model_zip}: cannot tell its algorithm (give {AGENT_FILE} an algo)")
     cls = algo_class(algo)
     policy = meta.get("policy", POLICIES_OF[algo][0])
-    if policy not in POLICIES_OF[algo]:
+    allowed = (*POLICIES_OF[algo], *([ASYMMETRIC_OF[algo]] if algo in ASYMMETRIC_OF else []))
+    if policy not in allowed:
+        raise ValueError(f"{model_zip}: policy {policy!r}: only {allowed} networks of {algo} load without trust=True")
+    asymmetric = policy == ASYMMETRIC_OF.get(algo)
+    if asymmetric != bool(check_decision(meta.get("decision"), f"{AGENT_FILE} decision").get("critic_truth")):
         raise ValueError(
-            f"{model_zip}: policy {policy!r}: only {POLICIES_OF[algo]} networks of {algo} load without trust=True"
+            f"{AGENT_FILE}: policy {policy!r} with decision.critic_truth = {not asymmetric}: "
+            f"an agent whose critic sees the truth has the {ASYMMETRIC_OF.get(algo)!r} network, and only it"
         )
     if "policy_kwargs" in meta:
         pk = _policy_kwargs_from_json(meta["policy_kwargs"], AGENT_FILE)
@@ -150,6 +157,8 @@ def load_model_weights_only(
             )
         pk = _policy_kwargs_from_json(pk, model_zip)
     pk = {k: v for k, v in pk.items() if k != "device"}
+    if asymmetric and pk.get("n_truth") != N_TRUTH:
+        raise ValueError(f"{AGENT_FILE}: policy_kwargs n_truth = {pk.get('n_truth')!r} must be {N_TRUTH}")
     if "observation_space" in meta:
         obs_space = box_from_json(meta["observation_space"], f"{AGENT_FILE} observation_space")
     elif observation_space is not None:
@@ -173,7 +182,7 @@ def load_model_weights_only(
     extra = _sac_kwargs(data, act_space) if algo == "sac" else {}
     try:
         # env=None as SB3's own load builds the model (the spaces are set below); the signatures omit None
-        model = cls(policy=policy, env=None, device="cpu", _init_setup_model=False, **extra)  # type: ignore[arg-type]
+        model = cls(policy=policy_class(policy), env=None, device="cpu", _init_setup_model=False, **extra)  # type: ignore[arg-type]
         model.observation_space, model.action_space = obs_space, act_space
         model.n_envs, model.policy_kwargs, model.use_sde = 1, pk, use_sde
         model._setup_model()

@@ -14,6 +14,11 @@ With ``"tracker": True`` each observation first gets the onboard tracker's entri
 (:mod:`agents.interface.onboard`: the predicted target from the camera's fixes, updated every frame, also while
 an action is held), and the stack holds those longer observations.
 
+With ``"critic_truth": True`` (:mod:`agents.interface.asymmetric`) the network's input gets the true state's
+entries appended after the stack, for the critic only: in training they are the truth of the decision's frame
+(of the frame before the last for a ``terminal_observation``, as the tracker's), at evaluation zeros; the
+actor's network never reads them.
+
 ``k = m = 1`` without the tracker is the plain agent (no wrapper, bitwise). Training: :class:`DecisionVecWrapper` on the
 unit-action VecEnv (below ``VecNormalize``, which then normalises the stacked observation entrywise).
 Evaluation: :class:`DecisionMemory`, carried by :meth:`agents.files.loading.LoadedAgent.predict` as its
@@ -39,6 +44,7 @@ from baselines.policy import resolve_config
 from uavtrack_env.params import EnvConfig
 
 from ..wrappers import find_wrapper
+from .asymmetric import N_TRUTH, truth_features, truth_space
 from .onboard import N_TRACKER, OnboardTracker, tracker_space
 
 if TYPE_CHECKING:
@@ -49,18 +55,22 @@ MAX_FRAMES = 100
 MAX_STACK = 32
 """Largest observation stack."""
 DEFAULT = {"frames": 1, "stack": 1}
-"""The plain agent's spec; ``"tracker": True`` is the optional third key (recorded only when on)."""
-KEYS = (*DEFAULT, "tracker")
+"""The plain agent's spec; ``"tracker": True`` and ``"critic_truth": True`` are optional (recorded only when on)."""
+SWITCHES = ("tracker", "critic_truth")
+"""The spec's optional true/false keys."""
+KEYS = (*DEFAULT, *SWITCHES)
 
 
 def check_decision(spec: object, where: str = "decision") -> dict:
-    """``spec`` (a dict with ``frames``, ``stack`` and/or ``tracker``, or None) as a validated
-    ``{"frames", "stack"}`` (plus ``"tracker": True`` when on); ValueError naming ``where``, the field and
-    its range."""
+    """``spec`` (a dict with ``frames``, ``stack``, ``tracker`` and/or ``critic_truth``, or None) as a validated
+    ``{"frames", "stack"}`` (plus each of :data:`SWITCHES` that is on, as True); ValueError naming ``where``,
+    the field and its range."""
     if spec is None:
         return dict(DEFAULT)
     if not isinstance(spec, dict):
-        raise ValueError(f"{where} must be a dict {{'frames': k, 'stack': m, 'tracker': bool}}, got {spec!r}")
+        raise ValueError(
+            f"{where} must be a dict {{'frames': k, 'stack': m, 'tracker': bool, 'critic_truth': bool}}, got {spec!r}"
+        )
     unknown = sorted(set(map(str, spec)) - set(KEYS))
     if unknown:
         raise ValueError(f"{where}: unknown key(s) {unknown} (allowed: {list(KEYS)})")
@@ -71,20 +81,22 @@ def check_decision(spec: object, where: str = "decision") -> dict:
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 1 <= int(v) <= hi:
                 raise ValueError(f"{where}.{key} = {v!r} must be an integer in [1, {hi}]")
             out[key] = int(v)
-    if "tracker" in spec:
-        if not isinstance(spec["tracker"], (bool, np.bool_)):
-            raise ValueError(f"{where}.tracker = {spec['tracker']!r} must be true or false")
-        if spec["tracker"]:
-            out["tracker"] = True
+    for key in SWITCHES:
+        if key in spec:
+            if not isinstance(spec[key], (bool, np.bool_)):
+                raise ValueError(f"{where}.{key} = {spec[key]!r} must be true or false")
+            if spec[key]:
+                out[key] = True
     return out
 
 
 def agent_space(box: spaces.Box, spec: dict) -> spaces.Box:
     """The network's observation space for the raw observation ``box`` under the decision ``spec``: the
-    tracker's entries appended (if on), then stacked."""
+    tracker's entries appended (if on), then stacked, then the critic's truth entries (if on)."""
     if spec.get("tracker"):
         box = tracker_space(box)
-    return stacked_space(box, spec["stack"])
+    box = stacked_space(box, spec["stack"])
+    return truth_space(box) if spec.get("critic_truth") else box
 
 
 def raw_dim(spec: dict, network_dim: int, where: str) -> int:
@@ -92,7 +104,8 @@ def raw_dim(spec: dict, network_dim: int, where: str) -> int:
     ``where`` if the stack and the tracker cannot make it)."""
 
     m, extra = spec["stack"], N_TRACKER if spec.get("tracker") else 0
-    if network_dim % m or network_dim // m <= extra:
+    network_dim -= N_TRUTH if spec.get("critic_truth") else 0
+    if network_dim < 1 or network_dim % m or network_dim // m <= extra:
         raise ValueError(f"{where}: a stack of {m} observations cannot make the model's {network_dim} entries")
     return network_dim // m - extra
 
@@ -119,18 +132,36 @@ class DecisionVecWrapper(VecEnvWrapper):
     the frame its episode ended on (with ``terminal_observation`` stacked like the observations).
     """
 
-    def __init__(self, venv: VecEnv, frames: int = 1, stack: int = 1, tracker: bool = False) -> None:
-        self.spec = check_decision({"frames": frames, "stack": stack, "tracker": tracker})
+    def __init__(
+        self, venv: VecEnv, frames: int = 1, stack: int = 1, tracker: bool = False, critic_truth: bool = False
+    ) -> None:
+        self.spec = check_decision({"frames": frames, "stack": stack, "tracker": tracker, "critic_truth": critic_truth})
         self.k, self.m = self.spec["frames"], self.spec["stack"]
         space = agent_space(cast(spaces.Box, venv.observation_space), self.spec)  # raw observations: a Box
         super().__init__(venv, observation_space=space)
-        self._dim = int(space.shape[0]) // self.m
+        self._dim = (int(space.shape[0]) - (N_TRUTH if critic_truth else 0)) // self.m
         self.sparse_infos = True  # False: every frame's infos built (the reference the fast path is tested against)
         self.tracker: OnboardTracker | None = None
         if tracker:
             self.tracker = OnboardTracker(resolve_config(venv))
+        self.core: Any = None  # the batched core whose truth the critic gets (critic_truth)
+        if critic_truth:
+            self.core = getattr(venv.unwrapped, "core", None)
+            if self.core is None:
+                raise ValueError(
+                    "decision.critic_truth: the critic's truth is read from the batched env's state "
+                    "(uavtrack_env.sb3, train.py --vec-env fast)"
+                )
         self._stack: np.ndarray | None = None
         self._actions: np.ndarray | None = None
+
+    def _truth(self) -> np.ndarray | None:
+        """The critic's truth entries of every env now (None without ``critic_truth``)."""
+        return None if self.core is None else truth_features(self.core.sT, self.core.fsT)
+
+    def _with_truth(self, stack: np.ndarray, truth: np.ndarray | None) -> np.ndarray:
+        """The network's input: ``stack`` with the truth entries appended (if on)."""
+        return stack.copy() if truth is None else np.concatenate([stack, truth.astype(stack.dtype)], axis=1)
 
     def _fresh(self, obs):
         """Stacks of one observation repeated: ``(n, m * dim)``."""
@@ -146,7 +177,7 @@ class DecisionVecWrapper(VecEnvWrapper):
         raw = cast(np.ndarray, self.venv.reset())  # a Box env's observations
         obs = self._observe(raw, np.ones(self.num_envs, bool))
         self._stack = self._fresh(obs)
-        return self._stack.copy()
+        return self._with_truth(self._stack, self._truth())
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = actions
@@ -166,6 +197,7 @@ class DecisionVecWrapper(VecEnvWrapper):
             for j in range(self.k):
                 if sparse is not None:  # before the last frame only the ended rows' infos are read
                     sparse.info_rows = "ended" if j < self.k - 1 else "all"
+                before = self._truth()  # the truth of a terminal observation is that of the frame before
                 self.venv.step_async(self._actions)
                 last = None if self.tracker is None else self.tracker.last
                 step_obs, rew, dones, infos = self.venv.step_wait()
@@ -178,7 +210,7 @@ class DecisionVecWrapper(VecEnvWrapper):
                         t = infos[i]["terminal_observation"]
                         if last is not None:  # the episode's last frame with the tracker's entries one frame old
                             t = np.concatenate([t, last[i].astype(t.dtype)])
-                        terminal[i] = t
+                        terminal[i] = (t, None if before is None else before[i])
                 obs = self._observe(obs, dones)
                 ended |= dones
                 if j == self.k - 1:
@@ -193,15 +225,16 @@ class DecisionVecWrapper(VecEnvWrapper):
             stack = np.concatenate([obs, prev[:, : (self.m - 1) * d]], axis=1)  # newest first
         else:
             stack = obs.copy()
-        for i, t in terminal.items():
+        for i, (t, truth) in terminal.items():
             assert prev is not None  # reset() first
             info = dict(out_infos[i])
-            info["terminal_observation"] = np.concatenate([t, prev[i, : (self.m - 1) * d]])
+            t = np.concatenate([t, prev[i, : (self.m - 1) * d]])
+            info["terminal_observation"] = t if truth is None else np.concatenate([t, truth.astype(t.dtype)])
             out_infos[i] = info
         if ended.any():
             stack[ended] = self._fresh(obs[ended])
         self._stack = stack
-        return stack.copy(), total.astype(np.float32), ended, out_infos
+        return self._with_truth(stack, self._truth()), total.astype(np.float32), ended, out_infos
 
 
 class DecisionMemory:
@@ -219,6 +252,7 @@ class DecisionMemory:
                 raise ValueError("decision.tracker: the memory needs the env's config")
             self.tracker, width = OnboardTracker(config), dim + N_TRACKER
         self.stack = np.zeros((n, self.m * width), np.float64)
+        self.pad = N_TRUTH if spec.get("critic_truth") else 0  # the critic's truth entries: zeros here
         self.held: np.ndarray | None = None  # the actions being held (LoadedAgent's)
         self.started = False
         self.recurrent: tuple[np.ndarray, ...] | None = (
@@ -244,3 +278,9 @@ class DecisionMemory:
             self.count[start] = 0
         self.count += 1
         return decide, start
+
+    def inputs(self, rows: np.ndarray) -> np.ndarray:
+        """The network's input of ``rows`` (indices): their stacks, then zeros for the critic's truth entries
+        (if the agent has them; its actor does not read them)."""
+        x = self.stack[rows]
+        return x if not self.pad else np.concatenate([x, np.zeros((len(x), self.pad))], axis=1)
