@@ -84,6 +84,7 @@ class TruthMask(BaseFeaturesExtractor):
         keep = torch.ones(d, dtype=torch.bool)
         keep[d - n_truth :] = False
         self.register_buffer("keep", keep, persistent=False)  # not a weight: not in the saved state
+        self.keep: torch.Tensor
         self.n_truth = n_truth
 
     def forward(self, observations: torch.Tensor) -> torch.Tensor:
@@ -94,7 +95,7 @@ class TruthMask(BaseFeaturesExtractor):
 def _asymmetric(base: type) -> type:
     """``base`` (an SB3 actor-critic policy class) with the actor's extractor a :class:`TruthMask`."""
 
-    class Asymmetric(base):  # type: ignore[valid-type, misc]
+    class Asymmetric(base):
         def __init__(self, *args: Any, n_truth: int = N_TRUTH, **kwargs: Any) -> None:
             if kwargs.get("share_features_extractor"):
                 raise ValueError("policy_kwargs share_features_extractor = True: the critic's input is not the actor's")
