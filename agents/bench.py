@@ -47,8 +47,13 @@ if TYPE_CHECKING:
     from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
 ENV_ID = "UAVTrack-v0"
-RECIPE_IDS = ("UAVTrack-Persistent-v1",)
-"""The ids whose yaml recipe :func:`recipe_fps` times against the do-nothing VecEnv (Maneuver-v1 shares it)."""
+RECIPES = (
+    ("UAVTrack-Persistent-v1", "ppo", None),
+    ("UAVTrack-Persistent-v1", "ppo", "ppo_tracker.yml"),
+    ("UAVTrack-Persistent-v1", "ppo_lstm", None),
+)
+"""The PPO study's recipes :func:`recipe_fps` times against the do-nothing VecEnv: (env id, algorithm, yaml file in
+``agents/hyperparams``, None: the algorithm's own); the Maneuver id shares each. The last is the best so far."""
 
 
 def _machine():
@@ -212,29 +217,40 @@ def zero_vec_env(n_envs: int, observation_space: spaces.Box, action_space: space
 
 
 def recipe_fps(
-    env_id: str, rollouts: int, overrides: dict[str, Any] | None = None, seed: int = 0, repeats: int = 2
+    env_id: str,
+    rollouts: int,
+    overrides: dict[str, Any] | None = None,
+    seed: int = 0,
+    repeats: int = 2,
+    algo: str = "ppo",
+    hyperparams: str | None = None,
 ) -> dict[str, Any]:
-    """Training fps of ``env_id``'s PPO recipe (its yaml entry, ``overrides`` on top: decision interval,
-    stack, tracker, normalisation, network) on the training env stack of ``train.py`` against the same
+    """Training fps of ``env_id``'s recipe for ``algo`` (its entry in the yaml file ``hyperparams``, a name in
+    ``agents/hyperparams`` or a path, None: ``<algo>.yml``; ``overrides`` on top: decision interval, stack,
+    tracker, normalisation, network) on the training env stack of ``train.py`` against the same
     recipe on a :func:`zero_vec_env` with the same spaces and number of envs, interleaved ``repeats``
     times (best of each), ``rollouts`` rollouts each after one warm-up rollout. fps counts the learner's
     timesteps (decisions, when the recipe holds actions for k frames). The ratio says whether the env and
     its adapter limit training (1: the learner is the limit)."""
-    from stable_baselines3 import PPO  # lazy: SB3 imports torch
     from stable_baselines3.common.vec_env import VecNormalize  # lazy: SB3 imports torch
 
-    from .files.agentfiles import box_of  # lazy: agentfiles imports SB3 and torch
+    from .files.agentfiles import algo_class, box_of  # lazy: agentfiles imports SB3 and torch
     from .files.hparams import (  # lazy: hparams imports SB3 and torch
+        HYPERPARAMS_DIR,
         apply_overrides,
         load_hyperparams,
+        policy_network,
         split_hyperparams,
     )
     from .training.vecenvs import make_train_vec_env  # lazy: vecenvs imports SB3 and torch
 
-    hp = load_hyperparams(env_id)
+    if hyperparams is not None and os.sep not in hyperparams:
+        hyperparams = os.path.join(HYPERPARAMS_DIR, hyperparams)
+    hp = load_hyperparams(env_id, algo, hyperparams)
     if overrides:
-        hp = apply_overrides(hp, overrides, "ppo", f"recipe overrides of {env_id}")
+        hp = apply_overrides(hp, overrides, algo, f"recipe overrides of {env_id}")
     algo_kwargs, setup = split_hyperparams(hp, env_id)
+    policy = policy_network(algo, setup, algo_kwargs, env_id)
     n_envs = int(setup["n_envs"])
 
     def one(null: bool) -> float:
@@ -246,7 +262,7 @@ def recipe_fps(
         norm = setup.get("normalize")
         if norm:
             venv = VecNormalize(venv, gamma=algo_kwargs.get("gamma", 0.99), **(norm if isinstance(norm, dict) else {}))
-        model = PPO(setup.get("policy", "MlpPolicy"), venv, seed=seed, device="cpu", verbose=0, **algo_kwargs)
+        model = algo_class(algo)(policy, venv, seed=seed, device="cpu", verbose=0, **algo_kwargs)
         shapes[null] = (model.observation_space.shape, model.action_space.shape)
         fps = _learn_fps(model, n_envs, rollouts)
         venv.close()
@@ -254,7 +270,9 @@ def recipe_fps(
 
     shapes: dict[bool, tuple[Any, Any]] = {}  # do-nothing? -> (observation, action) shapes
     ours, ref = _best([lambda: one(False), lambda: one(True)], repeats)
-    return {"env_id": env_id, "overrides": overrides or {}, "n_envs": n_envs, "decision": setup.get("decision"),
+    name = os.path.basename(hyperparams or f"{algo}.yml")
+    return {"env_id": env_id, "algo": algo, "hyperparams": name, "overrides": overrides or {}, "n_envs": n_envs,
+            "decision": setup.get("decision"),
             "fps": ours, "do_nothing_fps": ref, "ratio": ours / ref,
             "spaces": shapes[False], "do_nothing_spaces": shapes[True]}  # fmt: skip
 
@@ -397,12 +415,12 @@ def run(
     if ppo:
         res["ppo_recipe"] = []
         print("\nPPO recipes of the v1 persistent ids against a do-nothing VecEnv (same spaces, envs, learner)")
-        for env_id in RECIPE_IDS:
-            r = recipe_fps(env_id, 1 if quick else 4, repeats=repeats)
+        for env_id, algo, yml in RECIPES:
+            r = recipe_fps(env_id, 1 if quick else 4, repeats=repeats, algo=algo, hyperparams=yml)
             res["ppo_recipe"].append(r)
             print(
-                f"  {env_id:>32s} {r['n_envs']:4d} envs, decision {r['decision']}: {r['fps']:9,.0f} fps, "
-                f"do-nothing {r['do_nothing_fps']:9,.0f} fps, ratio {r['ratio']:5.2f}"
+                f"  {env_id} {r['hyperparams']:>16s} {r['n_envs']:4d} envs, decision {r['decision']}: "
+                f"{r['fps']:9,.0f} fps, do-nothing {r['do_nothing_fps']:9,.0f} fps, ratio {r['ratio']:5.2f}"
             )
 
     b = baseline_predict_cost(500 if quick else 3000)

@@ -206,12 +206,12 @@ def test_the_loader_refuses_a_network_that_does_not_match_the_truth_setting(tmp_
         json.dump({**meta, **change}, open(meta_path, "w"))
         with pytest.raises(ValueError, match=message):
             load_agent(final)
-    from agents.training.trainer import _network
+    from agents.files.hparams import policy_network
 
     setup = {"decision": {"critic_truth": True}}
     with pytest.raises(ValueError, match="decision.critic_truth needs algo in"):
-        _network("sac", setup, {}, "here")
+        policy_network("sac", setup, {}, "here")
     kwargs: dict = {"policy_kwargs": {"net_arch": [8]}}
-    assert _network("ppo", setup, kwargs, "here") is AsymmetricMlpPolicy
+    assert policy_network("ppo", setup, kwargs, "here") is AsymmetricMlpPolicy
     assert kwargs["policy_kwargs"] == {"net_arch": [8], "n_truth": N_TRUTH}
-    assert _network("ppo", {"decision": {"tracker": True}}, kwargs, "here") == "MlpPolicy"
+    assert policy_network("ppo", {"decision": {"tracker": True}}, kwargs, "here") == "MlpPolicy"

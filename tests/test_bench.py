@@ -31,3 +31,21 @@ def test_recipe_fps_trains_the_recipe_on_both_stacks_with_the_same_spaces():
     assert r["n_envs"] == 4 and r["decision"] == {"frames": 3, "stack": 2, "tracker": True}
     assert r["spaces"] == r["do_nothing_spaces"] == (((11 + 6) * 2,), (2,))
     assert r["fps"] > 0 and r["do_nothing_fps"] > 0 and np.isclose(r["ratio"], r["fps"] / r["do_nothing_fps"])
+
+
+def test_recipe_fps_times_a_recurrent_recipe_with_the_critics_truth():
+    """The study's recipes beyond ppo.yml: another yaml file, RecurrentPPO, the asymmetric network."""
+    import pytest
+
+    pytest.importorskip("sb3_contrib")
+    from agents.bench import RECIPES
+
+    small = {"n_envs": 4, "n_steps": 8, "batch_size": 16, "n_epochs": 1}
+    decision = {"frames": 3, "stack": 1, "tracker": True, "critic_truth": True}
+    r = recipe_fps("UAVTrack-Persistent-v1", 1, {**small, "decision": decision}, repeats=1, algo="ppo_lstm")
+    assert r["algo"] == "ppo_lstm" and r["hyperparams"] == "ppo_lstm.yml"
+    assert r["spaces"] == r["do_nothing_spaces"] == ((11 + 6 + 5,), (2,))
+    assert r["fps"] > 0 and r["do_nothing_fps"] > 0
+    r = recipe_fps("UAVTrack-Persistent-v1", 1, small, repeats=1, hyperparams="ppo_tracker.yml")
+    assert r["hyperparams"] == "ppo_tracker.yml" and r["decision"] == {"frames": 10, "stack": 4, "tracker": True}
+    assert ("UAVTrack-Persistent-v1", "ppo_lstm", None) in RECIPES

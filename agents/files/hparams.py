@@ -18,6 +18,7 @@ import yaml
 from stable_baselines3 import PPO, SAC
 from torch import nn
 
+from ..interface.asymmetric import ASYMMETRIC_OF, N_TRUTH, policy_class
 from ..interface.decision import check_decision
 from ..interface.residual import check_spec
 from .agentfiles import (
@@ -332,3 +333,19 @@ def check_values(algo_kwargs: dict, setup: dict, source: str, algo: str | None =
 
 
 # --------------------------------------------------------------------------- envs
+
+
+def policy_network(algo: str, setup: dict[str, Any], algo_kwargs: dict[str, Any], hp_source: str) -> Any:
+    """The policy network to build: the yaml's ``policy`` name, or, for an agent whose critic sees the truth
+    (``decision.critic_truth``), the algorithm's asymmetric class (:mod:`agents.interface.asymmetric`), its
+    ``n_truth`` added to ``algo_kwargs["policy_kwargs"]``."""
+    name = setup.get("policy", POLICIES_OF[algo][0])
+    if not check_decision(setup.get("decision")).get("critic_truth"):
+        return name
+    if algo not in ASYMMETRIC_OF or name != POLICIES_OF[algo][0]:
+        raise ValueError(
+            f"{hp_source}: decision.critic_truth needs algo in {list(ASYMMETRIC_OF)} with their default "
+            f"network (got algo {algo!r}, policy {name!r})"
+        )
+    algo_kwargs["policy_kwargs"] = {**(algo_kwargs.get("policy_kwargs") or {}), "n_truth": N_TRUTH}
+    return policy_class(ASYMMETRIC_OF[algo])

@@ -51,11 +51,12 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 import uavtrack_env  # noqa: F401  (registers the ids)
 
-from ..files.agentfiles import AGENT_FILE, MODEL_FILE, POLICIES_OF, algo_class, resolve_agent_files, run_of_checkpoint
+from ..files.agentfiles import AGENT_FILE, MODEL_FILE, algo_class, resolve_agent_files, run_of_checkpoint
 from ..files.hparams import (
     apply_overrides,
     hyperparams_path,
     load_hyperparams,
+    policy_network,
     split_hyperparams,
 )
 from ..files.loading import load_agent
@@ -66,8 +67,6 @@ from ..files.weights import load_weights, zip_data
 from ..harness import benchmark
 from ..harness.episodes import available_baselines, env_config
 from ..harness.metrics import METRICS
-from ..interface.asymmetric import ASYMMETRIC_OF, N_TRUTH, policy_class
-from ..interface.decision import check_decision
 from ..wrappers import VECNORMALIZE_FILE
 from .callbacks import TaskMetricsCallback, make_callbacks
 from .options import TrainOptions
@@ -147,7 +146,7 @@ def train(opts: TrainOptions, report: Callable[[dict[str, Any]], None] | None = 
         hp_source += f" with --hp {json.dumps(jsonable(opts.hp))}"
         hp = apply_overrides(hp, opts.hp, opts.algo, hp_source)
     algo_kwargs, setup = split_hyperparams(hp, hp_source)
-    policy = _network(opts.algo, setup, algo_kwargs, hp_source)
+    policy = policy_network(opts.algo, setup, algo_kwargs, hp_source)
     try:
         n_envs = int(opts.n_envs or setup.get("n_envs", 1))
         total = int(opts.timesteps if opts.timesteps is not None else setup.get("n_timesteps", 100_000))
@@ -226,22 +225,6 @@ def train(opts: TrainOptions, report: Callable[[dict[str, Any]], None] | None = 
         if lock is not None:
             lock.release()
         venv.close()
-
-
-def _network(algo: str, setup: dict[str, Any], algo_kwargs: dict[str, Any], hp_source: str) -> Any:
-    """The policy network to build: the yaml's ``policy`` name, or, for an agent whose critic sees the truth
-    (``decision.critic_truth``), the algorithm's asymmetric class (:mod:`agents.interface.asymmetric`), its
-    ``n_truth`` added to ``algo_kwargs["policy_kwargs"]``."""
-    name = setup.get("policy", POLICIES_OF[algo][0])
-    if not check_decision(setup.get("decision")).get("critic_truth"):
-        return name
-    if algo not in ASYMMETRIC_OF or name != POLICIES_OF[algo][0]:
-        raise ValueError(
-            f"{hp_source}: decision.critic_truth needs algo in {list(ASYMMETRIC_OF)} with their default "
-            f"network (got algo {algo!r}, policy {name!r})"
-        )
-    algo_kwargs["policy_kwargs"] = {**(algo_kwargs.get("policy_kwargs") or {}), "n_truth": N_TRUTH}
-    return policy_class(ASYMMETRIC_OF[algo])
 
 
 def _keep_one_history(run_dir: str, history: dict | None, start: int) -> dict | None:
