@@ -16,8 +16,9 @@ state appended last, in training, and the policy is the algorithm's :data:`ASYMM
 At evaluation there is no truth: :class:`~agents.interface.decision.DecisionMemory` fills the entries with
 zeros, which the actor discards; the critic is not run. The deployed agent is an onboard agent.
 
-Entries, in the course frame of the aircraft (``fwd`` along the course chi, ``right`` 90 deg clockwise
-of it), from the core's joint state (:data:`uavtrack_env.dynamics` order) and the target's inputs:
+Entries, in the frame of the aircraft's chi (``fwd`` along it, ``right`` 90 deg clockwise of it; chi is the
+course, in wind the heading: the state's angle), from the core's joint state (:data:`uavtrack_env.dynamics`
+order) and the target's inputs:
 
 - ``true_fwd_km``, ``true_right_km``: the target's position minus the aircraft's, horizontal [km];
 - ``true_v_fwd``, ``true_v_right``: the target's velocity ``v (cos(h - chi), sin(h - chi))`` [m/s];
