@@ -21,6 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from agents.harness.episodes import make_policy
+from agents.interface.decision import DecisionMemory, check_decision
 
 LAW = "supervised_gl_sliding_deviated"
 
@@ -28,13 +29,12 @@ LAW = "supervised_gl_sliding_deviated"
 class Held:
     """``law`` (the baselines' predict protocol) whose command is applied every ``k`` frames, held in between.
 
-    The state is ``(law's state, frames since each row's last decision, the held commands)``; a row decides at
-    its episode's first frame and every ``k`` frames after it.
+    The rule is the agents' own (:class:`agents.interface.decision.DecisionMemory`: a row decides at its episode's
+    first frame and every ``k`` frames after it); the state is ``(law's state, that memory)``.
     """
 
     def __init__(self, law: Any, k: int) -> None:
-        if not isinstance(k, int) or k < 1:
-            raise ValueError(f"k = {k!r} must be an integer >= 1")
+        check_decision({"frames": k}, "Held: k")  # ValueError naming the range
         self.law, self.k = law, k
 
     def predict(
@@ -44,20 +44,19 @@ class Held:
         episode_start: npt.ArrayLike | None = None,
         deterministic: bool = True,
     ) -> tuple[np.ndarray, Any]:
-        inner, count, held = state if state is not None else (None, None, None)
+        inner, mem = state if state is not None else (None, None)
         a, inner = self.law.predict(observation, inner, episode_start, deterministic)
         a = np.asarray(a)
         rows = a.reshape(-1, a.shape[-1])
         n = len(rows)
-        if count is None or len(count) != n:  # the first call: every row starts
-            count, held, start = np.zeros(n, np.int64), rows.copy(), np.ones(n, bool)
-        else:
-            start = np.zeros(n, bool) if episode_start is None else np.asarray(episode_start, bool).reshape(n)
-        count[start] = 0
-        decide = start | (count % self.k == 0)
-        held[decide] = rows[decide]
-        count += 1
-        return held.reshape(a.shape).astype(a.dtype), (inner, count, held)
+        obs = np.asarray(observation, dtype=np.float64).reshape(n, -1)
+        if not isinstance(mem, DecisionMemory) or mem.n != n:  # the first call: every row starts
+            mem, episode_start = DecisionMemory({"frames": self.k, "stack": 1}, n, obs.shape[1]), None
+        decide, _ = mem.begin(obs, episode_start)
+        if mem.held is None:
+            mem.held = rows.copy()
+        mem.held[decide] = rows[decide]
+        return mem.held.reshape(a.shape).astype(a.dtype), (inner, mem)
 
 
 def held(k: int, env: gym.Env) -> Held:

@@ -34,8 +34,8 @@ def test_k1_is_the_law_and_k_holds_each_command_k_frames_then_restarts_at_episod
     obs, _ = env.reset(seed=1)
     _, state = h.predict(obs[None], None, np.array([True]))
     _, state = h.predict(obs[None], state, np.array([False]))
-    assert state[1][0] == 2
+    assert state[1].count[0] == 2
     _, state = h.predict(obs[None], state, np.array([True]))
-    assert state[1][0] == 1
-    with pytest.raises(ValueError, match="k = 0 must be an integer >= 1"):
+    assert state[1].count[0] == 1
+    with pytest.raises(ValueError, match=r"Held: k.frames = 0 must be an integer in \[1, 100\]"):
         Held(None, 0)
