@@ -94,8 +94,7 @@ def test_the_actor_never_reads_the_truth_and_the_critic_does():
     y[0, -1] = float("inf")  # a mask that multiplied would turn this into NaN
     with torch.no_grad():
         assert torch.equal(mlp.get_distribution(x).distribution.mean, mlp.get_distribution(y).distribution.mean)
-        assert not torch.allclose(mlp.predict_values(x), mlp.predict_values(y[1:].repeat(2, 1)[:6]))
-        assert not torch.allclose(mlp.predict_values(x[1:]), mlp.predict_values(y[1:]))
+        assert (mlp.predict_values(x[1:]) != mlp.predict_values(y[1:])).all()  # row by row: the truth moves each value
     z = x.clone().requires_grad_(True)
     mlp.get_distribution(z).distribution.mean.sum().backward()
     assert z.grad is not None and torch.all(z.grad[:, -N_TRUTH:] == 0) and torch.any(z.grad[:, :-N_TRUTH] != 0)

@@ -332,7 +332,7 @@ def check_values(algo_kwargs: dict, setup: dict, source: str, algo: str | None =
             raise bad(k, v, want)
 
 
-# --------------------------------------------------------------------------- envs
+# --------------------------------------------------------------------------- networks
 
 
 def policy_network(algo: str, setup: dict[str, Any], algo_kwargs: dict[str, Any], hp_source: str) -> Any:

@@ -48,7 +48,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 from uavtrack_env import EnvConfig, config_of
 from uavtrack_env.frontend import action_space, observation_space
 
-from ..interface.decision import DecisionMemory, agent_space, check_decision, raw_dim
+from ..interface.decision import SWITCHES, DecisionMemory, agent_space, check_decision, raw_dim
 from ..interface.residual import Residual, residual_space
 from ..wrappers import unit_to_physical
 from .agentfiles import (
@@ -97,7 +97,7 @@ class LoadedAgent:
         self.recurrent = self.algo == "ppo_lstm" or hasattr(getattr(model, "policy", None), "lstm_actor")
         self.stateful = self.recurrent or self.decision != check_decision(None)
         self.config: EnvConfig | None = None  # the env's config, for an agent whose memory runs the onboard tracker
-        if self.decision["stack"] > 1 or self.decision.get("tracker") or self.decision.get("critic_truth"):
+        if self.decision["stack"] > 1 or any(self.decision.get(k) for k in SWITCHES):
             # the agent takes the raw observation; it appends the tracker's entries and stacks them itself
             # (and zeros for the critic's truth entries, which its actor does not read)
             box = self.observation_space

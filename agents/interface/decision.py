@@ -159,6 +159,11 @@ class DecisionVecWrapper(VecEnvWrapper):
         """The critic's truth entries of every env now (None without ``critic_truth``)."""
         return None if self.core is None else truth_features(self.core.sT, self.core.fsT)
 
+    def _snapshot(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The core's state arrays now (copies; None without ``critic_truth``): the truth of a frame is computed
+        from them only if an episode ends on the next one (the copies cost a tenth of the features)."""
+        return None if self.core is None else (self.core.sT.copy(), self.core.fsT.copy())
+
     def _with_truth(self, stack: np.ndarray, truth: np.ndarray | None) -> np.ndarray:
         """The network's input: ``stack`` with the truth entries appended (if on)."""
         return stack.copy() if truth is None else np.concatenate([stack, truth.astype(stack.dtype)], axis=1)
@@ -197,13 +202,14 @@ class DecisionVecWrapper(VecEnvWrapper):
             for j in range(self.k):
                 if sparse is not None:  # before the last frame only the ended rows' infos are read
                     sparse.info_rows = "ended" if j < self.k - 1 else "all"
-                before = self._truth()  # the truth of a terminal observation is that of the frame before
+                snapshot = self._snapshot()  # the truth of a terminal observation is that of the frame before
                 self.venv.step_async(self._actions)
                 last = None if self.tracker is None else self.tracker.last
                 step_obs, rew, dones, infos = self.venv.step_wait()
                 obs = cast(np.ndarray, step_obs)  # a Box env's observations
                 live = ~ended
                 total += np.where(live, rew, 0.0)
+                before = None if snapshot is None or not dones.any() else truth_features(*snapshot)
                 for i in np.flatnonzero(dones & live):
                     out_infos[i] = infos[i]
                     if "terminal_observation" in infos[i]:
